@@ -1,0 +1,63 @@
+"""Per-axis parameters: nominal mass and friction (the per-axis YAML schema).
+
+One :class:`AxisParams` holds what ``config/axis_<name>.yaml`` holds under
+``<name>:`` (see ``CONTRACT.md``). Validation here is the single place where a
+missing key, a wrong type or a value out of range is caught; errors name the
+dotted key (``x.friction.gaussian.positive.width``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .errors import ConfigError
+from .friction import AxisFriction, _finite
+
+AXIS_KEYS = ('mass', 'friction')
+
+
+@dataclass(frozen=True)
+class AxisParams:
+    """Parameters of one feed-drive axis.
+
+    Attributes
+    ----------
+    name : str
+        Axis name as used in ``joint_states.name`` (``x``, ``y``...).
+    mass : float
+        Nominal equivalent mass [kg] (> 0), eq. (3).
+    friction : AxisFriction
+        Selected model and both parameter sets, eqs. (1)-(2).
+    extra : dict
+        Other sections found under the axis (e.g. fit quality written by the
+        identifier); kept so that a file round-trips unchanged.
+    """
+
+    name: str
+    mass: float
+    friction: AxisFriction
+    extra: Mapping[str, Any] | None = None
+
+    @classmethod
+    def from_mapping(cls, name: str, m: Any) -> 'AxisParams':
+        """Validate the mapping found under ``name:`` and build the parameters."""
+        if not isinstance(m, Mapping):
+            raise ConfigError(name, 'must be a mapping with keys mass and friction', m)
+        for k in AXIS_KEYS:
+            if k not in m:
+                raise ConfigError(f'{name}.{k}', 'is missing')
+        mass = _finite(f'{name}.mass', m['mass'])
+        if not mass > 0:
+            raise ConfigError(f'{name}.mass', 'must be > 0 kg', mass)
+        if not isinstance(m['friction'], Mapping):
+            raise ConfigError(f'{name}.friction', 'must be a mapping', m['friction'])
+        friction = AxisFriction.from_mapping(m['friction'], f'{name}.friction')
+        extra = {k: v for k, v in m.items() if k not in AXIS_KEYS}
+        return cls(name, mass, friction, extra or None)
+
+    def to_mapping(self) -> dict[str, Any]:
+        out: dict[str, Any] = {'mass': self.mass, 'friction': self.friction.to_mapping()}
+        if self.extra:
+            out.update(self.extra)
+        return out

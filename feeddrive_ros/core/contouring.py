@@ -1,0 +1,286 @@
+"""Contouring control, eqs. (8)-(10), and the PD law of eq. (4).
+
+Eq. (10) as derived (NOTES.md 3; the printed ``theta'^2 I_e e_w`` is the 2x2
+identity ``I`` listed in the paper's own "where" clause, which the derivation
+below confirms)::
+
+    e_w = q - r                                       # eq. (8)
+    e_l = R(theta)^T e_w                              # eq. (9)
+    e_l' = R^T (e_w' + theta' I_e e_w)
+    F = M [r'' - R (K_v e_l' + K_p e_l) - theta'' I_e e_w + theta'^2 e_w
+           - 2 theta' I_e e_w'] + D + F_f             # eq. (10)
+
+with ``I_e = [[0, 1], [-1, 0]]``. Substituting ``M q'' = F - d`` and ``D + F_f = d``
+gives ``e_l'' + K_v e_l' + K_p e_l = 0``: the tangential and normal errors decay
+independently with ``s^2 + k_v s + k_p`` each.
+
+The path frame (theta, theta', theta'') comes from the reference derivatives::
+
+    theta   = atan2(r'_y, r'_x)
+    theta'  = (r'_x r''_y - r'_y r''_x) / |r'|^2
+    theta'' = (r'_x r'''_y - r'_y r'''_x) / |r'|^2 - 2 theta' (r' . r'') / |r'|^2
+
+Where ``|r'| < v_min`` (a standstill or an axis reversal of a straight path)
+theta points along r'' if the reference accelerates, else keeps its last value,
+and theta' = theta'' = 0.
+
+Units: positions m, velocities m/s, forces N, masses kg, K_v s^-1, K_p s^-2.
+Arrays have shape (..., 2) so that one call can advance many trials.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+from .friction import FrictionMap
+from .observer import VELOCITY_SOURCES, DisturbanceObserver
+
+I_E = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+#: Sec. 4.2: the six configurations: (friction feed-forward model, disturbance observer).
+CONFIGURATIONS: dict[str, tuple[str, bool]] = {
+    'A': ('none', False),
+    'B': ('conventional', False),
+    'C': ('gaussian', False),
+    'D': ('none', True),
+    'E': ('conventional', True),
+    'F': ('gaussian', True),
+}
+
+
+def rotation(theta) -> np.ndarray:
+    """R(theta) of eq. (9), shape (..., 2, 2)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def _apply(mat, vec):
+    return np.einsum('...ij,...j->...i', mat, vec)
+
+
+def _ie(vec):
+    """I_e @ vec for vec of shape (..., 2)."""
+    return np.stack([vec[..., 1], -vec[..., 0]], -1)
+
+
+def path_frame(r_d, r_dd, r_ddd, theta_prev, v_min: float):
+    """theta, theta', theta'' of the local frame at the reference point.
+
+    Parameters
+    ----------
+    r_d, r_dd, r_ddd : array_like, shape (..., 2)
+        Reference velocity [m/s], acceleration [m/s^2], jerk [m/s^3].
+    theta_prev : array_like, shape (...)
+        The last theta [rad], kept where the reference is at rest.
+    v_min : float
+        Speed [m/s] below which the frame is frozen (theta' = theta'' = 0).
+
+    Returns
+    -------
+    theta, theta_d, theta_dd : ndarray, shape (...)
+    """
+    r_d, r_dd, r_ddd = (np.asarray(x, dtype=float) for x in (r_d, r_dd, r_ddd))
+    speed2 = r_d[..., 0] ** 2 + r_d[..., 1] ** 2
+    moving = speed2 >= v_min * v_min
+    safe = np.where(moving, speed2, 1.0)
+    cross = r_d[..., 0] * r_dd[..., 1] - r_d[..., 1] * r_dd[..., 0]
+    theta_d = np.where(moving, cross / safe, 0.0)
+    dot = r_d[..., 0] * r_dd[..., 0] + r_d[..., 1] * r_dd[..., 1]
+    cross3 = r_d[..., 0] * r_ddd[..., 1] - r_d[..., 1] * r_ddd[..., 0]
+    theta_dd = np.where(moving, cross3 / safe - 2.0 * theta_d * dot / safe, 0.0)
+    accel = np.hypot(r_dd[..., 0], r_dd[..., 1]) > 0
+    theta_rest = np.where(accel, np.arctan2(r_dd[..., 1], r_dd[..., 0]), theta_prev)
+    theta = np.where(moving, np.arctan2(r_d[..., 1], r_d[..., 0]), theta_rest)
+    return theta, theta_d, theta_dd
+
+
+def local_errors(e_w, e_w_d, theta, theta_d):
+    """e_l (eq. 9) and its derivative e_l' = R^T (e_w' + theta' I_e e_w), shape (..., 2)."""
+    rt = np.swapaxes(rotation(theta), -1, -2)
+    e_l = _apply(rt, e_w)
+    e_l_d = _apply(rt, e_w_d + np.asarray(theta_d)[..., None] * _ie(e_w))
+    return e_l, e_l_d
+
+
+def contour_acceleration(r_dd, e_w, e_w_d, theta, theta_d, theta_dd, k_v, k_p):
+    """The bracket of eq. (10): the commanded acceleration [m/s^2], shape (..., 2).
+
+    ``k_v`` = (k_vt, k_vn) [s^-1] and ``k_p`` = (k_pt, k_pn) [s^-2] act on the
+    tangential and normal errors.
+    """
+    e_l, e_l_d = local_errors(e_w, e_w_d, theta, theta_d)
+    r = rotation(theta)
+    th_d = np.asarray(theta_d)[..., None]
+    th_dd = np.asarray(theta_dd)[..., None]
+    return (np.asarray(r_dd) - _apply(r, np.asarray(k_v) * e_l_d + np.asarray(k_p) * e_l)
+            - th_dd * _ie(e_w) + th_d ** 2 * e_w - 2.0 * th_d * _ie(e_w_d))  # eq. (10)
+
+
+def pd_acceleration(r_dd, e, e_d, k_v, k_p):
+    """Eq. (4) without mass and observer: ``r'' - k_v e' - k_p e`` [m/s^2].
+
+    NOTES.md 5.2: the 1600 s^-2 gain acts on e, the 80 s^-1 gain on e'.
+    """
+    return np.asarray(r_dd) - np.asarray(k_v) * e_d - np.asarray(k_p) * e  # eq. (4)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Settings of :class:`ContouringController`.
+
+    Attributes
+    ----------
+    mass : tuple of float
+        Nominal masses M [kg] per axis.
+    k_v, k_p : tuple of float
+        Gains (tangential, normal) of eq. (10), or per axis for ``law='pd'``.
+    law : str
+        ``contouring`` (eq. 10) or ``pd`` (eq. 4 on each axis; identification).
+    friction_compensation : str
+        ``none``, ``conventional`` or ``gaussian``: the F_f model.
+    disturbance_observer : bool
+        Whether D of eq. (10) comes from the observer of eq. (11).
+    k_ev, k_ed : float
+        Observer gains [s^-1], [s^-2].
+    observer_velocity : str
+        ``reference`` (the paper) or ``measured``: the v of the observer.
+    friction_velocity : str
+        ``reference`` or ``measured``: where F_f is evaluated.
+    period : float
+        Control period T [s].
+    max_force : tuple of float
+        Command saturation per axis [N].
+    v_min : float
+        Path-frame freeze speed [m/s], see :func:`path_frame`.
+    """
+
+    mass: tuple[float, ...] = (57.65, 58.93)
+    k_v: tuple[float, float] = (40.0, 60.0)
+    k_p: tuple[float, float] = (1600.0, 3600.0)
+    law: str = 'contouring'
+    friction_compensation: str = 'gaussian'
+    disturbance_observer: bool = True
+    k_ev: float = 40.0
+    k_ed: float = 20.0
+    observer_velocity: str = 'reference'
+    friction_velocity: str = 'reference'
+    period: float = 0.005
+    max_force: tuple[float, ...] = (200.0, 200.0)
+    v_min: float = 1e-6
+
+    def validate(self) -> None:
+        if self.law not in ('contouring', 'pd'):
+            raise ConfigError('law', 'must be contouring or pd', self.law)
+        n = len(self.mass)
+        if self.law == 'contouring' and n != 2:
+            raise ConfigError('axes', 'the contouring law needs exactly 2 axes', n)
+        for k in ('k_v', 'k_p'):
+            g = getattr(self, k)
+            if len(g) != (2 if self.law == 'contouring' else n):
+                raise ConfigError(k, f'must have {2 if self.law == "contouring" else n} entries',
+                                  list(g))
+            for x in g:
+                if not (math.isfinite(x) and x > 0):
+                    raise ConfigError(k, 'entries must be > 0', list(g))
+        if len(self.max_force) != n or not all(math.isfinite(f) and f > 0 for f in self.max_force):
+            raise ConfigError('max_force', f'must have {n} entries > 0 N', list(self.max_force))
+        for k in ('observer_velocity', 'friction_velocity'):
+            if getattr(self, k) not in VELOCITY_SOURCES:
+                raise ConfigError(k, f'must be one of {", ".join(VELOCITY_SOURCES)}',
+                                  getattr(self, k))
+        if self.friction_compensation not in ('none', 'conventional', 'gaussian'):
+            raise ConfigError('friction_compensation', 'must be none, conventional or gaussian',
+                              self.friction_compensation)
+        for k in ('k_ev', 'k_ed', 'period'):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(k if k == 'period' else f'observer.{k}', 'must be > 0', v)
+        if not (math.isfinite(self.v_min) and self.v_min >= 0):
+            raise ConfigError('v_min', 'must be >= 0', self.v_min)
+
+
+@dataclass
+class ControlOutput:
+    """What one control step produced; arrays of shape (..., 2)."""
+
+    force: np.ndarray          # F, saturated [N]
+    feedforward: np.ndarray    # F_f [N]
+    disturbance: np.ndarray    # D [N]
+    e_w: np.ndarray            # eq. (8) [m]
+    e_l: np.ndarray            # eq. (9) (e_t, e_n) [m]
+    saturated: np.ndarray      # bool, force clipped
+
+
+class ContouringController:
+    """One control step of eq. (10) (or eq. (4)) with observer and feed-forward.
+
+    The node and the batch engine call :meth:`step` once per sample period.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+    friction : FrictionMap
+        The model used for F_f (its per-axis model choice is overridden by
+        ``config.friction_compensation``; pass the map for that model).
+    batch_shape : tuple of int
+        Leading dimensions for many trials at once.
+    """
+
+    def __init__(self, config: ControllerConfig, friction: FrictionMap | None,
+                 batch_shape: tuple[int, ...] = ()) -> None:
+        config.validate()
+        self.config = config
+        self.mass = np.asarray(config.mass, dtype=float)
+        self.max_force = np.asarray(config.max_force, dtype=float)
+        self.friction = friction if config.friction_compensation != 'none' else None
+        if self.friction is not None and self.friction.n_axes != self.mass.size:
+            raise ValueError('friction map and mass have different axis counts')
+        self.observer = (DisturbanceObserver(self.mass, config.k_ev, config.k_ed, config.period,
+                                             batch_shape)
+                         if config.disturbance_observer else None)
+        self.theta = np.zeros(batch_shape)
+        self.batch_shape = batch_shape
+
+    def reset(self, velocity=0.0) -> None:
+        """Clear the observer and the path-frame memory."""
+        if self.observer is not None:
+            self.observer.reset(velocity, 0.0)
+        self.theta = np.zeros(self.batch_shape)
+
+    def step(self, r, r_d, r_dd, r_ddd, q, q_d) -> ControlOutput:
+        """Compute F for this sample and advance the observer by one period.
+
+        Parameters
+        ----------
+        r, r_d, r_dd, r_ddd : array_like, shape (..., 2)
+            Reference position [m], velocity, acceleration and jerk.
+        q, q_d : array_like, shape (..., 2)
+            Measured position [m] and velocity [m/s].
+        """
+        cfg = self.config
+        r, r_d, r_dd, q, q_d = (np.asarray(x, dtype=float) for x in (r, r_d, r_dd, q, q_d))
+        e_w = q - r                                       # eq. (8)
+        e_w_d = q_d - r_d
+        if cfg.law == 'contouring':
+            theta, theta_d, theta_dd = path_frame(r_d, r_dd, r_ddd, self.theta, cfg.v_min)
+            self.theta = theta
+            acc = contour_acceleration(r_dd, e_w, e_w_d, theta, theta_d, theta_dd,
+                                       cfg.k_v, cfg.k_p)
+            e_l, _ = local_errors(e_w, e_w_d, theta, theta_d)
+        else:
+            acc = pd_acceleration(r_dd, e_w, e_w_d, cfg.k_v, cfg.k_p)
+            e_l = e_w
+        if self.friction is not None:
+            ff = self.friction(r_d if cfg.friction_velocity == 'reference' else q_d)
+        else:
+            ff = np.zeros_like(acc)
+        dist = self.observer.d_hat if self.observer is not None else np.zeros_like(acc)
+        raw = self.mass * acc + dist + ff                 # eq. (10) / eq. (4)
+        force = np.clip(raw, -self.max_force, self.max_force)
+        if self.observer is not None:                     # eq. (11): f - F_f
+            self.observer.update(force - ff, r_d if cfg.observer_velocity == 'reference' else q_d)
+        return ControlOutput(force, ff, np.array(dist, copy=True), e_w, e_l, force != raw)

@@ -1,0 +1,152 @@
+"""Contouring metrics of Sec. 4.2-4.3: contour error, quadrant glitch, RMS, std.
+
+Definitions chosen where the paper is silent (NOTES.md 4):
+
+* **Contour error** e_c: the shortest distance from the measured point q to the
+  desired path C, the path being the polyline through the reference samples
+  (eq. 12/13 sampled at 5 ms: the chord sag is R (w T)^2 / 8 < 0.02 um). For a
+  sample aligned with reference index k only the segments within ``window``
+  samples of k are searched, so a path that crosses itself is not confused.
+* **Quadrant glitch**: at each axis reversal (the reference velocity of an axis
+  changes sign strictly inside the run: the start from rest and the stop at the
+  end are not reversals) the glitch is the largest e_c within
+  ``+-glitch_window`` seconds (default 0.5 s) of the reversal time; the metric
+  is the largest glitch of the run.
+* **RMS** and **standard deviation** (population) of e_c over the evaluated
+  samples; the first ``skip`` seconds of the run can be excluded (default 0).
+
+Note: Tables 2-3 print a standard deviation above the RMS for configurations A
+and D, which no single set of samples can have (std <= RMS); the paper's std
+must be of another quantity. This package reports the std of e_c.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def point_segment_distance(q, a, b) -> np.ndarray:
+    """Distance [m] from points q to segments [a, b]; all shape (..., 2), broadcast."""
+    ab = b - a
+    l2 = np.sum(ab * ab, axis=-1)
+    s = np.clip(np.sum((q - a) * ab, axis=-1) / np.where(l2 > 0, l2, 1.0), 0.0, 1.0)
+    closest = a + s[..., None] * ab
+    return np.hypot(*np.moveaxis(q - closest, -1, 0))
+
+
+def contour_error(q, path, index=None, window: int = 50, chunk: int = 4096) -> np.ndarray:
+    """Shortest distance from each measured point to the reference polyline.
+
+    Parameters
+    ----------
+    q : array_like, shape (N, 2)
+        Measured positions [m].
+    path : array_like, shape (M, 2)
+        Reference positions [m], the desired path C as a polyline (M >= 1).
+    index : array_like of int, shape (N,), optional
+        Reference index aligned with each q; default ``arange(N)`` clipped to M-1.
+    window : int
+        Segments within this many samples of ``index`` are searched.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Contour error e_c [m] (>= 0).
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    m = path.shape[0]
+    if m == 1:
+        return np.hypot(*(q - path[0]).T)
+    if index is None:
+        index = np.minimum(np.arange(q.shape[0]), m - 1)
+    index = np.asarray(index)
+    offs = np.arange(-window, window + 1)
+    out = np.empty(q.shape[0])
+    for lo in range(0, q.shape[0], chunk):
+        sl = slice(lo, lo + chunk)
+        seg = np.clip(index[sl, None] + offs, 0, m - 2)          # (n, 2w+1)
+        d = point_segment_distance(q[sl, None, :], path[seg], path[seg + 1])
+        out[sl] = d.min(axis=1)
+    return out
+
+
+def circle_contour_error(q, center, radius) -> np.ndarray:
+    """Exact contour error to a circle: ``| |q - c| - R |`` [m], shape (N,)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    return np.abs(np.hypot(*(q - np.asarray(center)).T) - radius)
+
+
+def reversal_times(t, v_ref) -> list[tuple[int, float]]:
+    """Axis reversals of a reference: (axis, time) where a velocity changes sign.
+
+    A reversal is a strict sign change between two non-zero samples (zero
+    samples in between are skipped); its time is interpolated linearly. The
+    start from rest and the stop at the end are therefore not reversals.
+    """
+    t = np.asarray(t, dtype=float)
+    v_ref = np.asarray(v_ref, dtype=float)
+    out = []
+    for axis in range(v_ref.shape[1]):
+        v = v_ref[:, axis]
+        nz = np.flatnonzero(v != 0)
+        if nz.size < 2:
+            continue
+        s = np.sign(v[nz])
+        for j in np.flatnonzero(s[1:] != s[:-1]):
+            i0, i1 = nz[j], nz[j + 1]
+            t0, t1, v0, v1 = t[i0], t[i1], v[i0], v[i1]
+            out.append((axis, float(t0 + (t1 - t0) * v0 / (v0 - v1))))
+    return sorted(out, key=lambda x: x[1])
+
+
+@dataclass(frozen=True)
+class ContourMetrics:
+    """The four numbers of Tables 2-3 [m], plus the glitches found."""
+
+    max_error: float
+    max_glitch: float
+    rms: float
+    std: float
+    samples: int
+    glitches: tuple[tuple[int, float, float], ...]  # (axis, time, glitch)
+
+    def as_um(self) -> dict[str, float]:
+        return {'max_contour_error_um': self.max_error * 1e6,
+                'max_quadrant_glitch_um': self.max_glitch * 1e6,
+                'rms_um': self.rms * 1e6, 'std_um': self.std * 1e6}
+
+
+def summarize(t, e_c, v_ref, glitch_window: float = 0.5, skip: float = 0.0) -> ContourMetrics:
+    """Tables 2-3 metrics from contour errors ``e_c`` sampled at times ``t``.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times [s].
+    e_c : array_like, shape (N,)
+        Contour errors [m].
+    v_ref : array_like, shape (N, 2)
+        Reference velocities at the same times (for the reversals).
+    glitch_window : float
+        Half-width [s] of the window around each reversal.
+    skip : float
+        Seconds at the start of the run left out of every metric.
+    """
+    t = np.asarray(t, dtype=float)
+    e_c = np.asarray(e_c, dtype=float)
+    if t.size == 0:
+        raise ValueError('no samples to evaluate')
+    keep = t >= t[0] + skip
+    te, ee = t[keep], e_c[keep]
+    glitches = []
+    for axis, tr in reversal_times(t, v_ref):
+        w = (te >= tr - glitch_window) & (te <= tr + glitch_window)
+        if w.any():
+            glitches.append((axis, tr, float(ee[w].max())))
+    return ContourMetrics(max_error=float(ee.max()),
+                          max_glitch=max((g for _, _, g in glitches), default=0.0),
+                          rms=float(np.sqrt(np.mean(ee ** 2))), std=float(np.std(ee)),
+                          samples=int(ee.size), glitches=tuple(glitches))

@@ -1,0 +1,209 @@
+"""Simulated feed-drive axes: ``m x'' + F_true(x, x', z) = f`` (eq. 3) per axis.
+
+The friction truth is deliberately *not* the controller's static model:
+
+* base curve: a static map (by default the axis's Table 1 eq. (2) curve), which
+  is the steady-state sliding friction;
+* pre-sliding and stick: LuGre bristle dynamics (Canudas de Wit et al. 1995)::
+
+      z' = v - sigma0 |v| z / g(v),   F = sigma0 z + sigma1 z' + sigma2 v
+
+  with ``g(v) sgn(v) + sigma2 v`` equal to the base curve (sigma2 = the branch's
+  viscous coefficient), so steady sliding reproduces the base curve exactly and a
+  reversal passes through a bristle spring instead of a sign function: the axis
+  sticks without chattering. ``bristle_stiffness = 0`` switches to an exact
+  Karnopp stick-slip model on the base curve instead;
+* position-dependent ripple ``A sin(2 pi x / lead + phase)`` (ball-screw lead);
+* white force noise, held over each sample period, from a seeded generator.
+
+Sensing and actuation: the force command is saturated and held for one period
+(zero-order hold); the state is integrated with ``substeps`` semi-implicit Euler
+sub-steps (the bristle state is updated exactly for the held velocity); the
+encoder quantises position to ``encoder_resolution`` and velocity is the backward
+difference of the quantised positions (as in the paper, 0.025 um, 5 ms).
+
+Units: m, m/s, N, kg, s. State arrays have shape (..., n_axes), so one plant
+object can simulate many trials at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+from .friction import FrictionMap
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Parameters of the simulated axes; every effect can be switched off.
+
+    Attributes
+    ----------
+    period : float
+        Sample period T [s] (the paper: 5 ms).
+    substeps : int
+        Integration sub-steps per period.
+    encoder_resolution : float
+        Position quantum [m] (0 = ideal encoder).
+    bristle_stiffness : float
+        LuGre sigma0 [N/m]; 0 selects Karnopp stick-slip.
+    bristle_damping : float
+        LuGre sigma1 [N s/m].
+    ripple_amplitude : float
+        Position-dependent force ripple amplitude [N].
+    ripple_period : float
+        Ripple spatial period [m] (ball-screw lead).
+    force_noise_std : float
+        Standard deviation of the additive force noise [N].
+    mass_scale : float
+        True mass = nominal mass x this factor.
+    max_force : float
+        Drive saturation [N].
+    seed : int
+        Seed of the noise generator.
+    """
+
+    period: float = 0.005
+    substeps: int = 10
+    encoder_resolution: float = 2.5e-8
+    bristle_stiffness: float = 2.0e6
+    bristle_damping: float = 2.0e3
+    ripple_amplitude: float = 0.02
+    ripple_period: float = 0.005
+    force_noise_std: float = 0.01
+    mass_scale: float = 1.0
+    max_force: float = 500.0
+    seed: int = 0
+
+    def validate(self) -> None:
+        def check(name, ok, reason):
+            if not ok:
+                raise ConfigError(f'sim.{name}', reason, getattr(self, name))
+        check('period', math.isfinite(self.period) and self.period > 0, 'must be > 0 s')
+        check('substeps', isinstance(self.substeps, int) and self.substeps >= 1, 'must be >= 1')
+        for name in ('encoder_resolution', 'bristle_stiffness', 'bristle_damping',
+                     'ripple_amplitude', 'force_noise_std'):
+            v = getattr(self, name)
+            check(name, math.isfinite(v) and v >= 0, 'must be >= 0')
+        check('ripple_period', math.isfinite(self.ripple_period) and self.ripple_period > 0,
+              'must be > 0 m')
+        check('mass_scale', math.isfinite(self.mass_scale) and self.mass_scale > 0, 'must be > 0')
+        check('max_force', math.isfinite(self.max_force) and self.max_force > 0, 'must be > 0 N')
+        check('seed', isinstance(self.seed, int) and self.seed >= 0, 'must be an integer >= 0')
+
+
+@dataclass
+class Measurement:
+    """What the plant reports for one sample, arrays of shape (..., n_axes)."""
+
+    t: float
+    position: np.ndarray   # encoder position [m]
+    velocity: np.ndarray   # backward difference of encoder positions [m/s]
+    effort: np.ndarray     # force applied over the period that ended at t [N]
+
+
+class SimulatedPlant:
+    """The simulated XY table (or any number of independent axes).
+
+    Parameters
+    ----------
+    mass : array_like, shape (n_axes,)
+        Nominal masses [kg]; the true mass is ``mass * config.mass_scale``.
+    truth : FrictionMap
+        Base static friction curve of each axis.
+    config : PlantConfig
+    initial_position : array_like, shape (n_axes,)
+        Start position [m]; the table starts at rest.
+    batch_shape : tuple of int
+        Leading dimensions (independent trials, each with its own noise).
+    """
+
+    def __init__(self, mass, truth: FrictionMap, config: PlantConfig,
+                 initial_position=0.0, batch_shape: tuple[int, ...] = ()) -> None:
+        config.validate()
+        self.config = config
+        self.mass = np.asarray(mass, dtype=float) * config.mass_scale
+        n = self.mass.size
+        if truth.n_axes != n:
+            raise ValueError('truth and mass have different axis counts')
+        self.truth = truth
+        shape = tuple(batch_shape) + (n,)
+        self.rng = np.random.default_rng(config.seed)
+        self.x = np.broadcast_to(np.asarray(initial_position, dtype=float), shape).copy()
+        self.v = np.zeros(shape)
+        self.z = np.zeros(shape)
+        self.t = 0.0
+        self.steps = 0
+        self.applied = np.zeros(shape)
+        self._break_pos = truth.limit_at_zero(True)
+        self._break_neg = truth.limit_at_zero(False)
+        self._xm = self._encode(self.x)
+        self._xm_prev = self._xm.copy()
+
+    @property
+    def n_axes(self) -> int:
+        return self.mass.size
+
+    def _encode(self, x):
+        res = self.config.encoder_resolution
+        return np.round(x / res) * res if res > 0 else x.copy()
+
+    def measure(self) -> Measurement:
+        """The encoder reading at the current time."""
+        vel = (self._xm - self._xm_prev) / self.config.period if self.steps else \
+            np.zeros_like(self._xm)
+        return Measurement(self.t, self._xm.copy(), vel, self.applied.copy())
+
+    def step(self, force) -> Measurement:
+        """Apply ``force`` [N] (held for one period) and return the new measurement."""
+        c = self.config
+        f = np.clip(np.asarray(force, dtype=float), -c.max_force, c.max_force)
+        f = np.broadcast_to(f, self.x.shape)
+        noise = (self.rng.normal(0.0, c.force_noise_std, self.x.shape)
+                 if c.force_noise_std > 0 else 0.0)
+        h = c.period / c.substeps
+        m = self.mass
+        x, v, z = self.x, self.v, self.z
+        k_ripple = 2.0 * math.pi / c.ripple_period
+        for _ in range(c.substeps):
+            extra = noise + (c.ripple_amplitude * np.sin(k_ripple * x) if c.ripple_amplitude
+                             else 0.0)
+            if c.bristle_stiffness > 0:
+                sigma2 = self.truth.branch_viscous(v)
+                g = np.maximum(np.abs(self.truth(v) - sigma2 * v), 1e-9)
+                a = c.bristle_stiffness * np.abs(v) / g
+                ah = a * h
+                # exact z for v held over h: z' = v - a z
+                phi = np.where(ah > 1e-12, -np.expm1(-ah) / np.where(a > 0, a, 1.0), h)
+                z_new = z + (v - a * z) * phi
+                z_dot = (z_new - z) / h
+                fr = c.bristle_stiffness * z_new + c.bristle_damping * z_dot + sigma2 * v
+                v = v + h * (f - fr - extra) / m
+                z = z_new
+            else:
+                v = self._karnopp(v, f - extra, h)
+            x = x + h * v
+        self.x, self.v, self.z = x, v, z
+        self.t = (self.steps + 1) * c.period
+        self.steps += 1
+        self.applied = f.copy()
+        self._xm_prev = self._xm
+        self._xm = self._encode(x)
+        return self.measure()
+
+    def _karnopp(self, v, f_net, h):
+        """Exact stick-slip on the static map: stuck axes stay at v = 0 until the net
+        force leaves [F(0-), F(0+)]; a sliding axis whose velocity would change sign
+        within a sub-step stops at 0 instead of chattering."""
+        m = self.mass
+        stuck = v == 0
+        breaks = (f_net > self._break_pos) | (f_net < self._break_neg)
+        push = np.where(f_net > 0, self._break_pos, self._break_neg)
+        v_start = np.where(stuck & breaks, h * (f_net - push) / m, 0.0)
+        v_slide = v + h * (f_net - self.truth(v)) / m
+        crossed = np.sign(v_slide) != np.sign(v)
+        return np.where(stuck, v_start, np.where(crossed, 0.0, v_slide))

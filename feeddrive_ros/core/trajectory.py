@@ -1,0 +1,344 @@
+"""Reference trajectories: the paper's circles, sine and constant-velocity sweep.
+
+* ``circle``: eq. (12) (R = 10 mm, 0.3 rad/s, 3 mm/s) and eq. (13) (R = 20 mm,
+  0.475 rad/s, 9.5 mm/s): ``r = c + R [cos(w t), sin(w t)]``, 0 < t < 4 pi / w.
+* ``sine``: eq. (6): ``r_i = offset + A cos(w t)`` on the selected axes
+  (-20 mm + 20 mm cos(0.475 t)), 0 < t < 4 pi / w, repeated ``repeat`` times.
+* ``sweep``: Sec. 3.3: constant-velocity plateaus at the 23 speeds, each speed
+  driven forward and then backward, joined by cosine velocity blends.
+
+A :class:`Reference` is sampled on a uniform grid (default 5 ms) with positions,
+velocities and accelerations, all consistent analytic derivatives; the jerk
+needed by eq. (10) (theta'') is its central difference of accelerations.
+Before the first point a reference holds its first position at rest and after
+the last point its last position at rest. Units: m, m/s, m/s^2, s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .errors import ConfigError
+
+#: Sec. 3.3: the 23 constant velocities of the conventional-model identification [m/s].
+PAPER_SWEEP_SPEEDS = tuple(v * 1e-3 for v in (
+    0.01, 0.04, 0.08, 0.15, 0.2, 0.4, 0.5, 1.0, 1.5, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5,
+    6.0, 6.5, 7.0, 7.5, 8.0, 8.5, 9.0))
+
+SHAPES = ('circle', 'sine', 'sweep')
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """Everything that defines a reference; presets are instances of this.
+
+    Attributes
+    ----------
+    shape : str
+        ``circle``, ``sine`` or ``sweep``.
+    radius : float
+        Circle radius R [m].
+    omega : float
+        Angular frequency w [rad/s] of circle and sine.
+    center : tuple of float
+        Circle centre [m] (x, y).
+    amplitude : float
+        Sine amplitude A [m].
+    offset : tuple of float
+        Sine offset per axis [m].
+    axes_mask : tuple of bool
+        Which axes the sine and the sweep move (the others hold ``offset``).
+    cycles : float
+        Circle and sine length in periods 2 pi / w (the paper's 4 pi / w is 2).
+    repeat : int
+        Sine repetitions (Sec. 3.4: "repeated several times").
+    speeds : tuple of float
+        Sweep plateau speeds [m/s].
+    plateau_time : float
+        Sweep time at each constant speed [s].
+    blend_time : float
+        Sweep velocity-blend time between plateaus [s].
+    sample_period : float
+        Grid spacing [s].
+    """
+
+    shape: str = 'circle'
+    radius: float = 0.02
+    omega: float = 0.475
+    center: tuple[float, float] = (0.0, 0.0)
+    amplitude: float = 0.02
+    offset: tuple[float, float] = (0.0, 0.0)
+    axes_mask: tuple[bool, bool] = (True, True)
+    cycles: float = 2.0
+    repeat: int = 1
+    speeds: tuple[float, ...] = PAPER_SWEEP_SPEEDS
+    plateau_time: float = 3.0
+    blend_time: float = 0.25
+    sample_period: float = 0.005
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first invalid field."""
+        if self.shape not in SHAPES:
+            raise ConfigError('shape', f'must be one of {", ".join(SHAPES)}', self.shape)
+        positive = {'omega': self.omega, 'cycles': self.cycles, 'sample_period':
+                    self.sample_period, 'plateau_time': self.plateau_time,
+                    'blend_time': self.blend_time}
+        if self.shape == 'circle':
+            positive['radius'] = self.radius
+        for k, v in positive.items():
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(k, 'must be > 0', v)
+        for k in ('center', 'offset', 'axes_mask'):
+            if len(getattr(self, k)) != 2:
+                raise ConfigError(k, 'must have 2 entries (x, y)', list(getattr(self, k)))
+        for k in ('amplitude',):
+            if not math.isfinite(getattr(self, k)):
+                raise ConfigError(k, 'must be finite', getattr(self, k))
+        if self.repeat < 1:
+            raise ConfigError('repeat', 'must be >= 1', self.repeat)
+        if self.shape == 'sweep':
+            if not self.speeds:
+                raise ConfigError('speeds', 'must not be empty', list(self.speeds))
+            for i, s in enumerate(self.speeds):
+                if not (math.isfinite(s) and s > 0):
+                    raise ConfigError(f'speeds[{i}]', 'must be > 0', s)
+
+    @property
+    def duration(self) -> float:
+        """Length of the reference [s]."""
+        if self.shape == 'sweep':
+            return _sweep_duration(self)
+        return self.repeat * self.cycles * 2.0 * math.pi / self.omega
+
+
+#: The presets of CONTRACT.md.
+PRESETS: dict[str, TrajectorySpec] = {
+    'paper_circle_low': TrajectorySpec(shape='circle', radius=0.010, omega=0.3),      # eq. (12)
+    'paper_circle_high': TrajectorySpec(shape='circle', radius=0.020, omega=0.475),   # eq. (13)
+    'paper_sine': TrajectorySpec(shape='sine', amplitude=0.020, omega=0.475,          # eq. (6)
+                                 offset=(-0.020, -0.020), repeat=3),
+    'paper_sweep': TrajectorySpec(shape='sweep'),                                     # Sec. 3.3
+}
+
+
+@dataclass
+class Reference:
+    """A sampled reference on a uniform grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Absolute times [s] (start time + k T).
+    p, v, a : ndarray, shape (N, n_axes)
+        Positions [m], velocities [m/s], accelerations [m/s^2].
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = self.t.shape[0]
+        for k in ('p', 'v', 'a'):
+            arr = getattr(self, k)
+            if arr.ndim != 2 or arr.shape[0] != n:
+                raise ValueError(f'Reference.{k} must have shape (N, n_axes) with N = {n}')
+        if n and np.any(np.diff(self.t) <= 0):
+            raise ValueError('Reference.t must be strictly increasing')
+
+    def __len__(self) -> int:
+        return self.t.shape[0]
+
+    @property
+    def jerk(self) -> np.ndarray:
+        """Central difference of accelerations [m/s^3], shape (N, n_axes)."""
+        if len(self) < 2:
+            return np.zeros_like(self.a)
+        return np.gradient(self.a, self.t, axis=0)
+
+    def shifted(self, t0: float) -> 'Reference':
+        """The same reference starting at absolute time ``t0``."""
+        return replace(self, t=self.t - self.t[0] + t0)
+
+
+def generate(spec: TrajectorySpec, start_time: float = 0.0) -> Reference:
+    """Sample ``spec`` from ``start_time`` over its whole duration."""
+    spec.validate()
+    ts = spec.sample_period
+    n = int(math.floor(spec.duration / ts + 1e-9)) + 1
+    tau = np.arange(n) * ts
+    if spec.shape == 'circle':
+        p, v, a = _circle(spec, tau)
+    elif spec.shape == 'sine':
+        p, v, a = _sine(spec, tau)
+    else:
+        p, v, a = _sweep(spec, tau)
+    return Reference(tau + start_time, p, v, a)
+
+
+def _circle(spec: TrajectorySpec, tau: np.ndarray):
+    w, r = spec.omega, spec.radius
+    c, s = np.cos(w * tau), np.sin(w * tau)
+    p = np.stack([spec.center[0] + r * c, spec.center[1] + r * s], axis=1)  # eq. (12)/(13)
+    v = np.stack([-r * w * s, r * w * c], axis=1)
+    a = np.stack([-r * w * w * c, -r * w * w * s], axis=1)
+    return p, v, a
+
+
+def _sine(spec: TrajectorySpec, tau: np.ndarray):
+    w, amp = spec.omega, spec.amplitude
+    mask = np.array(spec.axes_mask, dtype=float)
+    off = np.array(spec.offset, dtype=float)
+    c, s = np.cos(w * tau)[:, None], np.sin(w * tau)[:, None]
+    p = off + mask * (amp * c)  # eq. (6): r = -20 + 20 cos(0.475 t) mm
+    # a held axis sits at offset + amplitude, where a moving axis starts
+    p = np.where(mask > 0, p, off + amp)
+    v = mask * (-amp * w * s)
+    a = mask * (-amp * w * w * c)
+    return p, v, a
+
+
+def _sweep_segments(spec: TrajectorySpec) -> list[tuple[float, float, float]]:
+    """(duration, v_start, v_end) pieces: blends and plateaus of the sweep."""
+    targets = []
+    for s in spec.speeds:
+        targets += [s, -s]
+    targets.append(0.0)
+    segs, v_prev = [], 0.0
+    for i, vt in enumerate(targets):
+        segs.append((spec.blend_time, v_prev, vt))
+        if i < len(targets) - 1:
+            segs.append((spec.plateau_time, vt, vt))
+        v_prev = vt
+    return segs
+
+
+def _sweep_duration(spec: TrajectorySpec) -> float:
+    return sum(d for d, _, _ in _sweep_segments(spec))
+
+
+def _sweep(spec: TrajectorySpec, tau: np.ndarray):
+    """Piecewise velocity profile with cosine blends, integrated in closed form."""
+    segs = _sweep_segments(spec)
+    starts = np.cumsum([0.0] + [d for d, _, _ in segs])
+    x0 = [0.0]
+    for d, va, vb in segs:
+        x0.append(x0[-1] + 0.5 * (va + vb) * d)  # the cosine blend's mean is the mid velocity
+    idx = np.clip(np.searchsorted(starts, tau, side='right') - 1, 0, len(segs) - 1)
+    d = np.array([s[0] for s in segs])[idx]
+    va = np.array([s[1] for s in segs])[idx]
+    vb = np.array([s[2] for s in segs])[idx]
+    u = np.clip((tau - starts[idx]) / d, 0.0, 1.0)
+    dv = vb - va
+    vel = va + dv * 0.5 * (1.0 - np.cos(math.pi * u))
+    acc = dv * 0.5 * math.pi / d * np.sin(math.pi * u)
+    pos = np.array(x0)[idx] + d * (va * u + dv * 0.5 * (u - np.sin(math.pi * u) / math.pi))
+    mask = np.array(spec.axes_mask, dtype=float)
+    off = np.array(spec.offset, dtype=float)
+    p = off + mask * pos[:, None]
+    return p, mask * vel[:, None], mask * acc[:, None]
+
+
+@dataclass
+class ReferenceSample:
+    """The reference at one instant, each shape (n_axes,)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    j: np.ndarray
+    index: int
+    active: bool = True
+
+
+class ReferenceBuffer:
+    """Reference points received so far, queried by time.
+
+    A message that arrives replaces every buffered point at or after its first
+    point's time (a re-sent trajectory supersedes the old one; a stream extends
+    it). Queries between grid points interpolate positions with cubic Hermite
+    polynomials (from p and v) and velocities, accelerations and jerk linearly.
+    """
+
+    def __init__(self, n_axes: int = 2, max_points: int = 2_000_000) -> None:
+        self.n_axes = n_axes
+        self.max_points = max_points
+        self.ref: Reference | None = None
+        self._jerk: np.ndarray | None = None
+
+    def insert(self, ref: Reference) -> None:
+        if ref.p.shape[1] != self.n_axes:
+            raise ValueError(f'reference has {ref.p.shape[1]} axes, expected {self.n_axes}')
+        if len(ref) == 0:
+            return
+        if self.ref is None or len(self.ref) == 0:
+            new = ref
+        else:
+            keep = self.ref.t < ref.t[0]
+            new = Reference(np.concatenate([self.ref.t[keep], ref.t]),
+                            np.concatenate([self.ref.p[keep], ref.p]),
+                            np.concatenate([self.ref.v[keep], ref.v]),
+                            np.concatenate([self.ref.a[keep], ref.a]))
+        if len(new) > self.max_points:
+            cut = len(new) - self.max_points
+            new = Reference(new.t[cut:], new.p[cut:], new.v[cut:], new.a[cut:])
+        self.ref = new
+        self._jerk = new.jerk
+
+    @property
+    def empty(self) -> bool:
+        return self.ref is None or len(self.ref) == 0
+
+    @property
+    def end_time(self) -> float:
+        return float(self.ref.t[-1]) if not self.empty else -math.inf
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at absolute time ``t`` [s].
+
+        Before the first point: first position, at rest (``active`` False).
+        After the last point: last position, at rest (``active`` False).
+        """
+        if self.empty:
+            raise LookupError('no reference received yet')
+        ref, jerk = self.ref, self._jerk
+        zero = np.zeros(self.n_axes)
+        if t <= ref.t[0]:
+            if t == ref.t[0]:
+                return ReferenceSample(ref.p[0].copy(), ref.v[0].copy(), ref.a[0].copy(),
+                                       jerk[0].copy(), 0)
+            return ReferenceSample(ref.p[0].copy(), zero, zero.copy(), zero.copy(), 0, False)
+        if t > ref.t[-1]:
+            return ReferenceSample(ref.p[-1].copy(), zero, zero.copy(), zero.copy(),
+                                   len(ref) - 1, False)
+        k = int(np.searchsorted(ref.t, t, side='right')) - 1
+        t0 = ref.t[k]
+        if t - t0 <= 1e-12 * max(1.0, abs(t)):
+            return ReferenceSample(ref.p[k].copy(), ref.v[k].copy(), ref.a[k].copy(),
+                                   jerk[k].copy(), k)
+        h = ref.t[k + 1] - t0
+        s = (t - t0) / h
+        h00, h10, h01, h11 = (2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s,
+                              -2 * s**3 + 3 * s**2, s**3 - s**2)
+        p = h00 * ref.p[k] + h10 * h * ref.v[k] + h01 * ref.p[k + 1] + h11 * h * ref.v[k + 1]
+        lerp = lambda x: (1 - s) * x[k] + s * x[k + 1]  # noqa: E731
+        nearest = k if s < 0.5 else k + 1
+        return ReferenceSample(p, lerp(ref.v), lerp(ref.a), lerp(jerk), nearest)
+
+
+def spec_with(spec: TrajectorySpec, **overrides) -> TrajectorySpec:
+    """``spec`` with fields replaced; tuples are converted from lists."""
+    conv = {}
+    for k, v in overrides.items():
+        if isinstance(v, (list, np.ndarray)):
+            v = tuple(v)
+        conv[k] = v
+    return replace(spec, **conv)
+
+
+__all__ = ['PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer', 'ReferenceSample',
+           'TrajectorySpec', 'generate', 'spec_with', 'SHAPES']
