@@ -148,6 +148,23 @@ class SimulatedPlant:
     def n_axes(self) -> int:
         return self.mass.size
 
+    def reconfigure(self, mass, truth: FrictionMap, config: PlantConfig) -> None:
+        """Change physical parameters while keeping the state (time, position, velocity).
+
+        ``period`` and ``seed`` cannot change during a run.
+        """
+        config.validate()
+        if config.period != self.config.period or config.seed != self.config.seed:
+            raise ConfigError('sim.period', 'period and seed cannot change during a run',
+                              config.period)
+        if truth.n_axes != self.n_axes:
+            raise ValueError('truth has a different axis count')
+        self.config = config
+        self.mass = np.asarray(mass, dtype=float) * config.mass_scale
+        self.truth = truth
+        self._break_pos = truth.limit_at_zero(True)
+        self._break_neg = truth.limit_at_zero(False)
+
     def _encode(self, x):
         res = self.config.encoder_resolution
         return np.round(x / res) * res if res > 0 else x.copy()

@@ -1,0 +1,345 @@
+"""One closed-loop experiment over DDS: plant, controller and trajectory as processes.
+
+This is the README's main job::
+
+    python -m feeddrive_ros.experiment --configuration F --preset paper_circle_high
+
+It starts the three nodes as separate processes (the ``plant`` in lockstep mode,
+owning ``/clock``), listens in this process to the messages that cross DDS
+(``joint_states``, ``reference``, ``contour_error``), and computes the paper's
+four metrics from them with :mod:`feeddrive_ros.core.metrics`. Results go to a
+new folder under ``runs/`` (never an existing one): ``metrics.json`` and a PNG of
+the contour error around the path.
+
+Every process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the run's own
+``ROS_DOMAIN_ID`` so no traffic leaves the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .core.contouring import CONFIGURATIONS
+from .core.metrics import ContourMetrics, contour_error, summarize
+from .core.trajectory import PRESETS, ReferenceBuffer, generate
+
+NODES = ('plant', 'controller', 'trajectory')
+
+
+def node_command(name: str) -> list[str]:
+    """The console script next to this interpreter, else ``python -m`` of the node module."""
+    script = Path(sys.executable).with_name(name)
+    if script.is_file() and os.access(script, os.X_OK):
+        return [str(script)]
+    return [sys.executable, '-m', f'feeddrive_ros.nodes.{name}']
+
+
+def pick_domain_id() -> int:
+    """``ROS_DOMAIN_ID`` from the environment, else one derived from the process id (1-100)."""
+    env = os.environ.get('ROS_DOMAIN_ID', '')
+    return int(env) if env.isdigit() else 1 + os.getpid() % 100
+
+
+@dataclass
+class Recording:
+    """Messages received by the monitor, as arrays."""
+
+    t: list = field(default_factory=list)
+    position: list = field(default_factory=list)
+    velocity: list = field(default_factory=list)
+    effort: list = field(default_factory=list)
+    err_t: list = field(default_factory=list)
+    err: list = field(default_factory=list)
+    reference: ReferenceBuffer | None = None
+    diagnostics: list = field(default_factory=list)
+
+
+@dataclass
+class ExperimentResult:
+    metrics: ContourMetrics
+    samples: int
+    t: np.ndarray
+    position: np.ndarray
+    contour: np.ndarray
+    topic_contour_max_diff: float
+    wall_time: float
+    exit_codes: dict
+    output_dir: Path | None
+
+
+def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float, log):
+    """Spin a listener node until the plant reaches ``end_time`` or exits."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    from .nodes._common import DIAG_QOS, REFERENCE_QOS, STATE_QOS, axis_order, stamp_to_sec
+    from .nodes._msgs import msg_to_reference
+
+    rclpy.init(args=[])
+    node = Node('experiment_monitor')
+    buf = ReferenceBuffer(len(axes))
+    rec.reference = buf
+
+    def on_state(msg):
+        order = axis_order('joint_states', msg.name, axes)
+        rec.t.append(stamp_to_sec(msg.header.stamp))
+        rec.position.append([msg.position[i] for i in order])
+        rec.velocity.append([msg.velocity[i] for i in order])
+        rec.effort.append([msg.effort[i] for i in order])
+
+    def on_err(msg):
+        rec.err_t.append(stamp_to_sec(msg.header.stamp))
+        rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
+
+    node.create_subscription(JointState, 'joint_states', on_state, STATE_QOS)
+    node.create_subscription(Vector3Stamped, 'contour_error', on_err, STATE_QOS)
+    node.create_subscription(JointTrajectory, 'reference',
+                             lambda m: buf.insert(msg_to_reference(m, axes)), REFERENCE_QOS)
+    node.create_subscription(DiagnosticArray, '/diagnostics',
+                             lambda m: rec.diagnostics.extend(
+                                 (s.name, s.level[0], s.message) for s in m.status), DIAG_QOS)
+    deadline = time.monotonic() + timeout
+    last_report = time.monotonic()
+    try:
+        while time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if rec.t and rec.t[-1] >= end_time - 1e-9:
+                break
+            if any(p.poll() is not None for p in procs.values()):
+                for _ in range(20):                 # drain what is still in flight
+                    rclpy.spin_once(node, timeout_sec=0.05)
+                break
+            if time.monotonic() - last_report > 2.0 and rec.t:
+                last_report = time.monotonic()
+                log(f'  t = {rec.t[-1]:7.2f} / {end_time:.2f} s simulated')
+        else:
+            raise TimeoutError(f'no end of run after {timeout:.0f} s (last joint_states t = '
+                               f'{rec.t[-1] if rec.t else None})')
+        for _ in range(10):
+            rclpy.spin_once(node, timeout_sec=0.02)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', seed: int = 1,
+                   start_time: float = 0.5, tail: float = 0.2, domain_id: int | None = None,
+                   params_files: tuple[str, ...] | None = None, extra: dict | None = None,
+                   output_root: Path | None = Path('runs'), timeout: float | None = None,
+                   quiet: bool = False, glitch_window: float = 0.5) -> ExperimentResult:
+    """Run one experiment over DDS and return its metrics.
+
+    Parameters
+    ----------
+    configuration : str
+        Controller configuration A-F.
+    preset : str
+        Trajectory preset (CONTRACT.md).
+    seed : int
+        Plant noise seed (``sim.seed``).
+    start_time : float
+        Simulated time [s] at which the reference starts (the table rests before).
+    extra : dict, optional
+        ``{'plant': [...], 'controller': [...], 'trajectory': [...]}`` extra ``--ros-args``.
+    output_root : Path or None
+        Parent of the run folder; None writes nothing.
+    """
+    from .nodes._common import config_dir, domain_env
+
+    if configuration not in CONFIGURATIONS:
+        raise ValueError(f"configuration must be one of A-F (got {configuration!r})")
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
+    log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
+    spec = PRESETS[preset]
+    ref = generate(spec, start_time)
+    end_time = start_time + spec.duration + tail
+    domain_id = pick_domain_id() if domain_id is None else domain_id
+    env = domain_env(domain_id)
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
+    cfg = config_dir()
+    files = params_files or (str(cfg / 'axis_x.yaml'), str(cfg / 'axis_y.yaml'))
+    pf = [a for f in files for a in ('--params-file', f)]
+    extra = extra or {}
+    x0 = ','.join(repr(float(v)) for v in ref.p[0])
+    args = {
+        'plant': ['-p', 'mode:=lockstep', '-p', f'initial_position:=[{x0}]', '-p',
+                  f'duration:={end_time!r}', '-p', 'exit_when_done:=true', '-p',
+                  f'sim.seed:={seed}', *pf],
+        'controller': ['-p', f'configuration:={configuration}', '-p', 'use_sim_time:=true', *pf],
+        'trajectory': ['-p', f'preset:={preset}', '-p', f'start_time:={start_time!r}', '-p',
+                       'use_sim_time:=true'],
+    }
+    timeout = timeout or 120.0 + 5.0 * end_time
+    log(f'experiment: configuration {configuration}, {preset}, seed {seed}, '
+        f'ROS_DOMAIN_ID={domain_id}; {end_time:.2f} s simulated in lockstep')
+    procs: dict[str, subprocess.Popen] = {}
+    rec = Recording()
+    t_wall = time.monotonic()
+    outs = {name: tempfile.TemporaryFile('w+') for name in NODES}  # a pipe could fill and block
+    try:
+        for name in NODES:
+            procs[name] = subprocess.Popen(
+                node_command(name) + ['--ros-args', *args[name], *extra.get(name, [])],
+                env=env, stdout=outs[name], stderr=subprocess.STDOUT, text=True)
+        _monitor(['x', 'y'], rec, end_time, procs, timeout, log)
+    finally:
+        outputs = {}
+        for name, p in procs.items():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for name, p in procs.items():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            outs[name].seek(0)
+            outputs[name] = outs[name].read()
+            outs[name].close()
+    wall = time.monotonic() - t_wall
+    codes = {n: p.returncode for n, p in procs.items()}
+    failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    if failed or not rec.t:
+        detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in NODES)
+        raise RuntimeError(f'experiment failed: exit codes {codes}, '
+                           f'{len(rec.t)} joint_states received\n{detail}')
+    return _evaluate(rec, ref, configuration, preset, seed, wall, codes, output_root, log,
+                     glitch_window)
+
+
+def _evaluate(rec, ref_expected, configuration, preset, seed, wall, codes, output_root, log,
+              glitch_window) -> ExperimentResult:
+    t = np.asarray(rec.t)
+    q = np.asarray(rec.position)
+    buf = rec.reference
+    if buf is None or buf.empty:
+        raise RuntimeError('no reference message was received over DDS')
+    ref = buf.ref
+    t0, t1 = float(ref.t[0]), float(ref.t[-1])
+    sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    steps = np.round((t - t[0]) / (ref.t[1] - ref.t[0])).astype(int)
+    if np.any(np.diff(steps) != 1):
+        raise RuntimeError(f'joint_states lost over DDS: {int(np.sum(np.diff(steps) - 1))} '
+                           'samples missing')
+    ts, qs = t[sel], q[sel]
+    idx = np.array([buf.sample(x).index for x in ts])
+    e_c = contour_error(qs, ref.p, idx)
+    metrics = summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window)
+    # the controller's own contour_error topic, for the same samples
+    err_t = np.asarray(rec.err_t)
+    err = np.asarray(rec.err) if rec.err else np.zeros((0, 3))
+    common, ia, ib = np.intersect1d(np.round(ts * 1e9), np.round(err_t * 1e9),
+                                    return_indices=True)
+    diff = float(np.max(np.abs(e_c[ia] - err[ib, 2]))) if common.size else float('nan')
+    out_dir = None
+    um = metrics.as_um()
+    log(f'configuration {configuration}, {preset}, seed {seed}: {metrics.samples} samples '
+        f'received over DDS in {wall:.1f} s wall')
+    log(f'  max contour error    {um["max_contour_error_um"]:8.3f} um')
+    log(f'  max quadrant glitch  {um["max_quadrant_glitch_um"]:8.3f} um')
+    log(f'  RMS contour error    {um["rms_um"]:8.3f} um')
+    log(f'  standard deviation   {um["std_um"]:8.3f} um')
+    if output_root is not None:
+        out_dir = _new_dir(Path(output_root), f'{configuration}_{preset}_seed{seed}')
+        (out_dir / 'metrics.json').write_text(json.dumps({
+            'configuration': configuration, 'preset': preset, 'seed': seed,
+            'samples': metrics.samples, 'wall_time_s': wall, **um,
+            'glitches': [{'axis': 'xy'[a], 'time_s': tr, 'glitch_um': g * 1e6}
+                         for a, tr, g in metrics.glitches],
+            'controller_topic_max_difference_um': diff * 1e6}, indent=2) + '\n')
+        _plot(out_dir / 'contour_error.png', ts, qs, ref, e_c, configuration, preset, metrics)
+        log(f'  written: {out_dir}/metrics.json, contour_error.png')
+    return ExperimentResult(metrics, metrics.samples, ts, qs, e_c, diff, wall, codes, out_dir)
+
+
+def _new_dir(root: Path, name: str) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    for i in range(1000):
+        d = root / (f'{stamp}_{name}' + (f'_{i}' if i else ''))
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            continue
+    raise FileExistsError(f'{root}: no free run folder name for {name}')
+
+
+def _plot(path: Path, t, q, ref, e_c, configuration, preset, metrics) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    center = ref.p.mean(axis=0)
+    ang = np.degrees(np.unwrap(np.arctan2(q[:, 1] - center[1], q[:, 0] - center[0])))
+    ax1.plot(ang - ang[0], e_c * 1e6, lw=0.8)
+    for _, tr, g in metrics.glitches:
+        k = int(np.argmin(np.abs(t - tr)))
+        ax1.plot(ang[k] - ang[0], g * 1e6, 'rv', ms=5)
+    ax1.set_xlabel('angle along the path [deg]')
+    ax1.set_ylabel('contour error [um]')
+    ax1.set_title(f'configuration {configuration}, {preset}')
+    ax1.grid(alpha=0.3)
+    r = np.hypot(*(ref.p - center).T).mean()
+    phi = np.arctan2(q[:, 1] - center[1], q[:, 0] - center[0])
+    e_r = np.hypot(*(q - center).T) - r                 # signed radial error [m]
+    peak = max(float(np.max(np.abs(e_r))), 1e-12)
+    ring = 1.0 + 0.25 * e_r / peak                      # +-25 % of the radius = +-peak
+    ax2.plot(np.cos(phi), np.sin(phi), 'k--', lw=0.6, label='reference')
+    ax2.plot(ring * np.cos(phi), ring * np.sin(phi), lw=0.8,
+             label=f'radial error, 25 % radius = {peak * 1e6:.2f} um')
+    ax2.set_aspect('equal')
+    ax2.set_axis_off()
+    ax2.legend(loc='lower center', fontsize=8, bbox_to_anchor=(0.5, -0.12))
+    um = metrics.as_um()
+    fig.suptitle(f'max {um["max_contour_error_um"]:.2f} um, glitch '
+                 f'{um["max_quadrant_glitch_um"]:.2f} um, RMS {um["rms_um"]:.2f} um, '
+                 f'std {um["std_um"]:.2f} um')
+    fig.tight_layout()
+    tmp = path.with_suffix('.tmp.png')
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--configuration', default='F', choices=sorted(CONFIGURATIONS))
+    ap.add_argument('--preset', default='paper_circle_high', choices=sorted(PRESETS))
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--domain-id', type=int, default=None)
+    ap.add_argument('--output', default='runs', help="parent folder of the run folder; '' = none")
+    ap.add_argument('--params-file', action='append', default=None,
+                    help='per-axis parameter file (repeat; default: the shipped config)')
+    a = ap.parse_args(argv)
+    try:
+        run_experiment(a.configuration, a.preset, a.seed, domain_id=a.domain_id,
+                       params_files=tuple(a.params_file) if a.params_file else None,
+                       output_root=Path(a.output) if a.output else None)
+    except (RuntimeError, TimeoutError, ValueError) as exc:
+        print(f'experiment: {exc}', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
+

@@ -1,0 +1,262 @@
+"""What every node shares: QoS, per-axis parameters, message checks, diagnostics.
+
+Nothing here computes physics; it turns ROS parameters and messages into the
+plain values the core takes, and counts what it had to refuse.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..core.axis import AxisParams
+from ..core.errors import ConfigError
+
+PACKAGE = 'feeddrive_ros'
+
+#: joint_states / joint_commands: reliable so that the lockstep loop never loses a step.
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+#: reference: latched, so a controller started later still receives the trajectory.
+REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAG_QOS = QoSProfile(depth=10)
+
+#: The exceptions a bad start-up configuration raises.
+STARTUP_ERRORS = (ConfigError, ParameterException, InvalidParameterTypeException,
+                  InvalidParameterValueException, ValueError)
+
+
+def config_dir() -> Path:
+    """Folder of the shipped ``axis_*.yaml``: the installed share folder, else the source."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = Path(get_package_share_directory(PACKAGE)) / 'config'
+        if share.is_dir():
+            return share
+    except Exception:  # noqa: BLE001 - not installed through ament: fall back
+        pass
+    for base in (Path(__file__).resolve().parents[2], Path(sys.prefix) / 'share' / PACKAGE):
+        if (base / 'config').is_dir():
+            return base / 'config'
+    return Path(__file__).resolve().parents[2] / 'config'
+
+
+def shipped_axis_defaults(name: str) -> dict[str, Any] | None:
+    """The mapping under ``name:`` in the shipped ``config/axis_<name>.yaml``, if any."""
+    path = config_dir() / f'axis_{name}.yaml'
+    if not path.is_file():
+        return None
+    doc = yaml.safe_load(path.read_text())
+    return doc['/**']['ros__parameters'][name]
+
+
+def flatten(mapping: dict[str, Any], prefix: str) -> dict[str, Any]:
+    out = {}
+    for k, v in mapping.items():
+        key = f'{prefix}.{k}'
+        if isinstance(v, dict):
+            out.update(flatten(v, key))
+        else:
+            out[key] = v
+    return out
+
+
+def nest(flat: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """Inverse of :func:`flatten` for the keys under ``prefix.``."""
+    root: dict[str, Any] = {}
+    for key, v in flat.items():
+        if not key.startswith(prefix + '.'):
+            continue
+        parts = key[len(prefix) + 1:].split('.')
+        d = root
+        for p in parts[:-1]:
+            d = d.setdefault(p, {})
+        d[parts[-1]] = v
+    return root
+
+
+def descriptor(text: str, lo: float | None = None, hi: float | None = None, integer: bool = False,
+               dynamic: bool = False, read_only: bool = False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, dynamic_typing=dynamic, read_only=read_only)
+    if lo is not None and hi is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                         to_value=float(hi), step=0.0)]
+    return d
+
+
+class AxisParameters:
+    """Declares ``<axis>.mass`` and ``<axis>.friction.*`` for each axis and validates them.
+
+    Defaults come from the shipped ``config/axis_<axis>.yaml`` (the paper's Table 1),
+    so ``--params-file`` overrides them key by key. The values are dynamically typed
+    (a YAML ``2`` and ``2.0`` are both accepted); the core checks types and ranges.
+    """
+
+    def __init__(self, node: Node, axes: Sequence[str]) -> None:
+        self.node = node
+        self.axes = list(axes)
+        self.names: list[str] = []
+        for axis in self.axes:
+            defaults = shipped_axis_defaults(axis)
+            if defaults is None:
+                raise ConfigError(f'{axis}.mass', 'is not set and no config/axis_'
+                                  f'{axis}.yaml is shipped: pass --params-file axis_{axis}.yaml')
+            for key, value in flatten(defaults, axis).items():
+                node.declare_parameter(key, value, descriptor(
+                    f'per-axis parameter (see config/axis_{axis}.yaml)', dynamic=True))
+                self.names.append(key)
+
+    def current(self) -> dict[str, Any]:
+        return {n: self.node.get_parameter(n).value for n in self.names}
+
+    def build(self, overrides: dict[str, Any] | None = None) -> list[AxisParams]:
+        """Validate current values (with ``overrides`` applied) into AxisParams."""
+        flat = self.current()
+        if overrides:
+            flat.update(overrides)
+        out = []
+        for axis in self.axes:
+            m = nest(flat, axis)
+            if 'friction' in m and isinstance(m['friction'], dict):
+                g = m['friction'].get('gaussian', {})
+                for side in ('positive', 'negative'):
+                    for k in ('height', 'center', 'width'):
+                        if k in g.get(side, {}) and g[side][k] is not None:
+                            g[side][k] = list(g[side][k])
+            out.append(AxisParams.from_mapping(axis, m))
+        return out
+
+
+class DropCounter:
+    """Counts refused messages by reason; logs the first of each kind."""
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.counts: Counter[str] = Counter()
+
+    def drop(self, reason: str, detail: str) -> None:
+        if self.counts[reason] == 0:
+            self.node.get_logger().warning(f'dropped message ({reason}): {detail}; '
+                                           'further drops of this kind are only counted')
+        self.counts[reason] += 1
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+
+def check_values(topic: str, field: str, values: Sequence[float], n: int) -> list[float]:
+    """Return ``values`` as floats, or raise ValueError naming topic and field."""
+    if len(values) != n:
+        raise ValueError(f'{topic}.{field} has {len(values)} entries, expected {n}')
+    out = [float(v) for v in values]
+    for i, v in enumerate(out):
+        if not math.isfinite(v):
+            raise ValueError(f'{topic}.{field}[{i}] is {v}')
+    return out
+
+
+def axis_order(topic: str, names: Sequence[str], axes: Sequence[str]) -> list[int]:
+    """Indices of ``axes`` in a message's ``names``; ValueError naming the topic if absent."""
+    names = list(names)
+    if sorted(names) != sorted(axes) or len(set(names)) != len(names):
+        raise ValueError(f'{topic}.name is {names}, expected the axes {list(axes)}')
+    return [names.index(a) for a in axes]
+
+
+def stamp_to_sec(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def sec_to_stamp(t: float, msg_type):
+    """A builtin_interfaces Time for ``t`` seconds, exact for integer nanoseconds."""
+    ns = int(round(t * 1e9))
+    return msg_type(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def status(node: Node, name: str, level: int, message: str,
+           values: Iterable[tuple[str, Any]]) -> DiagnosticArray:
+    arr = DiagnosticArray()
+    arr.header.stamp = node.get_clock().now().to_msg()
+    arr.status = [DiagnosticStatus(level=bytes([level]), name=f'{node.get_name()}: {name}',
+                                   message=message, hardware_id=PACKAGE,
+                                   values=[KeyValue(key=k, value=str(v)) for k, v in values])]
+    return arr
+
+
+#: DiagnosticStatus levels as integers (the message field takes one byte).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+def validating(check: Callable[[dict[str, Any]], None]):
+    """Wrap ``check(changes)`` into an on-set-parameters callback.
+
+    ``check`` raises ConfigError/ValueError to refuse; the reason names the
+    parameter and value and the old values stay.
+    """
+    def callback(params) -> SetParametersResult:
+        changes = {p.name: p.value for p in params}
+        try:
+            check(changes)
+        except (ConfigError, ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+    return callback
+
+
+def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
+    """The ``main()`` body of every node (demo_nodes_py pattern).
+
+    Returns the process exit code: 0 after a clean shutdown, 2 when the start-up
+    configuration is invalid (the message names the parameter and value).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except STARTUP_ERRORS as exc:
+        print(f'[{name}] invalid configuration: {exc}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    code = 0
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not getattr(node, 'should_exit', False):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        code = getattr(node, 'exit_code', 0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def domain_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment that keeps DDS discovery on this machine, in ``domain_id``."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    return env

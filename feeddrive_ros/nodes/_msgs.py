@@ -1,0 +1,76 @@
+"""Conversions between the contract's messages and the core's arrays."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from ..core.trajectory import Reference
+from ._common import axis_order, sec_to_stamp, stamp_to_sec
+
+
+def reference_to_msg(ref: Reference, axes: Sequence[str], frame_id: str = '') -> JointTrajectory:
+    """One JointTrajectory holding every point of ``ref`` (sent ahead).
+
+    ``header.stamp`` is the first point's time; each point's ``time_from_start``
+    is its offset from it, in integer nanoseconds so that times survive exactly.
+    """
+    msg = JointTrajectory()
+    msg.header.stamp = sec_to_stamp(float(ref.t[0]), Time)
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(axes)
+    t0_ns = int(round(float(ref.t[0]) * 1e9))
+    pts = []
+    for k in range(len(ref)):
+        dt_ns = int(round(float(ref.t[k]) * 1e9)) - t0_ns
+        pts.append(JointTrajectoryPoint(
+            positions=ref.p[k].tolist(), velocities=ref.v[k].tolist(),
+            accelerations=ref.a[k].tolist(),
+            time_from_start=Duration(sec=dt_ns // 1_000_000_000, nanosec=dt_ns % 1_000_000_000)))
+    msg.points = pts
+    return msg
+
+
+def msg_to_reference(msg: JointTrajectory, axes: Sequence[str], topic: str = 'reference'
+                     ) -> Reference:
+    """Validate a JointTrajectory and convert it; ValueError names topic and field."""
+    order = axis_order(f'{topic}.joint', msg.joint_names, axes)
+    n = len(msg.points)
+    if n == 0:
+        raise ValueError(f'{topic}.points is empty')
+    t0 = stamp_to_sec(msg.header.stamp)
+    t = np.empty(n)
+    p, v, a = (np.empty((n, len(axes))) for _ in range(3))
+    for k, pt in enumerate(msg.points):
+        t[k] = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+        for name, arr, dst in (('positions', pt.positions, p), ('velocities', pt.velocities, v),
+                               ('accelerations', pt.accelerations, a)):
+            vals = np.asarray(arr, dtype=float)
+            if vals.shape != (len(order),):
+                raise ValueError(f'{topic}.points[{k}].{name} has {vals.size} entries, '
+                                 f'expected {len(order)}')
+            if not np.all(np.isfinite(vals)):
+                raise ValueError(f'{topic}.points[{k}].{name} is {vals.tolist()}')
+            dst[k] = vals[order]
+    if n > 1 and np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        raise ValueError(f'{topic}.points[{k}].time_from_start is not increasing')
+    return Reference(t, p, v, a)
+
+
+def joint_state(stamp_sec: float, axes: Sequence[str], position=None, velocity=None,
+                effort=None) -> JointState:
+    msg = JointState()
+    msg.header.stamp = sec_to_stamp(stamp_sec, Time)
+    msg.name = list(axes)
+    if position is not None:
+        msg.position = [float(x) for x in position]
+    if velocity is not None:
+        msg.velocity = [float(x) for x in velocity]
+    if effort is not None:
+        msg.effort = [float(x) for x in effort]
+    return msg

@@ -1,0 +1,258 @@
+"""``controller`` node: the contouring controller of eq. (10) with observer and feed-forward.
+
+Wiring: ``joint_states`` (feedback) + ``reference`` -> core
+:class:`~feeddrive_ros.core.contouring.ContouringController` -> ``joint_commands``
+(effort = force [N]) and ``contour_error`` (e_t, e_n, e_c [m]).
+
+One control step runs per accepted ``joint_states`` message, with the message's
+stamp as the control time, so the node follows the plant's clock in lockstep
+simulation and in wall-clock operation alike. A message with NaN/Inf, the wrong
+axis names or a non-increasing stamp is dropped and counted; a repeated stamp
+re-sends the command already computed for it (the control law runs once per
+sample). Feedback older than ``feedback_timeout_periods`` periods (node clock:
+sim time under ``use_sim_time``, so a lockstep plant that waits is not stale) puts the node in a safe state: zero force commands and diagnostics ERROR until
+fresh feedback arrives. Before a reference has been received no command is sent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ..core.contouring import CONFIGURATIONS, ContouringController, ControllerConfig
+from ..core.errors import ConfigError
+from ..core.friction import FrictionMap
+from ..core.metrics import contour_error
+from ..core.trajectory import ReferenceBuffer
+from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
+                      DropCounter, axis_order, check_values, descriptor, run_node, sec_to_stamp,
+                      status, validating)
+from ._msgs import joint_state, msg_to_reference
+
+COMPENSATIONS = ('none', 'conventional', 'gaussian')
+
+
+class ControllerNode(Node):
+    """Thin ROS wrapper around :class:`ContouringController`."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('controller', **kwargs)
+        d = descriptor
+        self.declare_parameter('axes', ['x', 'y'], d('axis names, in joint_states.name',
+                                                     read_only=True))
+        self.axes = list(self.get_parameter('axes').value)
+        self.declare_parameter('configuration', '', d(
+            "paper configuration A-F (Sec. 4.2); '' = use friction_compensation and "
+            'disturbance_observer'))
+        self.declare_parameter('friction_compensation', 'gaussian',
+                               d('feed-forward model F_f: none | conventional | gaussian'))
+        self.declare_parameter('disturbance_observer', True, d('use the observer of eq. (11)'))
+        self.declare_parameter('law', 'contouring', d('contouring (eq. 10) | pd (eq. 4 per axis)'))
+        self.declare_parameter('k_v', [40.0, 60.0], d('velocity gains (tangential, normal) [1/s]'))
+        self.declare_parameter('k_p', [1600.0, 3600.0],
+                               d('position gains (tangential, normal) [1/s^2]'))
+        self.declare_parameter('observer.k_ev', 40.0, d('observer velocity gain [1/s]', 1e-3, 1e5))
+        self.declare_parameter('observer.k_ed', 20.0,
+                               d('observer disturbance gain [1/s^2]', 1e-6, 1e8))
+        self.declare_parameter('observer.velocity', 'reference',
+                               d('velocity fed to the observer: reference (paper) | measured'))
+        self.declare_parameter('friction_velocity', 'reference',
+                               d('velocity at which F_f is evaluated: reference | measured'))
+        self.declare_parameter('period', 0.005, d('control period T [s]', 1e-5, 1.0))
+        self.declare_parameter('max_force', 200.0, d('force command limit per axis [N]', 1e-3, 1e6))
+        self.declare_parameter('feedback_timeout_periods', 3, d(
+            'feedback older than this many periods (node clock) -> safe state', 1, 100000,
+            integer=True))
+        self.declare_parameter('v_min', 1e-6, d('path-frame freeze speed [m/s]', 0.0, 1.0))
+        self.declare_parameter('contour_window', 50, d(
+            'reference samples searched either side for the contour error', 1, 100000,
+            integer=True))
+        self.declare_parameter('diagnostics_period', 1.0, d('diagnostics period [s]', 0.01, 60.0))
+        self.axis_params = AxisParameters(self, self.axes)
+
+        self.ctrl = self._build({})          # raises ConfigError on a bad start-up value
+        self.add_on_set_parameters_callback(validating(self._build))
+        self.add_post_set_parameters_callback(self._apply)
+
+        self.buffer = ReferenceBuffer(len(self.axes))
+        self.drops = DropCounter(self)
+        self.last_stamp_ns: int | None = None
+        self.last_command: JointState | None = None
+        self.last_rx: float | None = None        # node-clock time of the last accepted feedback
+        self.safe = False
+        self.safe_entries = 0
+        self.steps = 0
+        self.saturations = 0
+
+        self.pub_cmd = self.create_publisher(JointState, 'joint_commands', STATE_QOS)
+        self.pub_err = self.create_publisher(Vector3Stamped, 'contour_error', STATE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
+        self.create_subscription(JointTrajectory, 'reference', self._on_reference, REFERENCE_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watchdog = self.create_timer(self._p('period'), self._watchdog, clock=steady)
+        self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=steady)
+        self.get_logger().info(f'controller ready: {self._describe(self.ctrl.config)}')
+
+    # --- parameters -> core ---------------------------------------------------------
+    def _p(self, name: str, changes: dict | None = None):
+        if changes and name in changes:
+            return changes[name]
+        return self.get_parameter(name).value
+
+    def _build(self, changes: dict) -> ContouringController:
+        """A controller from the current parameters with ``changes``; ConfigError if invalid."""
+        conf = self._p('configuration', changes)
+        if conf and conf not in CONFIGURATIONS:
+            raise ConfigError('configuration', 'must be one of A-F or empty', conf)
+        if conf and ({'friction_compensation', 'disturbance_observer'} & set(changes)) and \
+                'configuration' not in changes:
+            raise ConfigError('friction_compensation', f"is set by configuration '{conf}'; set "
+                              "configuration to '' to choose it explicitly",
+                              changes.get('friction_compensation',
+                                          changes.get('disturbance_observer')))
+        fc, dob = CONFIGURATIONS[conf] if conf else (self._p('friction_compensation', changes),
+                                                      self._p('disturbance_observer', changes))
+        if fc not in COMPENSATIONS:
+            raise ConfigError('friction_compensation', 'must be none, conventional or gaussian', fc)
+        axes = self.axis_params.build({k: v for k, v in changes.items() if k.split('.')[0]
+                                       in self.axes})
+        max_force = float(self._p('max_force', changes))
+        cfg = ControllerConfig(
+            mass=tuple(a.mass for a in axes), k_v=tuple(self._p('k_v', changes)),
+            k_p=tuple(self._p('k_p', changes)), law=self._p('law', changes),
+            friction_compensation=fc, disturbance_observer=bool(dob),
+            k_ev=float(self._p('observer.k_ev', changes)),
+            k_ed=float(self._p('observer.k_ed', changes)),
+            observer_velocity=self._p('observer.velocity', changes),
+            friction_velocity=self._p('friction_velocity', changes),
+            period=float(self._p('period', changes)), max_force=(max_force,) * len(axes),
+            v_min=float(self._p('v_min', changes)))
+        fmap = None if fc == 'none' else FrictionMap(
+            [fc] * len(axes), [a.friction.conventional for a in axes],
+            [a.friction.gaussian for a in axes])
+        return ContouringController(cfg, fmap)
+
+    def _apply(self, params) -> None:
+        new = self._build({})
+        old = self.ctrl
+        if old.observer is not None and new.observer is not None:
+            new.observer.state[...] = old.observer.state     # keep the disturbance estimate
+        new.theta = old.theta
+        self.ctrl = new
+        if any(p.name == 'period' for p in params):
+            self.watchdog.timer_period_ns = int(self._p('period') * 1e9)
+        self.get_logger().info(f'parameters changed: {self._describe(new.config)}')
+
+    @staticmethod
+    def _describe(cfg: ControllerConfig) -> str:
+        return (f'law={cfg.law} friction_compensation={cfg.friction_compensation} '
+                f'disturbance_observer={cfg.disturbance_observer} k_v={list(cfg.k_v)} '
+                f'k_p={list(cfg.k_p)} observer.velocity={cfg.observer_velocity}')
+
+    # --- messages -------------------------------------------------------------------
+    def _on_reference(self, msg: JointTrajectory) -> None:
+        try:
+            self.buffer.insert(msg_to_reference(msg, self.axes))
+        except ValueError as exc:
+            self.drops.drop('bad_reference', str(exc))
+
+    def _on_state(self, msg: JointState) -> None:
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        try:
+            order = axis_order('joint_states', msg.name, self.axes)
+            pos = check_values('joint_states', 'position', msg.position, len(msg.name))
+            vel = check_values('joint_states', 'velocity', msg.velocity, len(msg.name))
+        except ValueError as exc:
+            self.drops.drop('invalid_joint_states', str(exc))
+            return
+        if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
+            if stamp_ns == self.last_stamp_ns and self.last_command is not None:
+                self.pub_cmd.publish(self.last_command)      # re-sent sample: same answer
+            self.drops.drop('non_increasing_time',
+                            f'joint_states.header.stamp {stamp_ns} ns <= last '
+                            f'{self.last_stamp_ns} ns')
+            return
+        self.last_rx = self._now()
+        if self.safe:
+            self.safe = False
+            self.get_logger().info('fresh feedback: leaving the safe state')
+        if self.buffer.empty:
+            return                                            # waiting for a reference
+        self.last_stamp_ns = stamp_ns
+        t = stamp_ns * 1e-9
+        q = np.array([pos[i] for i in order])
+        q_d = np.array([vel[i] for i in order])
+        s = self.buffer.sample(t)
+        out = self.ctrl.step(s.p, s.v, s.a, s.j, q, q_d)
+        self.steps += 1
+        self.saturations += int(out.saturated.any())
+        cmd = joint_state(0.0, self.axes, effort=out.force)
+        cmd.header.stamp = msg.header.stamp
+        self.last_command = cmd
+        self.pub_cmd.publish(cmd)
+        err = Vector3Stamped()
+        err.header.stamp = msg.header.stamp
+        err.vector.x, err.vector.y = float(out.e_l[0]), float(out.e_l[1])
+        err.vector.z = float(contour_error(q[None], self.buffer.ref.p, np.array([s.index]),
+                                           window=self._p('contour_window'))[0])
+        self.pub_err.publish(err)
+
+    # --- safety and health ----------------------------------------------------------
+    def _now(self) -> float:
+        """Node-clock time [s]: sim time under use_sim_time (a lockstep plant that waits is
+        not stale), system time otherwise."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _watchdog(self) -> None:
+        if self.last_rx is None:
+            return
+        timeout = self._p('feedback_timeout_periods') * self._p('period')
+        age = self._now() - self.last_rx
+        if age > timeout and not self.safe:
+            self.safe = True
+            self.safe_entries += 1
+            self.get_logger().error(f'feedback on joint_states is {age * 1e3:.1f} ms old '
+                                    f'(limit {timeout * 1e3:.1f} ms): safe state, zero force')
+        if self.safe:
+            zero = joint_state(0.0, self.axes, effort=[0.0] * len(self.axes))
+            stamp = self.last_stamp_ns or 0
+            zero.header.stamp = sec_to_stamp(stamp * 1e-9, Time)
+            self.pub_cmd.publish(zero)
+
+    def _diagnostics(self) -> None:
+        if self.safe:
+            level, text = ERROR, 'feedback stale: safe state (zero force)'
+        elif self.last_rx is None:
+            level, text = WARN, 'waiting for joint_states'
+        elif self.buffer.empty:
+            level, text = WARN, 'waiting for a reference'
+        elif self.drops.total:
+            level, text = WARN, f'{self.drops.total} messages dropped'
+        else:
+            level, text = OK, 'running'
+        cfg = self.ctrl.config
+        values = [('friction_compensation', cfg.friction_compensation),
+                  ('disturbance_observer', cfg.disturbance_observer),
+                  ('configuration', self._p('configuration')), ('steps', self.steps),
+                  ('saturated_steps', self.saturations), ('safe_state_entries', self.safe_entries),
+                  ('dropped_total', self.drops.total)]
+        values += [(f'dropped_{k}', v) for k, v in sorted(self.drops.counts.items())]
+        if self.ctrl.observer is not None:
+            values += [(f'd_hat_{a}', f'{v:.6g}') for a, v in zip(self.axes,
+                                                                   self.ctrl.observer.d_hat)]
+        self.pub_diag.publish(status(self, 'contouring', level, text, values))
+
+
+def main(args=None) -> int:
+    return run_node(ControllerNode, 'controller', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

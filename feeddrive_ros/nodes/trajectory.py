@@ -1,0 +1,167 @@
+"""``trajectory`` node: publishes the reference (circle, sine, sweep) on ``reference``.
+
+``preset`` picks one of the contract's presets (``paper_circle_low`` eq. 12,
+``paper_circle_high`` eq. 13, ``paper_sine`` eq. 6, ``paper_sweep`` Sec. 3.3); any
+other shape parameter that is set overrides the preset's value (an unset double
+is NaN, an unset list is empty, an unset string is '', an unset integer is 0).
+
+Timing: the trajectory starts at ``start_time`` [s] on the node's clock (sim time
+with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
+``publish_mode``:
+
+``batch`` (default)
+    the whole trajectory in one latched message (``TRANSIENT_LOCAL``), so a
+    controller started later still gets it; re-published when a parameter changes.
+``stream``
+    every ``stream_period`` seconds a message with the points of the next
+    ``lookahead`` seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from trajectory_msgs.msg import JointTrajectory
+
+from ..core.errors import ConfigError
+from ..core.trajectory import PRESETS, Reference, TrajectorySpec, generate, spec_with
+from ._common import DIAG_QOS, OK, REFERENCE_QOS, descriptor, run_node, status, validating
+from ._msgs import reference_to_msg
+
+#: override parameters: name -> (unset value, help)
+OVERRIDES = {
+    'shape': ('', 'circle | sine | sweep'),
+    'radius': (math.nan, 'circle radius [m]'),
+    'omega': (math.nan, 'angular frequency [rad/s]'),
+    'center': ([], 'circle centre (x, y) [m]'),
+    'amplitude': (math.nan, 'sine amplitude [m]'),
+    'offset': ([], 'sine / sweep offset per axis [m]'),
+    'axes_mask': ([], 'axes moved by sine and sweep (bool per axis)'),
+    'cycles': (math.nan, 'circle / sine length in periods 2 pi / omega'),
+    'repeat': (0, 'sine repetitions'),
+    'speeds': ([], 'sweep plateau speeds [m/s]'),
+    'plateau_time': (math.nan, 'sweep time per plateau [s]'),
+    'blend_time': (math.nan, 'sweep velocity-blend time [s]'),
+    'sample_period': (math.nan, 'point spacing [s]'),
+}
+
+
+def _is_unset(value) -> bool:
+    if isinstance(value, float):
+        return math.isnan(value)
+    if isinstance(value, (list, tuple)):
+        return len(value) == 0
+    return value in ('', 0)
+
+
+class TrajectoryNode(Node):
+    """Thin ROS wrapper around :func:`feeddrive_ros.core.trajectory.generate`."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('trajectory', **kwargs)
+        d = descriptor
+        self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
+        self.axes = list(self.get_parameter('axes').value)
+        self.declare_parameter('preset', 'paper_circle_high',
+                               d(f'one of {", ".join(PRESETS)}'))
+        for name, (unset, text) in OVERRIDES.items():
+            if isinstance(unset, list):     # lists: dynamically typed, so [0, 1] and [0.0, 1.0] work
+                self.declare_parameter(name, [], d(text + '; empty = preset', dynamic=True))
+            else:
+                self.declare_parameter(name, unset, d(text + '; unset = preset'))
+        self.declare_parameter('start_time', -1.0, d('start time on the node clock [s]; < 0 = '
+                                                     'now + start_delay'))
+        self.declare_parameter('start_delay', 1.0, d('delay before the start [s]', 0.0, 3600.0))
+        self.declare_parameter('publish_mode', 'batch', d('batch | stream'))
+        self.declare_parameter('lookahead', 0.5, d('stream: seconds of points per message',
+                                                   1e-3, 3600.0))
+        self.declare_parameter('stream_period', 0.05, d('stream: publish period [s]', 1e-3, 60.0))
+        self.declare_parameter('frame_id', '', d('header.frame_id of the reference'))
+
+        self.ref, self.spec = self._build({})
+        self.add_on_set_parameters_callback(validating(self._build))
+        self.add_post_set_parameters_callback(self._apply)
+        self.pub = self.create_publisher(JointTrajectory, 'reference', REFERENCE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
+        self.published = 0
+        self.stream_timer = None
+        self._start()
+        self.create_timer(1.0, self._diagnostics)
+
+    def _p(self, name: str, changes: dict | None = None):
+        if changes and name in changes:
+            return changes[name]
+        return self.get_parameter(name).value
+
+    def _build(self, changes: dict) -> tuple[Reference, TrajectorySpec]:
+        preset = self._p('preset', changes)
+        if preset not in PRESETS:
+            raise ConfigError('preset', f'must be one of {", ".join(PRESETS)}', preset)
+        overrides = {}
+        for name in OVERRIDES:
+            value = self._p(name, changes)
+            if not _is_unset(value):
+                overrides[name] = list(value) if isinstance(value, (list, tuple)) else value
+        spec = spec_with(PRESETS[preset], **overrides)
+        if self._p('publish_mode', changes) not in ('batch', 'stream'):
+            raise ConfigError('publish_mode', 'must be batch or stream',
+                              self._p('publish_mode', changes))
+        spec.validate()
+        return generate(spec), spec
+
+    def _apply(self, params) -> None:
+        if all(p.name in ('lookahead', 'stream_period', 'frame_id') for p in params):
+            return
+        self.ref, self.spec = self._build({})
+        self._start()
+
+    def _start(self) -> None:
+        t0 = self._p('start_time')
+        if t0 < 0:
+            t0 = self.get_clock().now().nanoseconds * 1e-9 + self._p('start_delay')
+        # align to whole nanoseconds so that stamps and sample times match exactly
+        self.ref = self.ref.shifted(round(t0 * 1e9) * 1e-9)
+        if self.stream_timer is not None:
+            self.destroy_timer(self.stream_timer)
+            self.stream_timer = None
+        if self._p('publish_mode') == 'batch':
+            self._publish(self.ref)
+        else:
+            self.streamed_until = -math.inf
+            self.stream_timer = self.create_timer(self._p('stream_period'), self._stream)
+        self.get_logger().info(
+            f'reference: {self.spec.shape}, {len(self.ref)} points, '
+            f'{self.spec.duration:.3f} s from t = {self.ref.t[0]:.3f} s '
+            f'({self._p("publish_mode")})')
+
+    def _publish(self, ref: Reference) -> None:
+        self.pub.publish(reference_to_msg(ref, self.axes, self._p('frame_id')))
+        self.published += 1
+
+    def _stream(self) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        horizon = now + self._p('lookahead')
+        sel = (self.ref.t > self.streamed_until) & (self.ref.t <= horizon)
+        if not sel.any():
+            return
+        idx = np.flatnonzero(sel)
+        chunk = Reference(self.ref.t[idx], self.ref.p[idx], self.ref.v[idx], self.ref.a[idx])
+        self.streamed_until = float(chunk.t[-1])
+        self._publish(chunk)
+
+    def _diagnostics(self) -> None:
+        self.pub_diag.publish(status(self, 'reference', OK, 'publishing', [
+            ('preset', self._p('preset')), ('shape', self.spec.shape),
+            ('points', len(self.ref)), ('start_time', f'{self.ref.t[0]:.6f}'),
+            ('duration', f'{self.spec.duration:.6f}'), ('messages', self.published)]))
+
+
+def main(args=None) -> int:
+    return run_node(TrajectoryNode, 'trajectory', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

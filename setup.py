@@ -1,0 +1,32 @@
+"""ament_python set-up of feeddrive_ros (also installable with pip into a virtualenv)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'feeddrive_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='feeddrive_ros developers',
+    maintainer_email='dev@feeddrive.local',
+    description='Contouring control of biaxial feed drives with Gaussian friction compensation',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            f'trajectory = {PACKAGE}.nodes.trajectory:main',
+            f'controller = {PACKAGE}.nodes.controller:main',
+            f'plant = {PACKAGE}.nodes.plant:main',
+        ],
+    },
+)
