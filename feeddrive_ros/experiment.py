@@ -33,7 +33,7 @@ import numpy as np
 
 from .core.contouring import CONFIGURATIONS
 from .core.metrics import ContourMetrics, contour_error, summarize
-from .core.trajectory import PRESETS, ReferenceBuffer, generate
+from .core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
 
 NODES = ('plant', 'controller', 'trajectory')
 
@@ -77,6 +77,7 @@ class ExperimentResult:
     wall_time: float
     exit_codes: dict
     output_dir: Path | None
+    joint_states: dict = field(default_factory=dict)   # every sample: t, position, velocity, effort
 
 
 def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float, log):
@@ -142,7 +143,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                    start_time: float = 0.5, tail: float = 0.2, domain_id: int | None = None,
                    params_files: tuple[str, ...] | None = None, extra: dict | None = None,
                    output_root: Path | None = Path('runs'), timeout: float | None = None,
-                   quiet: bool = False, glitch_window: float = 0.5) -> ExperimentResult:
+                   quiet: bool = False, glitch_window: float = 0.5,
+                   cycles: float | None = None) -> ExperimentResult:
     """Run one experiment over DDS and return its metrics.
 
     Parameters
@@ -159,6 +161,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         ``{'plant': [...], 'controller': [...], 'trajectory': [...]}`` extra ``--ros-args``.
     output_root : Path or None
         Parent of the run folder; None writes nothing.
+    cycles : float, optional
+        Override the preset's length (in periods 2 pi / omega; the paper's runs are 2).
     """
     from .nodes._common import config_dir, domain_env
 
@@ -167,7 +171,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
     log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
-    spec = PRESETS[preset]
+    spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
     ref = generate(spec, start_time)
     end_time = start_time + spec.duration + tail
     domain_id = pick_domain_id() if domain_id is None else domain_id
@@ -184,7 +188,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                   f'sim.seed:={seed}', *pf],
         'controller': ['-p', f'configuration:={configuration}', '-p', 'use_sim_time:=true', *pf],
         'trajectory': ['-p', f'preset:={preset}', '-p', f'start_time:={start_time!r}', '-p',
-                       'use_sim_time:=true'],
+                       'use_sim_time:=true'] + (['-p', f'cycles:={float(cycles)!r}']
+                                                if cycles is not None else []),
     }
     timeout = timeout or 120.0 + 5.0 * end_time
     log(f'experiment: configuration {configuration}, {preset}, seed {seed}, '
@@ -226,8 +231,12 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
 
 def _evaluate(rec, ref_expected, configuration, preset, seed, wall, codes, output_root, log,
               glitch_window) -> ExperimentResult:
-    t = np.asarray(rec.t)
-    q = np.asarray(rec.position)
+    # a lockstep plant re-sends a sample nobody answered yet: keep the first of each stamp
+    t_all = np.asarray(rec.t)
+    _, first = np.unique(np.round(t_all * 1e9).astype(np.int64), return_index=True)
+    first = np.sort(first)
+    t = t_all[first]
+    q = np.asarray(rec.position)[first]
     buf = rec.reference
     if buf is None or buf.empty:
         raise RuntimeError('no reference message was received over DDS')
@@ -266,7 +275,10 @@ def _evaluate(rec, ref_expected, configuration, preset, seed, wall, codes, outpu
             'controller_topic_max_difference_um': diff * 1e6}, indent=2) + '\n')
         _plot(out_dir / 'contour_error.png', ts, qs, ref, e_c, configuration, preset, metrics)
         log(f'  written: {out_dir}/metrics.json, contour_error.png')
-    return ExperimentResult(metrics, metrics.samples, ts, qs, e_c, diff, wall, codes, out_dir)
+    raw = {'t': t, 'position': q, 'velocity': np.asarray(rec.velocity)[first],
+           'effort': np.asarray(rec.effort)[first]}
+    return ExperimentResult(metrics, metrics.samples, ts, qs, e_c, diff, wall, codes, out_dir,
+                            raw)
 
 
 def _new_dir(root: Path, name: str) -> Path:
@@ -325,6 +337,8 @@ def main(argv=None) -> int:
     ap.add_argument('--configuration', default='F', choices=sorted(CONFIGURATIONS))
     ap.add_argument('--preset', default='paper_circle_high', choices=sorted(PRESETS))
     ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--cycles', type=float, default=None,
+                    help="length in turns of the path (the paper's runs: 2)")
     ap.add_argument('--domain-id', type=int, default=None)
     ap.add_argument('--output', default='runs', help="parent folder of the run folder; '' = none")
     ap.add_argument('--params-file', action='append', default=None,
@@ -333,7 +347,7 @@ def main(argv=None) -> int:
     try:
         run_experiment(a.configuration, a.preset, a.seed, domain_id=a.domain_id,
                        params_files=tuple(a.params_file) if a.params_file else None,
-                       output_root=Path(a.output) if a.output else None)
+                       output_root=Path(a.output) if a.output else None, cycles=a.cycles)
     except (RuntimeError, TimeoutError, ValueError) as exc:
         print(f'experiment: {exc}', file=sys.stderr)
         return 1

@@ -207,6 +207,29 @@ def status(node: Node, name: str, level: int, message: str,
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
 
+class FeeddriveNode(Node):
+    """A Node whose refused parameter updates always name the parameter and value.
+
+    rclpy's own type and range checks answer e.g. "Wrong parameter type, expected
+    'Type.DOUBLE' got 'Type.STRING'" without saying which parameter; this class
+    prefixes such reasons with the parameter and the refused value.
+    """
+
+    @staticmethod
+    def _named(params, result) -> SetParametersResult:
+        if result.successful or any(p.name in result.reason for p in params):
+            return result
+        what = ', '.join(f"'{p.name}' = {p.value!r}" for p in params)
+        return SetParametersResult(successful=False, reason=f'{what} refused: {result.reason}')
+
+    def set_parameters(self, parameter_list):
+        results = super().set_parameters(parameter_list)
+        return [self._named([p], r) for p, r in zip(parameter_list, results)]
+
+    def set_parameters_atomically(self, parameter_list):
+        return self._named(parameter_list, super().set_parameters_atomically(parameter_list))
+
+
 def validating(check: Callable[[dict[str, Any]], None]):
     """Wrap ``check(changes)`` into an on-set-parameters callback.
 

@@ -10,7 +10,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..core.trajectory import Reference
-from ._common import axis_order, sec_to_stamp, stamp_to_sec
+from ._common import axis_order, sec_to_stamp
 
 
 def reference_to_msg(ref: Reference, axes: Sequence[str], frame_id: str = '') -> JointTrajectory:
@@ -42,11 +42,11 @@ def msg_to_reference(msg: JointTrajectory, axes: Sequence[str], topic: str = 're
     n = len(msg.points)
     if n == 0:
         raise ValueError(f'{topic}.points is empty')
-    t0 = stamp_to_sec(msg.header.stamp)
+    t0_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
     t = np.empty(n)
     p, v, a = (np.empty((n, len(axes))) for _ in range(3))
     for k, pt in enumerate(msg.points):
-        t[k] = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+        t[k] = (t0_ns + pt.time_from_start.sec * 1_000_000_000 + pt.time_from_start.nanosec) * 1e-9
         for name, arr, dst in (('positions', pt.positions, p), ('velocities', pt.velocities, v),
                                ('accelerations', pt.accelerations, a)):
             vals = np.asarray(arr, dtype=float)

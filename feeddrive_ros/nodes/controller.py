@@ -21,7 +21,6 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -30,7 +29,7 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.metrics import contour_error
 from ..core.trajectory import ReferenceBuffer
-from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
+from ._common import (FeeddriveNode, DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
                       DropCounter, axis_order, check_values, descriptor, run_node, sec_to_stamp,
                       status, validating)
 from ._msgs import joint_state, msg_to_reference
@@ -38,7 +37,7 @@ from ._msgs import joint_state, msg_to_reference
 COMPENSATIONS = ('none', 'conventional', 'gaussian')
 
 
-class ControllerNode(Node):
+class ControllerNode(FeeddriveNode):
     """Thin ROS wrapper around :class:`ContouringController`."""
 
     def __init__(self, **kwargs) -> None:

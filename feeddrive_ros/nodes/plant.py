@@ -26,14 +26,13 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
-from ._common import (DIAG_QOS, ERROR, OK, STATE_QOS, WARN, AxisParameters, DropCounter,
+from ._common import (FeeddriveNode, DIAG_QOS, ERROR, OK, STATE_QOS, WARN, AxisParameters, DropCounter,
                       axis_order, check_values, descriptor, run_node, sec_to_stamp, status,
                       validating)
 from ._msgs import joint_state
@@ -56,7 +55,7 @@ SIM_HELP = {
 }
 
 
-class PlantNode(Node):
+class PlantNode(FeeddriveNode):
     """Thin ROS wrapper around :class:`~feeddrive_ros.core.plant.SimulatedPlant`."""
 
     def __init__(self, **kwargs) -> None:

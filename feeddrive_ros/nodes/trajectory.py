@@ -23,12 +23,11 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
 from ..core.trajectory import PRESETS, Reference, TrajectorySpec, generate, spec_with
-from ._common import DIAG_QOS, OK, REFERENCE_QOS, descriptor, run_node, status, validating
+from ._common import FeeddriveNode, DIAG_QOS, OK, REFERENCE_QOS, descriptor, run_node, status, validating
 from ._msgs import reference_to_msg
 
 #: override parameters: name -> (unset value, help)
@@ -57,7 +56,7 @@ def _is_unset(value) -> bool:
     return value in ('', 0)
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(FeeddriveNode):
     """Thin ROS wrapper around :func:`feeddrive_ros.core.trajectory.generate`."""
 
     def __init__(self, **kwargs) -> None:

@@ -1,0 +1,224 @@
+"""The controller node over real DDS (in-process): parameters, bad messages, stale feedback."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from helpers import diag_values, spin_for, spin_until
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from feeddrive_ros.core.trajectory import PRESETS, generate
+from feeddrive_ros.nodes._common import DIAG_QOS, REFERENCE_QOS, STATE_QOS
+from feeddrive_ros.nodes._msgs import joint_state, reference_to_msg
+from feeddrive_ros.nodes.controller import ControllerNode
+
+
+class Harness:
+    """A controller node plus a test node that plays plant and trajectory."""
+
+    def __init__(self, ctx, overrides=None):
+        # by default the watchdog is far away so that a test's pauses are not "stale"
+        overrides = [Parameter('feedback_timeout_periods', value=100000)] \
+            if overrides is None else overrides
+        self.ctrl = ControllerNode(context=ctx, parameter_overrides=list(overrides))
+        self.peer = Node('peer', context=ctx)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.ctrl)
+        self.ex.add_node(self.peer)
+        self.commands: list[JointState] = []
+        self.errors: list[Vector3Stamped] = []
+        self.diags: list[dict] = []
+        self.peer.create_subscription(JointState, 'joint_commands', self.commands.append,
+                                      STATE_QOS)
+        self.peer.create_subscription(Vector3Stamped, 'contour_error', self.errors.append,
+                                      STATE_QOS)
+        self.peer.create_subscription(DiagnosticArray, '/diagnostics', self._diag, DIAG_QOS)
+        self.pub_state = self.peer.create_publisher(JointState, 'joint_states', STATE_QOS)
+        self.pub_ref = self.peer.create_publisher(JointTrajectory, 'reference', REFERENCE_QOS)
+        assert spin_until(self.ex, lambda: self.pub_state.get_subscription_count() > 0 and
+                          self.pub_ref.get_subscription_count() > 0)
+
+    def _diag(self, msg):
+        v = diag_values(msg, 'controller')
+        if v is not None:
+            self.diags.append(v)
+
+    def send_reference(self, start=0.0):
+        ref = generate(PRESETS['paper_circle_high'], start)
+        self.pub_ref.publish(reference_to_msg(ref, ['x', 'y']))
+        assert spin_until(self.ex, lambda: not self.ctrl.buffer.empty)
+        return ref
+
+    def send_state(self, t, pos=(0.02, 0.0), vel=(0.0, 0.0), names=('x', 'y')):
+        self.pub_state.publish(joint_state(t, list(names), pos, vel, [0.0, 0.0]))
+
+    def close(self):
+        self.ex.shutdown()
+        self.ctrl.destroy_node()
+        self.peer.destroy_node()
+
+
+@pytest.fixture
+def harness(ros_context):
+    h = Harness(ros_context)
+    yield h
+    h.close()
+
+
+def test_one_command_per_feedback_sample(harness):
+    harness.send_reference(0.0)
+    for k in range(5):
+        harness.send_state(k * 0.005)
+        assert spin_until(harness.ex, lambda: len(harness.commands) == k + 1)
+    stamps = [c.header.stamp.nanosec for c in harness.commands]
+    assert stamps == [0, 5_000_000, 10_000_000, 15_000_000, 20_000_000]
+    assert all(list(c.name) == ['x', 'y'] and len(c.effort) == 2 for c in harness.commands)
+    assert spin_until(harness.ex, lambda: len(harness.errors) == 5)
+    # at rest on the start point the contour error is 0 and e_t, e_n are 0
+    assert harness.errors[0].vector.z == pytest.approx(0.0, abs=1e-12)
+
+
+def test_no_command_before_a_reference(harness):
+    import time
+    for k in range(40):                      # fresh feedback, but no reference yet
+        harness.send_state(k * 0.005)
+        spin_for(harness.ex, 0.004)
+        time.sleep(0.001)
+    assert harness.ctrl.drops.total == 0
+    assert harness.commands == []
+    assert not harness.ctrl.safe
+
+
+@pytest.mark.parametrize('pos, names, reason', [
+    ((math.nan, 0.0), ('x', 'y'), 'invalid_joint_states'),
+    ((0.02, math.inf), ('x', 'y'), 'invalid_joint_states'),
+    ((0.02, 0.0), ('x', 'z'), 'invalid_joint_states'),
+])
+def test_bad_feedback_is_dropped_and_counted(harness, pos, names, reason):
+    harness.send_reference(0.0)
+    harness.send_state(0.0, pos=pos, names=names)
+    assert spin_until(harness.ex, lambda: harness.ctrl.drops.counts[reason] == 1)
+    assert harness.commands == []           # never reached the control law
+    assert harness.ctrl.steps == 0
+    assert spin_until(harness.ex, lambda: any(d.get(f'dropped_{reason}') == '1'
+                                              for d in harness.diags), timeout=3)
+    harness.send_state(0.005)               # a good sample is still served
+    assert spin_until(harness.ex, lambda: len(harness.commands) == 1)
+
+
+def test_non_increasing_time_is_dropped(harness):
+    harness.send_reference(0.0)
+    harness.send_state(0.010)
+    assert spin_until(harness.ex, lambda: len(harness.commands) == 1)
+    harness.send_state(0.005)               # older: dropped, nothing sent
+    assert spin_until(harness.ex,
+                      lambda: harness.ctrl.drops.counts['non_increasing_time'] == 1)
+    spin_for(harness.ex, 0.1)
+    assert len(harness.commands) == 1 and harness.ctrl.steps == 1
+    harness.send_state(0.010)               # repeated sample: the same command again
+    assert spin_until(harness.ex, lambda: len(harness.commands) == 2)
+    assert harness.ctrl.steps == 1
+    assert list(harness.commands[1].effort) == list(harness.commands[0].effort)
+
+
+def test_stale_feedback_gives_zero_force_and_error(ros_context):
+    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=4),
+                              Parameter('diagnostics_period', value=0.05)])
+    try:
+        h.send_reference(0.0)
+        import time
+        # fresh feedback in wall-clock time, with a tracking error so the force is not 0
+        t0 = h.ctrl.get_clock().now().nanoseconds * 1e-9
+        for k in range(3):
+            h.send_state(t0 + k * 0.005, pos=(0.0201, 0.0))
+            assert spin_until(h.ex, lambda: len(h.commands) == k + 1)
+            time.sleep(0.002)
+        assert any(abs(e) > 1.0 for e in h.commands[-1].effort)
+        n = len(h.commands)
+        assert spin_until(h.ex, lambda: h.ctrl.safe, timeout=2)      # 4 x 5 ms without feedback
+        assert spin_until(h.ex, lambda: len(h.commands) > n + 2)
+        assert all(list(c.effort) == [0.0, 0.0] for c in h.commands[n:])
+        assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=2)
+        assert 'stale' in h.diags[-1]['message']
+        # fresh feedback ends the safe state
+        k = [0]
+
+        def fresh():
+            k[0] += 1
+            h.send_state(h.ctrl.get_clock().now().nanoseconds * 1e-9, pos=(0.0201, 0.0))
+            spin_for(h.ex, 0.004)
+            return not h.ctrl.safe and h.diags[-1]['level'] != 2
+        assert spin_until(h.ex, fresh, timeout=3)
+        assert any(abs(e) > 1.0 for e in h.commands[-1].effort)
+    finally:
+        h.close()
+
+
+@pytest.mark.parametrize('name, value, words', [
+    ('k_v', [-40.0, 60.0], ['k_v', '-40']),
+    ('k_p', [1600.0], ['k_p', '2 entries']),
+    ('observer.k_ev', 0.0, ['observer.k_ev']),              # below the descriptor range
+    ('period', 'fast', ['period']),                          # wrong type
+    ('configuration', 'G', ['configuration', "'G'"]),
+    ('friction_compensation', 'lugre', ['friction_compensation']),
+    ('x.friction.gaussian.positive.width', [0.003, -0.001, 0.002],
+     ['x.friction.gaussian.positive.width[1]', '-0.001']),
+    ('y.friction.gaussian.negative.height', [-0.3, -0.2], ['y.friction.gaussian.negative',
+                                                            'height']),
+    ('x.mass', -1.0, ['x.mass']),
+    ('x.friction.model', 'magic', ['x.friction.model', 'magic']),
+])
+def test_invalid_parameter_refused_old_value_kept(harness, name, value, words):
+    old = harness.ctrl.get_parameter(name).value
+    old_ctrl = harness.ctrl.ctrl
+    result = harness.ctrl.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful
+    for w in words:
+        assert w in result.reason, result.reason
+    assert harness.ctrl.get_parameter(name).value == old
+    assert harness.ctrl.ctrl is old_ctrl
+
+
+def test_parameter_service_over_dds_refuses_and_accepts(harness):
+    client = harness.peer.create_client(SetParameters, '/controller/set_parameters')
+    assert client.wait_for_service(timeout_sec=5)
+
+    def call(name, value):
+        req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        fut = client.call_async(req)
+        assert spin_until(harness.ex, fut.done)
+        return fut.result().results[0]
+
+    bad = call('k_p', [1600.0, -5.0])
+    assert not bad.successful and 'k_p' in bad.reason
+    assert list(harness.ctrl.get_parameter('k_p').value) == [1600.0, 3600.0]
+    good = call('configuration', 'E')
+    assert good.successful, good.reason
+    cfg = harness.ctrl.ctrl.config
+    assert (cfg.friction_compensation, cfg.disturbance_observer) == ('conventional', True)
+    # with a configuration chosen, the explicit switch is refused with a reason
+    clash = call('friction_compensation', 'none')
+    assert not clash.successful and "configuration to ''" in clash.reason
+
+
+def test_configurations_map_to_paper_setups(ros_context):
+    expected = {'A': ('none', False), 'B': ('conventional', False), 'C': ('gaussian', False),
+                'D': ('none', True), 'E': ('conventional', True), 'F': ('gaussian', True)}
+    node = ControllerNode(context=ros_context)
+    try:
+        for conf, (fc, dob) in expected.items():
+            assert node.set_parameters([Parameter('configuration', value=conf)])[0].successful
+            cfg = node.ctrl.config
+            assert (cfg.friction_compensation, cfg.disturbance_observer) == (fc, dob)
+            assert (node.ctrl.observer is not None) == dob
+            assert (node.ctrl.friction is None) == (fc == 'none')
+    finally:
+        node.destroy_node()

@@ -1,0 +1,202 @@
+"""Plant and trajectory nodes over real DDS (in-process), and the three closing the loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from helpers import spin_for, spin_until
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from feeddrive_ros.core.metrics import circle_contour_error
+from feeddrive_ros.core.trajectory import PRESETS, generate
+from feeddrive_ros.nodes._common import REFERENCE_QOS, STATE_QOS, stamp_to_sec
+from feeddrive_ros.nodes._msgs import joint_state, msg_to_reference
+from feeddrive_ros.nodes.controller import ControllerNode
+from feeddrive_ros.nodes.plant import PlantNode
+from feeddrive_ros.nodes.trajectory import TrajectoryNode
+
+
+class Peer:
+    def __init__(self, ctx, *nodes):
+        self.node = Node('peer', context=ctx)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        for n in (self.node, *nodes):
+            self.ex.add_node(n)
+        self.nodes = nodes
+        self.states: list[JointState] = []
+        self.clock: list[Clock] = []
+        self.refs: list[JointTrajectory] = []
+        self.node.create_subscription(JointState, 'joint_states', self.states.append, STATE_QOS)
+        self.node.create_subscription(Clock, '/clock', self.clock.append, STATE_QOS)
+        self.node.create_subscription(JointTrajectory, 'reference', self.refs.append,
+                                      REFERENCE_QOS)
+        self.cmd = self.node.create_publisher(JointState, 'joint_commands', STATE_QOS)
+
+    def close(self):
+        self.ex.shutdown()
+        for n in (*self.nodes, self.node):
+            n.destroy_node()
+
+
+def test_lockstep_plant_waits_for_the_command_of_its_sample(ros_context):
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('initial_position', value=[0.01, 0.0]), Parameter('lockstep_resend', value=0.2)])
+    peer = Peer(ros_context, plant)
+    try:
+        assert spin_until(peer.ex, lambda: peer.states)         # sample 0, re-sent until answered
+        s0 = peer.states[-1]
+        assert stamp_to_sec(s0.header.stamp) == 0.0
+        assert list(s0.name) == ['x', 'y'] and list(s0.position) == [0.01, 0.0]
+        assert spin_until(peer.ex, lambda: peer.clock) and peer.clock[-1].clock.sec == 0
+        # a command for another sample does not advance time
+        wrong = joint_state(0.005, ['x', 'y'], effort=[5.0, 0.0])
+        peer.cmd.publish(wrong)
+        spin_for(peer.ex, 0.3)
+        assert plant.plant.steps == 0
+        n = len(peer.states)
+        ok = joint_state(0.0, ['x', 'y'], effort=[5.0, -5.0])
+        peer.cmd.publish(ok)
+        assert spin_until(peer.ex, lambda: plant.plant.steps == 1)
+        assert spin_until(peer.ex, lambda: len(peer.states) > n)
+        s1 = peer.states[-1]
+        assert s1.header.stamp.nanosec == 5_000_000
+        assert list(s1.effort) == [5.0, -5.0]          # the force applied over the period
+        assert spin_until(peer.ex, lambda: peer.clock[-1].clock.nanosec == 5_000_000)
+        # NaN and wrong names are dropped and counted, time does not move
+        peer.cmd.publish(joint_state(0.005, ['x', 'y'], effort=[math.nan, 0.0]))
+        peer.cmd.publish(joint_state(0.005, ['x', 'q'], effort=[0.0, 0.0]))
+        assert spin_until(peer.ex, lambda: plant.drops.counts['invalid_joint_commands'] == 2)
+        assert plant.plant.steps == 1
+    finally:
+        peer.close()
+
+
+def test_wallclock_plant_applies_zero_force_without_commands(ros_context):
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('mode', value='wallclock'), Parameter('rate', value=200.0),
+        Parameter('sim.force_noise_std', value=0.0), Parameter('sim.ripple_amplitude', value=0.0)])
+    peer = Peer(ros_context, plant)
+    try:
+        assert spin_until(peer.ex, lambda: len(peer.states) >= 20, timeout=5)
+        assert all(list(s.effort) == [0.0, 0.0] for s in peer.states)
+        assert all(list(s.position) == [0.0, 0.0] for s in peer.states)
+        peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[20.0, 0.0]))
+        assert spin_until(peer.ex, lambda: any(s.effort[0] == 20.0 for s in peer.states))
+        # the command goes stale after 3 periods: zero force again, counted
+        assert spin_until(peer.ex, lambda: plant.timeouts > 0 and peer.states[-1].effort[0] == 0)
+        assert peer.states[-1].position[0] > 0          # it did move while pushed
+    finally:
+        peer.close()
+
+
+def test_plant_refuses_bad_parameters(ros_context):
+    plant = PlantNode(context=ros_context)
+    try:
+        for name, value, word in [('sim.force_noise_std', -1.0, 'sim.force_noise_std'),
+                                  ('sim.seed', 3, 'read-only'), ('mode', 'realtime', 'read-only'),
+                                  ('truth_model', 'lugre', 'truth_model'),
+                                  ('y.friction.gaussian.positive.width', [0.1, 0.0, 0.1],
+                                   'width[1]')]:
+            old = plant.get_parameter(name).value
+            r = plant.set_parameters([Parameter(name, value=value)])[0]
+            assert not r.successful and word in r.reason, (name, r.reason)
+            assert plant.get_parameter(name).value == old
+        r = plant.set_parameters([Parameter('sim.force_noise_std', value=0.5)])[0]
+        assert r.successful and plant.plant.config.force_noise_std == 0.5
+    finally:
+        plant.destroy_node()
+
+
+@pytest.mark.parametrize('preset', sorted(PRESETS))
+def test_trajectory_presets_reach_subscribers(ros_context, preset):
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value=preset), Parameter('start_time', value=2.0)])
+    peer = Peer(ros_context, traj)
+    try:
+        assert spin_until(peer.ex, lambda: peer.refs)
+        ref = msg_to_reference(peer.refs[-1], ['x', 'y'])
+        want = generate(PRESETS[preset], 2.0)
+        np.testing.assert_allclose(ref.t, want.t, rtol=0, atol=1e-9)    # ns stamps
+        np.testing.assert_array_equal(ref.p, want.p)
+        np.testing.assert_array_equal(ref.v, want.v)
+        np.testing.assert_array_equal(ref.a, want.a)
+    finally:
+        peer.close()
+
+
+def test_trajectory_overrides_and_refusals(ros_context):
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value='paper_circle_low'), Parameter('radius', value=0.005),
+        Parameter('center', value=[1, 2]), Parameter('start_time', value=0.0)])
+    peer = Peer(ros_context, traj)
+    try:
+        assert spin_until(peer.ex, lambda: peer.refs)
+        ref = msg_to_reference(peer.refs[-1], ['x', 'y'])
+        np.testing.assert_allclose(ref.p[0], [1.005, 2.0])
+        np.testing.assert_allclose(ref.v[0], [0.0, 0.005 * 0.3])
+        for name, value, word in [('preset', 'paper_square', 'preset'),
+                                  ('radius', -0.01, 'radius'), ('omega', 0.0, 'omega'),
+                                  ('publish_mode', 'trickle', 'publish_mode')]:
+            r = traj.set_parameters([Parameter(name, value=value)])[0]
+            assert not r.successful and word in r.reason, r.reason
+        n = len(peer.refs)
+        assert traj.set_parameters([Parameter('radius', value=0.002)])[0].successful
+        assert spin_until(peer.ex, lambda: len(peer.refs) > n)
+        np.testing.assert_allclose(msg_to_reference(peer.refs[-1], ['x', 'y']).p[0], [1.002, 2])
+    finally:
+        peer.close()
+
+
+def test_trajectory_stream_mode_covers_the_reference(ros_context):
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.05),
+        Parameter('publish_mode', value='stream'), Parameter('start_delay', value=0.0),
+        Parameter('lookahead', value=0.3), Parameter('stream_period', value=0.02)])
+    peer = Peer(ros_context, traj)
+    try:
+        total = len(traj.ref)
+        got = []
+        peer.node.create_subscription(
+            JointTrajectory, 'reference', lambda m: got.append(msg_to_reference(m, ['x', 'y'])),
+            STATE_QOS)
+        assert spin_until(peer.ex, lambda: sum(len(r) for r in got) >= total - 5, timeout=10)
+        t = np.concatenate([r.t for r in got])
+        assert np.all(np.diff(t) > 0)                    # chunks do not overlap
+        assert len(got) > 3
+    finally:
+        peer.close()
+
+
+def test_three_nodes_close_the_loop_in_one_process(ros_context):
+    """Lockstep: plant, controller (F) and trajectory in one executor, over DDS."""
+    spec = PRESETS['paper_circle_high']
+    dur = 0.25 * 2 * math.pi / spec.omega                 # a quarter circle, one reversal
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('initial_position', value=[0.02, 0.0]), Parameter('duration', value=dur + 0.3)])
+    ctrl = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('configuration', value='F'), Parameter('use_sim_time', value=True)])
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.25),
+        Parameter('start_time', value=0.2)])
+    peer = Peer(ros_context, plant, ctrl, traj)
+    try:
+        assert spin_until(peer.ex, lambda: plant.done, timeout=60)
+        spin_for(peer.ex, 0.2)
+        t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
+        q = np.array([s.position for s in peer.states])
+        assert np.all(np.diff(t) > 0)
+        steps = np.round(t / 0.005).astype(int)
+        assert np.array_equal(np.unique(steps), np.arange(steps.max() + 1))   # nothing lost
+        active = (t >= 0.2) & (t <= 0.2 + dur)
+        e_c = circle_contour_error(q[active], (0.0, 0.0), 0.02)
+        assert e_c.max() < 5e-6                      # microns, not millimetres
+        assert ctrl.steps == plant.plant.steps + 1     # the final sample is answered, not applied
+    finally:
+        peer.close()

@@ -1,0 +1,78 @@
+"""The nodes as separate processes (their console scripts) talking over DDS."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from feeddrive_ros.experiment import node_command, run_experiment
+
+REPO_CONFIG = __import__('pathlib').Path(__file__).resolve().parents[2] / 'config'
+
+
+def start(name, args, env, timeout=30):
+    return subprocess.run(node_command(name) + ['--ros-args', *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_console_scripts_are_installed():
+    for name in ('trajectory', 'controller', 'plant'):
+        cmd = node_command(name)
+        assert len(cmd) == 1, f'console script {name} is not installed next to {sys.executable}'
+
+
+@pytest.mark.parametrize('name, args, words', [
+    ('controller', ['-p', 'k_v:=[-40.0, 60.0]'], ['k_v', '-40']),
+    ('controller', ['-p', 'period:=fast'], ['period']),
+    ('controller', ['-p', 'observer.k_ev:=0.0'], ['observer.k_ev']),
+    ('controller', ['-p', 'configuration:=G'], ['configuration', 'G']),
+    ('plant', ['-p', 'mode:=realtime'], ['mode', 'realtime']),
+    ('plant', ['-p', 'sim.substeps:=0'], ['sim.substeps']),
+    ('trajectory', ['-p', 'preset:=paper_square'], ['preset', 'paper_square']),
+    ('trajectory', ['-p', 'radius:=-0.01'], ['radius']),
+])
+def test_invalid_startup_configuration_exits_nonzero(node_env, name, args, words):
+    r = start(name, args, node_env)
+    assert r.returncode != 0
+    text = r.stdout + r.stderr
+    for w in words:
+        assert w in text, text
+
+
+def test_invalid_axis_file_exits_nonzero_naming_the_key(node_env, tmp_path):
+    bad = tmp_path / 'axis_x.yaml'
+    text = (REPO_CONFIG / 'axis_x.yaml').read_text()
+    bad.write_text(text.replace('width: [0.00309, 0.00182, 0.00187]',
+                                'width: [0.00309, -0.00182, 0.00187]'))
+    r = start('controller', ['--params-file', str(bad)], node_env)
+    assert r.returncode == 2
+    assert 'x.friction.gaussian.positive.width[1]' in r.stderr and '-0.00182' in r.stderr
+
+
+def test_lockstep_over_dds_is_deterministic(domain_id):
+    """Same seed: bit-identical joint_states across two runs of three processes each."""
+    runs = [run_experiment('F', 'paper_circle_high', seed=s, domain_id=domain_id,
+                           output_root=None, cycles=0.3, quiet=True) for s in (7, 7, 8)]
+    a, b, c = (r.joint_states for r in runs)
+    assert a['t'].size == b['t'].size > 700
+    for k in ('t', 'position', 'velocity', 'effort'):
+        assert np.array_equal(a[k], b[k]), k
+    assert not np.array_equal(a['position'], c['position'])     # the seed matters
+    # the controller's contour_error topic agrees with the metric computed here
+    assert runs[0].topic_contour_max_diff < 1e-12
+    assert 0 < runs[0].metrics.max_error < 5e-6
+
+
+def test_main_job_prints_the_four_metrics(node_env, tmp_path):
+    r = subprocess.run([sys.executable, '-m', 'feeddrive_ros.experiment', '--configuration', 'B',
+                        '--cycles', '0.3', '--output', str(tmp_path)], env=node_env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for line in ('max contour error', 'max quadrant glitch', 'RMS contour error',
+                 'standard deviation'):
+        assert line in r.stdout
+    (run_dir,) = list(tmp_path.iterdir())
+    assert (run_dir / 'metrics.json').is_file() and (run_dir / 'contour_error.png').is_file()

@@ -1,0 +1,111 @@
+"""The ament_python package as a real Jazzy install sees it: colcon build, ament index,
+``lib/feeddrive_ros/<executable>`` (what ``ros2 run feeddrive_ros controller`` runs), and
+the rule that the core never imports rclpy."""
+
+from __future__ import annotations
+
+import ast
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+EXECUTABLES = ('trajectory', 'controller', 'plant')
+
+
+@pytest.fixture(scope='module')
+def colcon_install(tmp_path_factory):
+    """``colcon build`` of a copy of the package (the work tree stays clean)."""
+    colcon = Path(sys.executable).with_name('colcon')
+    if not colcon.is_file():
+        pytest.fail(f'colcon is not installed next to {sys.executable} (make venv installs it)')
+    ws = tmp_path_factory.mktemp('ws')
+    src = ws / 'src' / 'feeddrive_ros'
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(
+        '.git', '.venv', 'build', 'install', 'log', 'runs', '__pycache__', '*.egg-info'))
+    r = subprocess.run([str(colcon), 'build', '--base-paths', 'src'], cwd=ws,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return ws / 'install'
+
+
+def test_colcon_installs_executables_and_index(colcon_install):
+    prefix = colcon_install / 'feeddrive_ros'
+    for exe in EXECUTABLES:
+        path = prefix / 'lib' / 'feeddrive_ros' / exe
+        assert path.is_file() and os.access(path, os.X_OK), path
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' /
+            'feeddrive_ros').is_file()
+    assert (prefix / 'share' / 'feeddrive_ros' / 'package.xml').is_file()
+    for axis in ('x', 'y'):
+        assert (prefix / 'share' / 'feeddrive_ros' / 'config' / f'axis_{axis}.yaml').is_file()
+
+
+def test_ros2_run_resolution_starts_the_installed_node(colcon_install, node_env):
+    """Resolve like ``ros2 run``: ament index -> prefix -> lib/<pkg>/<exe>, then run it."""
+    prefix = colcon_install / 'feeddrive_ros'
+    env = dict(node_env, AMENT_PREFIX_PATH=str(prefix))
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    env['PYTHONPATH'] = os.pathsep.join([str(site), env.get('PYTHONPATH', '')])
+    code = ('from ament_index_python.packages import get_package_prefix;'
+            'print(get_package_prefix("feeddrive_ros"))')
+    found = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True)
+    assert found.returncode == 0, found.stderr
+    exe = Path(found.stdout.strip()) / 'lib' / 'feeddrive_ros' / 'controller'
+    assert exe.is_file()
+    # the installed script runs the installed package; a bad gain proves it got to validation
+    r = subprocess.run([sys.executable, str(exe), '--ros-args', '-p', 'k_p:=[1600.0, -1.0]'],
+                       env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and 'k_p' in r.stderr, r.stdout + r.stderr
+    # and it reads the shipped config from the install's share folder
+    code = ('import feeddrive_ros.nodes._common as c; print(c.config_dir())')
+    cfg = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True)
+    assert cfg.stdout.strip() == str(prefix / 'share' / 'feeddrive_ros' / 'config'), cfg.stderr
+
+
+def test_package_xml_declares_every_runtime_import():
+    root = ET.parse(REPO / 'package.xml').getroot()
+    assert root.get('format') == '3'
+    assert root.find('export/build_type').text == 'ament_python'
+    deps = {e.text for e in root if e.tag in ('exec_depend', 'depend')}
+    tests = {e.text for e in root if e.tag == 'test_depend'}
+    rosdep = {'rclpy': 'rclpy', 'sensor_msgs': 'sensor_msgs', 'trajectory_msgs': 'trajectory_msgs',
+              'geometry_msgs': 'geometry_msgs', 'rosgraph_msgs': 'rosgraph_msgs',
+              'diagnostic_msgs': 'diagnostic_msgs', 'builtin_interfaces': 'builtin_interfaces',
+              'rcl_interfaces': 'rcl_interfaces', 'ament_index_python': 'ament_index_python',
+              'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+              'matplotlib': 'python3-matplotlib'}
+    imported = set()
+    for path in (REPO / 'feeddrive_ros').rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split('.')[0])
+    stdlib = set(sys.stdlib_module_names)
+    third = {m for m in imported if m not in stdlib and m != 'feeddrive_ros'}
+    missing = {m for m in third if rosdep.get(m) not in deps}
+    assert not missing, f'imports without an exec_depend: {missing}'
+    assert 'python3-pytest' in tests
+
+
+def test_core_never_imports_rclpy():
+    core = REPO / 'feeddrive_ros' / 'core'
+    for path in core.rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
+            for n in names:
+                assert not n.startswith(('rclpy', 'rosidl', 'sensor_msgs')), f'{path}: {n}'
+    code = ('import sys, importlib, pkgutil, feeddrive_ros.core as c\n'
+            'for m in pkgutil.iter_modules(c.__path__): importlib.import_module(f"{c.__name__}.{m.name}")\n'
+            'import feeddrive_ros.io.axis_yaml\n'
+            'print(sorted(k for k in sys.modules if k.startswith("rclpy")))')
+    r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == '[]'
