@@ -103,7 +103,8 @@ def test_core_never_imports_rclpy():
             for n in names:
                 assert not n.startswith(('rclpy', 'rosidl', 'sensor_msgs')), f'{path}: {n}'
     code = ('import sys, importlib, pkgutil, feeddrive_ros.core as c\n'
-            'for m in pkgutil.iter_modules(c.__path__): importlib.import_module(f"{c.__name__}.{m.name}")\n'
+            'for m in pkgutil.iter_modules(c.__path__):\n'
+            '    importlib.import_module(f"{c.__name__}.{m.name}")\n'
             'import feeddrive_ros.io.axis_yaml\n'
             'print(sorted(k for k in sys.modules if k.startswith("rclpy")))')
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, cwd=REPO)

@@ -10,7 +10,8 @@ simulation and in wall-clock operation alike. A message with NaN/Inf, the wrong
 axis names or a non-increasing stamp is dropped and counted; a repeated stamp
 re-sends the command already computed for it (the control law runs once per
 sample). Feedback older than ``feedback_timeout_periods`` periods (node clock:
-sim time under ``use_sim_time``, so a lockstep plant that waits is not stale) puts the node in a safe state: zero force commands and diagnostics ERROR until
+sim time under ``use_sim_time``, so a lockstep plant that waits is not stale)
+puts the node in a safe state: zero force commands and diagnostics ERROR until
 fresh feedback arrives. Before a reference has been received no command is sent.
 """
 
@@ -29,9 +30,9 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.metrics import contour_error
 from ..core.trajectory import ReferenceBuffer
-from ._common import (FeeddriveNode, DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
-                      DropCounter, axis_order, check_values, descriptor, run_node, sec_to_stamp,
-                      status, validating)
+from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
+                      DropCounter, FeeddriveNode, axis_order, check_values, descriptor, run_node,
+                      sec_to_stamp, status, validating)
 from ._msgs import joint_state, msg_to_reference
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian')
@@ -116,8 +117,11 @@ class ControllerNode(FeeddriveNode):
                               "configuration to '' to choose it explicitly",
                               changes.get('friction_compensation',
                                           changes.get('disturbance_observer')))
-        fc, dob = CONFIGURATIONS[conf] if conf else (self._p('friction_compensation', changes),
-                                                      self._p('disturbance_observer', changes))
+        if conf:
+            fc, dob = CONFIGURATIONS[conf]
+        else:
+            fc = self._p('friction_compensation', changes)
+            dob = self._p('disturbance_observer', changes)
         if fc not in COMPENSATIONS:
             raise ConfigError('friction_compensation', 'must be none, conventional or gaussian', fc)
         axes = self.axis_params.build({k: v for k, v in changes.items() if k.split('.')[0]
@@ -244,8 +248,8 @@ class ControllerNode(FeeddriveNode):
                   ('dropped_total', self.drops.total)]
         values += [(f'dropped_{k}', v) for k, v in sorted(self.drops.counts.items())]
         if self.ctrl.observer is not None:
-            values += [(f'd_hat_{a}', f'{v:.6g}') for a, v in zip(self.axes,
-                                                                   self.ctrl.observer.d_hat)]
+            d_hat = self.ctrl.observer.d_hat
+            values += [(f'd_hat_{a}', f'{v:.6g}') for a, v in zip(self.axes, d_hat)]
         self.pub_diag.publish(status(self, 'contouring', level, text, values))
 
 

@@ -32,9 +32,9 @@ from sensor_msgs.msg import JointState
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
-from ._common import (FeeddriveNode, DIAG_QOS, ERROR, OK, STATE_QOS, WARN, AxisParameters, DropCounter,
-                      axis_order, check_values, descriptor, run_node, sec_to_stamp, status,
-                      validating)
+from ._common import (DIAG_QOS, ERROR, OK, STATE_QOS, WARN, AxisParameters, DropCounter,
+                      FeeddriveNode, axis_order, check_values, descriptor, run_node, sec_to_stamp,
+                      status, validating)
 from ._msgs import joint_state
 
 MODES = ('lockstep', 'wallclock')

@@ -27,7 +27,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
 from ..core.trajectory import PRESETS, Reference, TrajectorySpec, generate, spec_with
-from ._common import FeeddriveNode, DIAG_QOS, OK, REFERENCE_QOS, descriptor, run_node, status, validating
+from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, run_node, status,
+                      validating)
 from ._msgs import reference_to_msg
 
 #: override parameters: name -> (unset value, help)
@@ -67,7 +68,7 @@ class TrajectoryNode(FeeddriveNode):
         self.declare_parameter('preset', 'paper_circle_high',
                                d(f'one of {", ".join(PRESETS)}'))
         for name, (unset, text) in OVERRIDES.items():
-            if isinstance(unset, list):     # lists: dynamically typed, so [0, 1] and [0.0, 1.0] work
+            if isinstance(unset, list):     # dynamically typed: [0, 1] and [0.0, 1.0] both work
                 self.declare_parameter(name, [], d(text + '; empty = preset', dynamic=True))
             else:
                 self.declare_parameter(name, unset, d(text + '; unset = preset'))

@@ -171,8 +171,8 @@ def test_stale_feedback_gives_zero_force_and_error(ros_context):
     ('friction_compensation', 'lugre', ['friction_compensation']),
     ('x.friction.gaussian.positive.width', [0.003, -0.001, 0.002],
      ['x.friction.gaussian.positive.width[1]', '-0.001']),
-    ('y.friction.gaussian.negative.height', [-0.3, -0.2], ['y.friction.gaussian.negative',
-                                                            'height']),
+    ('y.friction.gaussian.negative.height', [-0.3, -0.2],
+     ['y.friction.gaussian.negative', 'height']),
     ('x.mass', -1.0, ['x.mass']),
     ('x.friction.model', 'magic', ['x.friction.model', 'magic']),
 ])

@@ -81,6 +81,7 @@ def test_lockstep_plant_waits_for_the_command_of_its_sample(ros_context):
 def test_wallclock_plant_applies_zero_force_without_commands(ros_context):
     plant = PlantNode(context=ros_context, parameter_overrides=[
         Parameter('mode', value='wallclock'), Parameter('rate', value=200.0),
+        Parameter('command_timeout_periods', value=20),      # 100 ms: robust on a busy machine
         Parameter('sim.force_noise_std', value=0.0), Parameter('sim.ripple_amplitude', value=0.0)])
     peer = Peer(ros_context, plant)
     try:
@@ -89,7 +90,7 @@ def test_wallclock_plant_applies_zero_force_without_commands(ros_context):
         assert all(list(s.position) == [0.0, 0.0] for s in peer.states)
         peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[20.0, 0.0]))
         assert spin_until(peer.ex, lambda: any(s.effort[0] == 20.0 for s in peer.states))
-        # the command goes stale after 3 periods: zero force again, counted
+        # the command goes stale after 20 periods: zero force again, counted
         assert spin_until(peer.ex, lambda: plant.timeouts > 0 and peer.states[-1].effort[0] == 0)
         assert peer.states[-1].position[0] > 0          # it did move while pushed
     finally:
@@ -198,5 +199,31 @@ def test_three_nodes_close_the_loop_in_one_process(ros_context):
         e_c = circle_contour_error(q[active], (0.0, 0.0), 0.02)
         assert e_c.max() < 5e-6                      # microns, not millimetres
         assert ctrl.steps == plant.plant.steps + 1     # the final sample is answered, not applied
+    finally:
+        peer.close()
+
+
+def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context):
+    """Wall clock: the plant ticks at 200 Hz on its own, the controller follows."""
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('mode', value='wallclock'), Parameter('initial_position', value=[0.02, 0.0])])
+    ctrl = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('configuration', value='F'), Parameter('feedback_timeout_periods', value=20)])
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.1),
+        Parameter('start_delay', value=0.3)])
+    peer = Peer(ros_context, plant, ctrl, traj)
+    try:
+        t_end = traj.ref.t[-1]
+        assert spin_until(peer.ex, lambda: peer.states and
+                          stamp_to_sec(peer.states[-1].header.stamp) > t_end + 0.1, timeout=30)
+        t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
+        dt = np.diff(t)
+        assert np.median(dt) == pytest.approx(0.005, abs=5e-4)       # 200 Hz by default
+        q = np.array([s.position for s in peer.states])
+        active = (t >= traj.ref.t[0]) & (t <= t_end)
+        assert active.sum() > 100
+        assert np.max(circle_contour_error(q[active], (0.0, 0.0), 0.02)) < 20e-6
+        assert np.hypot(*(q[active][-1] - q[active][0])) > 1e-3      # it really moved
     finally:
         peer.close()
