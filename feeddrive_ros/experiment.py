@@ -89,11 +89,18 @@ def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float,
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
-    from .nodes._common import DIAG_QOS, REFERENCE_QOS, STATE_QOS, axis_order, stamp_to_sec
+    from .nodes._common import DIAG_QOS, REFERENCE_QOS, axis_order, stamp_to_sec
     from .nodes._msgs import msg_to_reference
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     rclpy.init(args=[])
     node = Node('experiment_monitor')
+    executor = SingleThreadedExecutor()          # one executor: rclpy.spin_once(node) would
+    executor.add_node(node)                      # rebuild its wait set on every call
+    keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE)
     buf = ReferenceBuffer(len(axes))
     rec.reference = buf
 
@@ -108,8 +115,8 @@ def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float,
         rec.err_t.append(stamp_to_sec(msg.header.stamp))
         rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
 
-    node.create_subscription(JointState, 'joint_states', on_state, STATE_QOS)
-    node.create_subscription(Vector3Stamped, 'contour_error', on_err, STATE_QOS)
+    node.create_subscription(JointState, 'joint_states', on_state, keep_all)
+    node.create_subscription(Vector3Stamped, 'contour_error', on_err, keep_all)
     node.create_subscription(JointTrajectory, 'reference',
                              lambda m: buf.insert(msg_to_reference(m, axes)), REFERENCE_QOS)
     node.create_subscription(DiagnosticArray, '/diagnostics',
@@ -119,12 +126,12 @@ def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float,
     last_report = time.monotonic()
     try:
         while time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
             if rec.t and rec.t[-1] >= end_time - 1e-9:
                 break
             if any(p.poll() is not None for p in procs.values()):
                 for _ in range(20):                 # drain what is still in flight
-                    rclpy.spin_once(node, timeout_sec=0.05)
+                    executor.spin_once(timeout_sec=0.05)
                 break
             if time.monotonic() - last_report > 2.0 and rec.t:
                 last_report = time.monotonic()
@@ -133,8 +140,9 @@ def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float,
             raise TimeoutError(f'no end of run after {timeout:.0f} s (last joint_states t = '
                                f'{rec.t[-1] if rec.t else None})')
         for _ in range(10):
-            rclpy.spin_once(node, timeout_sec=0.02)
+            executor.spin_once(timeout_sec=0.02)
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 

@@ -27,8 +27,9 @@ from ..core.errors import ConfigError
 
 PACKAGE = 'feeddrive_ros'
 
-#: joint_states / joint_commands: reliable so that the lockstep loop never loses a step.
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+#: joint_states / joint_commands / contour_error: reliable, with 5 s of history at 200 Hz so
+#: that a subscriber that stalls briefly (a recorder, a monitor) loses nothing.
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 #: reference: latched, so a controller started later still receives the trajectory.
