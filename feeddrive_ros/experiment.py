@@ -191,7 +191,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     extra = extra or {}
     x0 = ','.join(repr(float(v)) for v in ref.p[0])
     args = {
-        'plant': ['-p', 'mode:=lockstep', '-p', f'initial_position:=[{x0}]', '-p',
+        'plant': ['-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2',     # + monitor
+                  '-p', f'initial_position:=[{x0}]', '-p',
                   f'duration:={end_time!r}', '-p', 'exit_when_done:=true', '-p',
                   f'sim.seed:={seed}', *pf],
         'controller': ['-p', f'configuration:={configuration}', '-p', 'use_sim_time:=true', *pf],

@@ -12,6 +12,8 @@ Modes
     t_{k+1}. Nothing depends on the wall clock, so the same seed gives
     bit-identical ``joint_states``. A command with another stamp is ignored; if
     no command arrives for ``lockstep_resend`` seconds the sample is re-sent.
+    With ``wait_for_subscribers`` = N the first step waits until N subscribers
+    of ``joint_states`` are matched (a recorder or monitor then sees t = 0).
 ``wallclock``
     A timer at ``rate`` Hz applies the newest command; a command older than
     ``command_timeout_periods`` periods is replaced by zero force (counted,
@@ -79,6 +81,10 @@ class PlantNode(FeeddriveNode):
             integer=True))
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
+        self.declare_parameter('wait_for_subscribers', 0, d(
+            'lockstep: do not advance before joint_states has this many subscribers (e.g. '
+            'controller + recorder), so that none misses the start', 0, 1000, integer=True,
+            read_only=True))
         self.declare_parameter('diagnostics_period', 1.0, d('diagnostics period [s]', 0.01, 60.0))
         defaults = PlantConfig()
         for name, (text, lo, hi) in SIM_HELP.items():
@@ -107,6 +113,7 @@ class PlantNode(FeeddriveNode):
         self.exit_code = 0
         self.done = False
         self.first_step_wall: float | None = None
+        self.subscribers_ready = False
         self.exit_at = float('inf')
         self.command = np.zeros(len(self.axes))
         self.command_rx: float | None = None
@@ -194,6 +201,10 @@ class PlantNode(FeeddriveNode):
             return                              # an answer to another sample: not ours
         if self.done:
             return
+        if not self.subscribers_ready:
+            if self.pub_state.get_subscription_count() < self._p('wait_for_subscribers'):
+                return                          # the sample is re-sent until they are there
+            self.subscribers_ready = True
         if self.first_step_wall is None:
             self.first_step_wall = time.monotonic()
         self.plant.step(force)

@@ -58,6 +58,7 @@ def test_lockstep_over_dds_is_deterministic(domain_id):
                            output_root=None, cycles=0.3, quiet=True) for s in (7, 7, 8)]
     a, b, c = (r.joint_states for r in runs)
     assert a['t'].size == b['t'].size > 700
+    assert a['t'][0] == b['t'][0] == 0.0          # the monitor saw the run from its start
     for k in ('t', 'position', 'velocity', 'effort'):
         assert np.array_equal(a[k], b[k]), k
     assert not np.array_equal(a['position'], c['position'])     # the seed matters
