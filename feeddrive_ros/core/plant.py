@@ -52,7 +52,9 @@ class PlantConfig:
     bristle_stiffness : float
         LuGre sigma0 [N/m]; 0 selects Karnopp stick-slip.
     bristle_damping : float
-        LuGre sigma1 [N s/m].
+        LuGre sigma1 [N s/m]. The default damps the pre-sliding mode
+        (sqrt(sigma0 / m) = 186 rad/s at 57.65 kg) with zeta = sigma1 / (2 sqrt(sigma0 m))
+        = 0.70, so a caught axis does not ring; 2e3 (zeta 0.09) rang at every stick.
     ripple_amplitude : float
         Position-dependent force ripple amplitude [N].
     ripple_period : float
@@ -71,7 +73,7 @@ class PlantConfig:
     substeps: int = 10
     encoder_resolution: float = 2.5e-8
     bristle_stiffness: float = 2.0e6
-    bristle_damping: float = 2.0e3
+    bristle_damping: float = 1.5e4
     ripple_amplitude: float = 0.02
     ripple_period: float = 0.005
     force_noise_std: float = 0.01
