@@ -309,7 +309,7 @@ def _plot(path: Path, t, q, ref, e_c, configuration, preset, metrics) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    center = ref.p.mean(axis=0)
+    center = 0.5 * (ref.p.max(axis=0) + ref.p.min(axis=0))      # of the circle (not a mean)
     ang = np.degrees(np.unwrap(np.arctan2(q[:, 1] - center[1], q[:, 0] - center[0])))
     ax1.plot(ang - ang[0], e_c * 1e6, lw=0.8)
     for _, tr, g in metrics.glitches:
