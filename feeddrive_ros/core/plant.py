@@ -13,12 +13,13 @@ The friction truth is deliberately *not* the controller's static model:
   reversal passes through a bristle spring instead of a sign function: the axis
   sticks without chattering. ``bristle_stiffness = 0`` switches to an exact
   Karnopp stick-slip model on the base curve instead;
-* position-dependent ripple ``A sin(2 pi x / lead + phase)`` (ball-screw lead);
+* position-dependent ripple ``A sin(2 pi x / lead)`` (ball-screw lead);
 * white force noise, held over each sample period, from a seeded generator.
 
 Sensing and actuation: the force command is saturated and held for one period
-(zero-order hold); the state is integrated with ``substeps`` semi-implicit Euler
-sub-steps (the bristle state is updated exactly for the held velocity); the
+(zero-order hold); the state is integrated with ``substeps`` sub-steps: velocity
+and bristle state by semi-implicit Euler (the bristle state exactly for the held
+velocity), position by the trapezoidal rule (exact for a constant force); the
 encoder quantises position to ``encoder_resolution`` and velocity is the backward
 difference of the quantised positions (as in the paper, 0.025 um, 5 ms).
 
@@ -189,6 +190,7 @@ class SimulatedPlant:
         x, v, z = self.x, self.v, self.z
         k_ripple = 2.0 * math.pi / c.ripple_period
         for _ in range(c.substeps):
+            v_old = v
             extra = noise + (c.ripple_amplitude * np.sin(k_ripple * x) if c.ripple_amplitude
                              else 0.0)
             if c.bristle_stiffness > 0:
@@ -205,7 +207,7 @@ class SimulatedPlant:
                 z = z_new
             else:
                 v = self._karnopp(v, f - extra, h)
-            x = x + h * v
+            x = x + 0.5 * h * (v_old + v)       # exact for a constant acceleration
         self.x, self.v, self.z = x, v, z
         self.t = (self.steps + 1) * c.period
         self.steps += 1

@@ -42,10 +42,12 @@ def _node_sections(doc: Any, source: str) -> list[Mapping[str, Any]]:
     return out
 
 
-def load_axis_file(path: str | os.PathLike) -> list[AxisParams]:
+def load_axis_file(path: str | os.PathLike, require: bool = True) -> list[AxisParams]:
     """Read every axis found in a per-axis parameter file.
 
-    An axis is a top-level parameter mapping that has ``mass`` or ``friction``.
+    An axis is a top-level parameter mapping that has ``mass`` or ``friction``. With
+    ``require`` false a file without any axis (e.g. one with only controller gains)
+    gives an empty list; an axis section that fails validation is always an error.
 
     Raises
     ------
@@ -70,7 +72,7 @@ def load_axis_file(path: str | os.PathLike) -> list[AxisParams]:
                     axes.append(AxisParams.from_mapping(str(name), body))
                 except ConfigError as exc:
                     raise exc.with_source(source) from None
-    if not axes:
+    if not axes and require:
         raise ConfigError('<axis>', 'no axis section (with mass and friction) found',
                           source=source)
     return axes
@@ -100,6 +102,9 @@ def write_text_atomic(path: str | os.PathLike, text: str, overwrite: bool = Fals
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)       # mkstemp makes 0600; a normal file is wanted
         if overwrite:
             os.replace(tmp, path)
         else:
@@ -109,6 +114,11 @@ def write_text_atomic(path: str | os.PathLike, text: str, overwrite: bool = Fals
                 raise FileExistsError(f'{path}: exists; refusing to overwrite '
                                       '(pass overwrite to replace it)') from None
             os.unlink(tmp)
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)                  # the rename itself survives a power cut
+        finally:
+            os.close(dir_fd)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -119,5 +129,5 @@ def write_text_atomic(path: str | os.PathLike, text: str, overwrite: bool = Fals
 def save_axis_file(path: str | os.PathLike, axis: AxisParams, overwrite: bool = False,
                    header: str = '') -> Path:
     """Write ``axis`` as a per-axis parameter file (atomic, no silent overwrite)."""
-    axis.friction.conventional.validate(f'{axis.name}.friction.conventional')
+    AxisParams.from_mapping(axis.name, axis.to_mapping())      # refuse to write invalid values
     return write_text_atomic(path, axis_document(axis, header), overwrite)

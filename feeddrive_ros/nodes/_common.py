@@ -13,7 +13,6 @@ from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -58,13 +57,18 @@ def config_dir() -> Path:
     return Path(__file__).resolve().parents[2] / 'config'
 
 
-def shipped_axis_defaults(name: str) -> dict[str, Any] | None:
-    """The mapping under ``name:`` in the shipped ``config/axis_<name>.yaml``, if any."""
-    path = config_dir() / f'axis_{name}.yaml'
-    if not path.is_file():
-        return None
-    doc = yaml.safe_load(path.read_text())
-    return doc['/**']['ros__parameters'][name]
+def params_files_from_args(args: Sequence[str] | None) -> list[str]:
+    """The ``--params-file`` paths among the ROS arguments (``sys.argv`` when None)."""
+    args = list(sys.argv if args is None else args)
+    files, in_ros = [], False
+    for i, a in enumerate(args):
+        if a == '--ros-args':
+            in_ros = True
+        elif a == '--':
+            in_ros = False
+        elif in_ros and a == '--params-file' and i + 1 < len(args):
+            files.append(args[i + 1])
+    return files
 
 
 def flatten(mapping: dict[str, Any], prefix: str) -> dict[str, Any]:
@@ -107,24 +111,39 @@ def descriptor(text: str, lo: float | None = None, hi: float | None = None, inte
 class AxisParameters:
     """Declares ``<axis>.mass`` and ``<axis>.friction.*`` for each axis and validates them.
 
-    Defaults come from the shipped ``config/axis_<axis>.yaml`` (the paper's Table 1),
-    so ``--params-file`` overrides them key by key. The values are dynamically typed
-    (a YAML ``2`` and ``2.0`` are both accepted); the core checks types and ranges.
+    Each ``--params-file`` is read with :func:`~feeddrive_ros.io.axis_yaml.load_axis_file`
+    first, so an axis section with a missing key, a typo or a bad value stops the node
+    with a message naming the file and the key. The declared defaults of an axis come
+    from the last file that defines it, else from the shipped ``config/axis_<axis>.yaml``
+    (the paper's Table 1). Values are dynamically typed (a YAML ``2`` and ``2.0`` are both
+    accepted); the core checks types and ranges of every update.
     """
 
-    def __init__(self, node: Node, axes: Sequence[str]) -> None:
+    def __init__(self, node: Node, axes: Sequence[str], params_files: Sequence[str] = ()) -> None:
+        from ..io.axis_yaml import load_axis_file
         self.node = node
         self.axes = list(axes)
         self.names: list[str] = []
+        found: dict[str, tuple[AxisParams, str]] = {}
+        for path in params_files:
+            for axis in load_axis_file(path, require=False):
+                found[axis.name] = (axis, str(path))
+        self.sources: dict[str, str] = {}
         for axis in self.axes:
-            defaults = shipped_axis_defaults(axis)
-            if defaults is None:
-                raise ConfigError(f'{axis}.mass', 'is not set and no config/axis_'
-                                  f'{axis}.yaml is shipped: pass --params-file axis_{axis}.yaml')
-            for key, value in flatten(defaults, axis).items():
-                node.declare_parameter(key, value, descriptor(
-                    f'per-axis parameter (see config/axis_{axis}.yaml)', dynamic=True))
-                self.names.append(key)
+            if axis in found:
+                params, self.sources[axis] = found[axis]
+            else:
+                shipped = config_dir() / f'axis_{axis}.yaml'
+                if not shipped.is_file():
+                    raise ConfigError(f'{axis}.mass', f'is not set: no --params-file defines '
+                                      f"axis '{axis}' and no {shipped} is shipped")
+                params = next(a for a in load_axis_file(shipped) if a.name == axis)
+                self.sources[axis] = str(shipped)
+            for key, value in flatten(params.to_mapping(), axis).items():
+                if key.startswith(f'{axis}.mass') or key.startswith(f'{axis}.friction.'):
+                    node.declare_parameter(key, value, descriptor(
+                        f'per-axis parameter (from {self.sources[axis]})', dynamic=True))
+                    self.names.append(key)
 
     def current(self) -> dict[str, Any]:
         return {n: self.node.get_parameter(n).value for n in self.names}
@@ -144,6 +163,50 @@ class AxisParameters:
                         if k in g.get(side, {}) and g[side][k] is not None:
                             g[side][k] = list(g[side][k])
             out.append(AxisParams.from_mapping(axis, m))
+        return out
+
+
+class LoopStats:
+    """Running statistics of a loop (sample period and compute time) per diagnostics window."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.n = 0
+        self.dt_sum = self.dt_sq = self.dt_max = 0.0
+        self.c_sum = self.c_max = 0.0
+        self.last_t: float | None = None
+
+    def sample(self, t: float, compute: float) -> None:
+        """``t`` [s] of the sample just handled, ``compute`` [s] it took."""
+        if self.last_t is not None:
+            dt = t - self.last_t
+            self.n += 1
+            self.dt_sum += dt
+            self.dt_sq += dt * dt
+            self.dt_max = max(self.dt_max, dt)
+            self.c_sum += compute
+            self.c_max = max(self.c_max, compute)
+        self.last_t = t
+
+    @property
+    def period_mean(self) -> float:
+        return self.dt_sum / self.n if self.n else float('nan')
+
+    def values(self) -> list[tuple[str, str]]:
+        """Diagnostics key/values for the window, then start a new window."""
+        if self.n == 0:
+            return [('loop_samples', '0')]
+        mean = self.period_mean
+        std = math.sqrt(max(0.0, self.dt_sq / self.n - mean * mean))
+        out = [('loop_samples', str(self.n)), ('period_mean_ms', f'{mean * 1e3:.4f}'),
+               ('period_std_ms', f'{std * 1e3:.4f}'), ('period_max_ms', f'{self.dt_max * 1e3:.4f}'),
+               ('compute_mean_us', f'{self.c_sum / self.n * 1e6:.1f}'),
+               ('compute_max_us', f'{self.c_max * 1e6:.1f}')]
+        last = self.last_t
+        self.reset()
+        self.last_t = last
         return out
 
 
@@ -205,7 +268,7 @@ def status(node: Node, name: str, level: int, message: str,
 
 
 #: DiagnosticStatus levels as integers (the message field takes one byte).
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
+OK, WARN, ERROR = 0, 1, 2
 
 
 class FeeddriveNode(Node):
@@ -222,6 +285,12 @@ class FeeddriveNode(Node):
             return result
         what = ', '.join(f"'{p.name}' = {p.value!r}" for p in params)
         return SetParametersResult(successful=False, reason=f'{what} refused: {result.reason}')
+
+    def _p(self, name: str, changes: dict | None = None):
+        """Parameter ``name``: its proposed new value in ``changes``, else the current one."""
+        if changes and name in changes:
+            return changes[name]
+        return self.get_parameter(name).value
 
     def set_parameters(self, parameter_list):
         results = super().set_parameters(parameter_list)
@@ -247,7 +316,7 @@ def validating(check: Callable[[dict[str, Any]], None]):
     return callback
 
 
-def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
+def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     """The ``main()`` body of every node (demo_nodes_py pattern).
 
     Returns the process exit code: 0 after a clean shutdown, 2 when the start-up
@@ -256,11 +325,19 @@ def run_node(factory: Callable[[], Node], name: str, args=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    rclpy.init(args=args)
     try:
-        node = factory()
+        rclpy.init(args=args)
+        node = factory(params_files=params_files_from_args(args))
     except STARTUP_ERRORS as exc:
         print(f'[{name}] invalid configuration: {exc}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rclpy.try_shutdown()
+        return 0
+    except Exception as exc:  # noqa: BLE001 - e.g. malformed --ros-args: one clear line
+        print(f'[{name}] cannot start: {type(exc).__name__}: {exc}', file=sys.stderr,
+              flush=True)
         rclpy.try_shutdown()
         return 2
     code = 0

@@ -7,15 +7,18 @@ Wiring: ``joint_states`` (feedback) + ``reference`` -> core
 One control step runs per accepted ``joint_states`` message, with the message's
 stamp as the control time, so the node follows the plant's clock in lockstep
 simulation and in wall-clock operation alike. A message with NaN/Inf, the wrong
-axis names or a non-increasing stamp is dropped and counted; a repeated stamp
-re-sends the command already computed for it (the control law runs once per
-sample). Feedback older than ``feedback_timeout_periods`` periods (node clock:
-sim time under ``use_sim_time``, so a lockstep plant that waits is not stale)
-puts the node in a safe state: zero force commands and diagnostics ERROR until
+axis names or a decreasing stamp is dropped and counted; a repeated stamp (a
+lockstep plant re-sending an unanswered sample) gets the command already computed
+for it (the control law runs once per sample), counted as ``repeated_samples``.
+Feedback older than ``feedback_timeout_periods`` periods (node clock: sim time
+under ``use_sim_time``, so a lockstep plant that waits is not stale) puts the
+node in a safe state: zero force commands and diagnostics ERROR until
 fresh feedback arrives. Before a reference has been received no command is sent.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -31,8 +34,8 @@ from ..core.friction import FrictionMap
 from ..core.metrics import contour_error
 from ..core.trajectory import ReferenceBuffer
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
-                      DropCounter, FeeddriveNode, axis_order, check_values, descriptor, run_node,
-                      sec_to_stamp, status, validating)
+                      DropCounter, FeeddriveNode, LoopStats, axis_order, check_values,
+                      descriptor, run_node, sec_to_stamp, status, validating)
 from ._msgs import joint_state, msg_to_reference
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian')
@@ -41,7 +44,7 @@ COMPENSATIONS = ('none', 'conventional', 'gaussian')
 class ControllerNode(FeeddriveNode):
     """Thin ROS wrapper around :class:`ContouringController`."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('controller', **kwargs)
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names, in joint_states.name',
@@ -66,7 +69,7 @@ class ControllerNode(FeeddriveNode):
                                d('velocity at which F_f is evaluated: reference | measured'))
         self.declare_parameter('period', 0.005, d('control period T [s]', 1e-5, 1.0))
         self.declare_parameter('max_force', 200.0, d('force command limit per axis [N]', 1e-3, 1e6))
-        self.declare_parameter('feedback_timeout_periods', 3, d(
+        self.declare_parameter('feedback_timeout_periods', 10, d(
             'feedback older than this many periods (node clock) -> safe state', 1, 100000,
             integer=True))
         self.declare_parameter('v_min', 1e-6, d('path-frame freeze speed [m/s]', 0.0, 1.0))
@@ -74,7 +77,7 @@ class ControllerNode(FeeddriveNode):
             'reference samples searched either side for the contour error', 1, 100000,
             integer=True))
         self.declare_parameter('diagnostics_period', 1.0, d('diagnostics period [s]', 0.01, 60.0))
-        self.axis_params = AxisParameters(self, self.axes)
+        self.axis_params = AxisParameters(self, self.axes, params_files)
 
         self.ctrl = self._build({})          # raises ConfigError on a bad start-up value
         self.add_on_set_parameters_callback(validating(self._build))
@@ -89,6 +92,8 @@ class ControllerNode(FeeddriveNode):
         self.safe_entries = 0
         self.steps = 0
         self.saturations = 0
+        self.repeated = 0
+        self.loop = LoopStats()
 
         self.pub_cmd = self.create_publisher(JointState, 'joint_commands', STATE_QOS)
         self.pub_err = self.create_publisher(Vector3Stamped, 'contour_error', STATE_QOS)
@@ -101,11 +106,6 @@ class ControllerNode(FeeddriveNode):
         self.get_logger().info(f'controller ready: {self._describe(self.ctrl.config)}')
 
     # --- parameters -> core ---------------------------------------------------------
-    def _p(self, name: str, changes: dict | None = None):
-        if changes and name in changes:
-            return changes[name]
-        return self.get_parameter(name).value
-
     def _build(self, changes: dict) -> ContouringController:
         """A controller from the current parameters with ``changes``; ConfigError if invalid."""
         conf = self._p('configuration', changes)
@@ -175,11 +175,18 @@ class ControllerNode(FeeddriveNode):
         except ValueError as exc:
             self.drops.drop('invalid_joint_states', str(exc))
             return
-        if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
-            if stamp_ns == self.last_stamp_ns and self.last_command is not None:
-                self.pub_cmd.publish(self.last_command)      # re-sent sample: same answer
+        if self.last_stamp_ns is not None and stamp_ns == self.last_stamp_ns:
+            # a lockstep plant re-sent a sample: the same answer (zero in the safe state);
+            # the control law runs once per sample
+            self.repeated += 1
+            if self.safe:
+                self._publish_zero()
+            elif self.last_command is not None:
+                self.pub_cmd.publish(self.last_command)
+            return
+        if self.last_stamp_ns is not None and stamp_ns < self.last_stamp_ns:
             self.drops.drop('non_increasing_time',
-                            f'joint_states.header.stamp {stamp_ns} ns <= last '
+                            f'joint_states.header.stamp {stamp_ns} ns < last '
                             f'{self.last_stamp_ns} ns')
             return
         self.last_rx = self._now()
@@ -192,8 +199,10 @@ class ControllerNode(FeeddriveNode):
         t = stamp_ns * 1e-9
         q = np.array([pos[i] for i in order])
         q_d = np.array([vel[i] for i in order])
+        tic = time.perf_counter()
         s = self.buffer.sample(t)
         out = self.ctrl.step(s.p, s.v, s.a, s.j, q, q_d)
+        self.loop.sample(t, time.perf_counter() - tic)
         self.steps += 1
         self.saturations += int(out.saturated.any())
         cmd = joint_state(0.0, self.axes, effort=out.force)
@@ -224,10 +233,14 @@ class ControllerNode(FeeddriveNode):
             self.get_logger().error(f'feedback on joint_states is {age * 1e3:.1f} ms old '
                                     f'(limit {timeout * 1e3:.1f} ms): safe state, zero force')
         if self.safe:
-            zero = joint_state(0.0, self.axes, effort=[0.0] * len(self.axes))
-            stamp = self.last_stamp_ns or 0
-            zero.header.stamp = sec_to_stamp(stamp * 1e-9, Time)
-            self.pub_cmd.publish(zero)
+            self._publish_zero()
+
+    def _publish_zero(self) -> None:
+        """Zero force, stamped with the last answered sample (a lockstep plant that has
+        moved on ignores it; a wall-clock drive applies it)."""
+        zero = joint_state(0.0, self.axes, effort=[0.0] * len(self.axes))
+        zero.header.stamp = sec_to_stamp((self.last_stamp_ns or 0) * 1e-9, Time)
+        self.pub_cmd.publish(zero)
 
     def _diagnostics(self) -> None:
         if self.safe:
@@ -240,12 +253,19 @@ class ControllerNode(FeeddriveNode):
             level, text = WARN, f'{self.drops.total} messages dropped'
         else:
             level, text = OK, 'running'
+        period = self._p('period')
+        mean = self.loop.period_mean
+        if level == OK and abs(mean - period) > 0.1 * period:
+            level, text = WARN, (f'feedback period {mean * 1e3:.3f} ms differs from the '
+                                 f'configured period {period * 1e3:.3f} ms (observer discretised '
+                                 'for the latter)')
         cfg = self.ctrl.config
         values = [('friction_compensation', cfg.friction_compensation),
                   ('disturbance_observer', cfg.disturbance_observer),
                   ('configuration', self._p('configuration')), ('steps', self.steps),
                   ('saturated_steps', self.saturations), ('safe_state_entries', self.safe_entries),
-                  ('dropped_total', self.drops.total)]
+                  ('repeated_samples', self.repeated), ('dropped_total', self.drops.total)]
+        values += self.loop.values()
         values += [(f'dropped_{k}', v) for k, v in sorted(self.drops.counts.items())]
         if self.ctrl.observer is not None:
             d_hat = self.ctrl.observer.d_hat

@@ -17,7 +17,9 @@ Modes
 ``wallclock``
     A timer at ``rate`` Hz applies the newest command; a command older than
     ``command_timeout_periods`` periods is replaced by zero force (counted,
-    diagnostics ERROR).
+    diagnostics ERROR). Stamps are the start time + k T, and a late tick advances
+    the physics by every period that passed (counted as ``overruns``), so the
+    stamps never run ahead of the simulated motion.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
 from ._common import (DIAG_QOS, ERROR, OK, STATE_QOS, WARN, AxisParameters, DropCounter,
-                      FeeddriveNode, axis_order, check_values, descriptor, run_node, sec_to_stamp,
+                      FeeddriveNode, LoopStats, axis_order, check_values, descriptor, run_node,
                       status, validating)
 from ._msgs import joint_state
 
@@ -60,7 +62,7 @@ SIM_HELP = {
 class PlantNode(FeeddriveNode):
     """Thin ROS wrapper around :class:`~feeddrive_ros.core.plant.SimulatedPlant`."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('plant', **kwargs)
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
@@ -76,7 +78,7 @@ class PlantNode(FeeddriveNode):
         self.declare_parameter('exit_when_done', False, d('exit 0 once duration is reached'))
         self.declare_parameter('truth_model', 'gaussian', d(
             'base friction curve of the simulated axes: none | conventional | gaussian'))
-        self.declare_parameter('command_timeout_periods', 3, d(
+        self.declare_parameter('command_timeout_periods', 10, d(
             'wallclock: commands older than this many periods are replaced by zero', 1, 100000,
             integer=True))
         self.declare_parameter('lockstep_resend', 0.5, d(
@@ -92,7 +94,7 @@ class PlantNode(FeeddriveNode):
             self.declare_parameter(f'sim.{name}', value, d(
                 text, lo, hi, integer=isinstance(value, int),
                 read_only=name not in LIVE_SIM))
-        self.axis_params = AxisParameters(self, self.axes)
+        self.axis_params = AxisParameters(self, self.axes, params_files)
 
         if self._p('backend') != 'sim':
             raise ConfigError('backend', 'must be sim (the only backend so far)',
@@ -118,7 +120,12 @@ class PlantNode(FeeddriveNode):
         self.command = np.zeros(len(self.axes))
         self.command_rx: float | None = None
         self.timeouts = 0
+        self.overruns = 0
         self.in_timeout = False
+        self.loop = LoopStats()
+        # lockstep time starts at 0; wall-clock stamps start at the node's start time
+        self.t0_ns = 0 if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
+        self.mono_t0 = time.monotonic()
         self.last_publish = time.monotonic()
 
         self.pub_state = self.create_publisher(JointState, 'joint_states', STATE_QOS)
@@ -138,11 +145,6 @@ class PlantNode(FeeddriveNode):
             self._publish()
 
     # --- parameters -> core ---------------------------------------------------------
-    def _p(self, name: str, changes: dict | None = None):
-        if changes and name in changes:
-            return changes[name]
-        return self.get_parameter(name).value
-
     def _build(self, changes: dict):
         model = self._p('truth_model', changes)
         if model not in MODELS:
@@ -169,11 +171,13 @@ class PlantNode(FeeddriveNode):
 
     # --- loop -----------------------------------------------------------------------
     def _stamp(self) -> Time:
-        return sec_to_stamp(self.plant.steps * self.period_ns * 1e-9, Time)
+        """t_k = k T (lockstep) or start time + k T (wall clock): stamps and physics agree."""
+        ns = self.t0_ns + self.plant.steps * self.period_ns
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def _publish(self) -> None:
         m = self.plant.measure()
-        stamp = self._stamp() if self.mode == 'lockstep' else self.get_clock().now().to_msg()
+        stamp = self._stamp()
         if self.pub_clock is not None:
             self.pub_clock.publish(ClockMsg(clock=stamp))
         msg = joint_state(0.0, self.axes, m.position, m.velocity, m.effort)
@@ -225,10 +229,18 @@ class PlantNode(FeeddriveNode):
             self._publish()
 
     def _tick(self) -> None:
+        """Wall clock: advance the physics to the current time (one period per tick; after
+        a late tick, every period that passed, with the held command), then publish."""
         if self.done:
             return
+        now = time.monotonic()
+        due = int((now - self.mono_t0) / (self.period_ns * 1e-9))
+        n = due - self.plant.steps
+        if n <= 0:
+            return
+        self.overruns += n - 1
         timeout = self._p('command_timeout_periods') * self.period_ns * 1e-9
-        fresh = self.command_rx is not None and time.monotonic() - self.command_rx <= timeout
+        fresh = self.command_rx is not None and now - self.command_rx <= timeout
         if not fresh and self.command_rx is not None:
             if not self.in_timeout:
                 self.get_logger().error('joint_commands stale: applying zero force')
@@ -236,7 +248,10 @@ class PlantNode(FeeddriveNode):
             self.timeouts += 1
         else:
             self.in_timeout = False
-        self.plant.step(self.command if fresh else np.zeros(len(self.axes)))
+        force = self.command if fresh else np.zeros(len(self.axes))
+        for _ in range(min(n, 1000)):
+            self.plant.step(force)
+        self.loop.sample(now, time.monotonic() - now)
         self._publish()
         if self._finished():
             self._finish()
@@ -251,7 +266,9 @@ class PlantNode(FeeddriveNode):
         else:
             level, text = OK, 'running'
         values = [('mode', self.mode), ('t', f'{self.plant.t:.6f}'), ('steps', self.plant.steps),
-                  ('command_timeouts', self.timeouts), ('dropped_total', self.drops.total)]
+                  ('command_timeouts', self.timeouts), ('overruns', self.overruns),
+                  ('dropped_total', self.drops.total)]
+        values += self.loop.values()
         values += [(f'dropped_{k}', v) for k, v in sorted(self.drops.counts.items())]
         self.pub_diag.publish(status(self, 'simulation', level, text, values))
 

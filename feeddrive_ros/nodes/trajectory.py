@@ -60,7 +60,7 @@ def _is_unset(value) -> bool:
 class TrajectoryNode(FeeddriveNode):
     """Thin ROS wrapper around :func:`feeddrive_ros.core.trajectory.generate`."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('trajectory', **kwargs)
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
@@ -90,11 +90,6 @@ class TrajectoryNode(FeeddriveNode):
         self.stream_timer = None
         self._start()
         self.create_timer(1.0, self._diagnostics)
-
-    def _p(self, name: str, changes: dict | None = None):
-        if changes and name in changes:
-            return changes[name]
-        return self.get_parameter(name).value
 
     def _build(self, changes: dict) -> tuple[Reference, TrajectorySpec]:
         preset = self._p('preset', changes)

@@ -117,9 +117,9 @@ def test_encoder_quantisation_and_backward_difference_velocity(truth):
 
 
 def test_zoh_constant_force_on_a_pure_mass_is_exact():
-    # m x'' = F with F held: sub-step h = T/S, semi-implicit Euler
-    #   v_j = j h F/m,  x_n = h sum_{j=1..n} v_j = h^2 F/m n(n+1)/2
-    # vs the exact F t^2 / (2m): larger by F h t / (2m) (t = n h)
+    # m x'' = F with F held: sub-step h = T/S, v_j = j h F/m and the trapezoidal
+    #   x_n = h sum_{j=1..n} (v_{j-1} + v_j)/2 = h^2 F/m n^2 / 2 = F t^2 / (2m)   (t = n h)
+    # exactly (semi-implicit Euler on x would lead by F h t / (2m))
     T, S, N = 0.005, 10, 200
     h = T / S
     F = np.array([2.0, -0.7])
@@ -128,12 +128,12 @@ def test_zoh_constant_force_on_a_pure_mass_is_exact():
     xs, vs, ms = run(plant, [F] * N)
     k = np.arange(1, N + 1)[:, None]
     n = k * S
-    assert_allclose(xs, h ** 2 * F / m * n * (n + 1) / 2, rtol=1e-12)
+    assert_allclose(xs, h ** 2 * F / m * n ** 2 / 2, rtol=1e-12)
     assert_allclose(vs, n * h * F / m, rtol=1e-12)
     t = k * T
-    assert_allclose(xs - F * t ** 2 / (2 * m), F * h * t / (2 * m), rtol=1e-9, atol=1e-18)
-    # e.g. after 1 s on x: 2 * 1 / (2 * 57.65) = 0.017346 m (+ 2 * 5e-4 / 115.3 = 8.7e-6 m)
-    assert_allclose(xs[-1, 0], 1.0 / 57.65 + 2.0 * 5e-4 / (2 * 57.65), rtol=1e-12)
+    assert_allclose(xs, F * t ** 2 / (2 * m), rtol=1e-12)
+    # e.g. after 1 s on x: 2 * 1 / (2 * 57.65) = 0.01734605 m
+    assert_allclose(xs[-1, 0], 1.0 / 57.65, rtol=1e-12)
     # the effort reported is the force held over the period that just ended
     assert_array_equal(ms[-1].effort, F)
     # an ideal encoder reports the true position
@@ -236,7 +236,8 @@ def test_karnopp_breakaway_step_against_hand_integration(truth):
     # one mirrored, must be used); y gets +0.9 N (just above F_y(0+) = 0.883930 N).
     # One period = 10 sub-steps of h = 0.5 ms:
     #   sub-step 1 (stuck, breaks): v1 = h (f - F(0-/0+)) / m
-    #   then sliding: v_{j+1} = v_j + h (f - F(v_j)) / m, F from Table 1 (hand formula)
+    #   then sliding: v_{j+1} = v_j + h (f - F(v_j)) / m, F from Table 1 (hand formula);
+    #   position by the trapezoidal rule x_{j+1} = x_j + h (v_j + v_{j+1}) / 2
     plant = SimulatedPlant(MASS, truth, PlantConfig(bristle_stiffness=0.0, force_noise_std=0.0,
                                                     ripple_amplitude=0.0,
                                                     encoder_resolution=0.0))
@@ -256,12 +257,13 @@ def test_karnopp_breakaway_step_against_hand_integration(truth):
     # v1 on x = 5e-4 * (-1.0 + 0.920318) / 57.65 = -6.911e-7 m/s
     vx, vy = h * (-1.0 - X_BREAK_NEG) / 57.65, h * (0.9 - Y_BREAK_POS) / 58.93
     assert_allclose(vx, -6.911e-7, rtol=1e-3)
-    xx, xy = h * vx, h * vy
+    xx, xy = h * vx / 2, h * vy / 2           # trapezoidal position from v = 0
     for _ in range(9):
+        vx0, vy0 = vx, vy
         vx += h * (-1.0 - fx(vx)) / 57.65
         vy += h * (0.9 - fy(vy)) / 58.93
-        xx += h * vx
-        xy += h * vy
+        xx += h * (vx0 + vx) / 2
+        xy += h * (vy0 + vy) / 2
     assert vx < 0 and vy > 0
     assert_allclose(plant.v, [vx, vy], rtol=1e-9)
     assert_allclose(plant.x, [xx, xy], rtol=1e-9)
