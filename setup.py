@@ -21,7 +21,6 @@ setup(
     maintainer_email='dev@feeddrive.local',
     description='Contouring control of biaxial feed drives with Gaussian friction compensation',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             f'trajectory = {PACKAGE}.nodes.trajectory:main',

@@ -34,6 +34,7 @@ import numpy as np
 from .core.contouring import CONFIGURATIONS
 from .core.metrics import ContourMetrics, contour_error, summarize
 from .core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
+from .io.axis_yaml import write_text_atomic
 
 NODES = ('plant', 'controller', 'trajectory')
 
@@ -80,58 +81,86 @@ class ExperimentResult:
     joint_states: dict = field(default_factory=dict)   # every sample: t, position, velocity, effort
 
 
-def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float, log):
-    """Spin a listener node until the plant reaches ``end_time`` or exits."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import Vector3Stamped
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-    from trajectory_msgs.msg import JointTrajectory
+class Monitor:
+    """A listener node in this process: records what crosses DDS during the run."""
 
-    from .nodes._common import DIAG_QOS, REFERENCE_QOS, axis_order, stamp_to_sec
-    from .nodes._msgs import msg_to_reference
+    def __init__(self, axes, rec: Recording, domain_id: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Vector3Stamped
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import JointTrajectory
 
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from .nodes._common import DIAG_QOS, REFERENCE_QOS, axis_order, stamp_to_sec
+        from .nodes._msgs import msg_to_reference
 
-    rclpy.init(args=[])
-    node = Node('experiment_monitor')
-    executor = SingleThreadedExecutor()          # one executor: rclpy.spin_once(node) would
-    executor.add_node(node)                      # rebuild its wait set on every call
-    keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                          reliability=ReliabilityPolicy.RELIABLE)
-    buf = ReferenceBuffer(len(axes))
-    rec.reference = buf
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain_id)
+        self.node = Node('experiment_monitor', context=self.context)
+        # one executor: rclpy.spin_once(node) would rebuild its wait set on every call
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self.rec = rec
+        buf = ReferenceBuffer(len(axes))
+        rec.reference = buf
 
-    def on_state(msg):
-        order = axis_order('joint_states', msg.name, axes)
-        rec.t.append(stamp_to_sec(msg.header.stamp))
-        rec.position.append([msg.position[i] for i in order])
-        rec.velocity.append([msg.velocity[i] for i in order])
-        rec.effort.append([msg.effort[i] for i in order])
+        def on_state(msg):
+            order = axis_order('joint_states', msg.name, axes)
+            rec.t.append(stamp_to_sec(msg.header.stamp))
+            rec.position.append([msg.position[i] for i in order])
+            rec.velocity.append([msg.velocity[i] for i in order])
+            rec.effort.append([msg.effort[i] for i in order])
 
-    def on_err(msg):
-        rec.err_t.append(stamp_to_sec(msg.header.stamp))
-        rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
+        def on_err(msg):
+            rec.err_t.append(stamp_to_sec(msg.header.stamp))
+            rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
 
-    node.create_subscription(JointState, 'joint_states', on_state, keep_all)
-    node.create_subscription(Vector3Stamped, 'contour_error', on_err, keep_all)
-    node.create_subscription(JointTrajectory, 'reference',
-                             lambda m: buf.insert(msg_to_reference(m, axes)), REFERENCE_QOS)
-    node.create_subscription(DiagnosticArray, '/diagnostics',
-                             lambda m: rec.diagnostics.extend(
-                                 (s.name, s.level[0], s.message) for s in m.status), DIAG_QOS)
-    deadline = time.monotonic() + timeout
-    last_report = time.monotonic()
-    try:
+        self.subs = {
+            'joint_states': self.node.create_subscription(JointState, 'joint_states', on_state,
+                                                          keep_all),
+            'contour_error': self.node.create_subscription(Vector3Stamped, 'contour_error',
+                                                           on_err, keep_all),
+            'reference': self.node.create_subscription(
+                JointTrajectory, 'reference', lambda m: buf.insert(msg_to_reference(m, axes)),
+                REFERENCE_QOS),
+        }
+        self.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                      lambda m: rec.diagnostics.extend(
+                                          (s.name, s.level[0], s.message) for s in m.status),
+                                      DIAG_QOS)
+
+    def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
+        """Spin until every topic in ``topics`` has a matched publisher."""
+        deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+            if all(self.subs[t].get_publisher_count() > 0 for t in topics):
+                settle = time.monotonic() + 0.3           # let the writers see us too
+                while time.monotonic() < settle:
+                    self.executor.spin_once(timeout_sec=0.05)
+                return
+            if any(p.poll() is not None for p in procs.values()):
+                return                                    # reported by the caller
+            self.executor.spin_once(timeout_sec=0.05)
+        raise TimeoutError(f'no publisher on {", ".join(topics)} after {timeout:.0f} s')
+
+    def run(self, end_time: float, procs: dict, timeout: float, log) -> None:
+        """Spin until the plant reaches ``end_time`` or a node process exits."""
+        rec, spin = self.rec, self.executor.spin_once
+        deadline = time.monotonic() + timeout
+        last_report = time.monotonic()
+        while time.monotonic() < deadline:
+            spin(timeout_sec=0.05)
             if rec.t and rec.t[-1] >= end_time - 1e-9:
                 break
             if any(p.poll() is not None for p in procs.values()):
                 for _ in range(20):                 # drain what is still in flight
-                    executor.spin_once(timeout_sec=0.05)
+                    spin(timeout_sec=0.05)
                 break
             if time.monotonic() - last_report > 2.0 and rec.t:
                 last_report = time.monotonic()
@@ -140,11 +169,12 @@ def _monitor(axes, rec: Recording, end_time: float, procs: dict, timeout: float,
             raise TimeoutError(f'no end of run after {timeout:.0f} s (last joint_states t = '
                                f'{rec.t[-1] if rec.t else None})')
         for _ in range(10):
-            executor.spin_once(timeout_sec=0.02)
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+            spin(timeout_sec=0.02)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
 
 
 def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', seed: int = 1,
@@ -184,7 +214,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     end_time = start_time + spec.duration + tail
     domain_id = pick_domain_id() if domain_id is None else domain_id
     env = domain_env(domain_id)
-    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # read by this process's rmw
     cfg = config_dir()
     files = params_files or (str(cfg / 'axis_x.yaml'), str(cfg / 'axis_y.yaml'))
     pf = [a for f in files for a in ('--params-file', f)]
@@ -207,13 +237,24 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     rec = Recording()
     t_wall = time.monotonic()
     outs = {name: tempfile.TemporaryFile('w+') for name in NODES}  # a pipe could fill and block
+    monitor = None
+
+    def launch(name):
+        procs[name] = subprocess.Popen(
+            node_command(name) + ['--ros-args', *args[name], *extra.get(name, [])],
+            env=env, stdout=outs[name], stderr=subprocess.STDOUT, text=True)
+
     try:
-        for name in NODES:
-            procs[name] = subprocess.Popen(
-                node_command(name) + ['--ros-args', *args[name], *extra.get(name, [])],
-                env=env, stdout=outs[name], stderr=subprocess.STDOUT, text=True)
-        _monitor(['x', 'y'], rec, end_time, procs, timeout, log)
+        monitor = Monitor(['x', 'y'], rec, domain_id)
+        launch('plant')
+        launch('controller')
+        # the reference (and so the motion) starts only once this monitor is matched
+        monitor.wait_for_publishers(('joint_states', 'contour_error'), procs, 60.0)
+        launch('trajectory')
+        monitor.run(end_time, procs, timeout, log)
     finally:
+        if monitor is not None:
+            monitor.close()
         outputs = {}
         for name, p in procs.items():
             if p.poll() is None:
@@ -265,7 +306,10 @@ def _evaluate(rec, ref_expected, configuration, preset, seed, wall, codes, outpu
     err = np.asarray(rec.err) if rec.err else np.zeros((0, 3))
     common, ia, ib = np.intersect1d(np.round(ts * 1e9), np.round(err_t * 1e9),
                                     return_indices=True)
-    diff = float(np.max(np.abs(e_c[ia] - err[ib, 2]))) if common.size else float('nan')
+    if common.size == 0:
+        raise RuntimeError('no contour_error message of the controller matched a joint_states '
+                           'sample (the topic did not cross DDS)')
+    diff = float(np.max(np.abs(e_c[ia] - err[ib, 2])))
     out_dir = None
     um = metrics.as_um()
     log(f'configuration {configuration}, {preset}, seed {seed}: {metrics.samples} samples '
@@ -276,7 +320,7 @@ def _evaluate(rec, ref_expected, configuration, preset, seed, wall, codes, outpu
     log(f'  standard deviation   {um["std_um"]:8.3f} um')
     if output_root is not None:
         out_dir = _new_dir(Path(output_root), f'{configuration}_{preset}_seed{seed}')
-        (out_dir / 'metrics.json').write_text(json.dumps({
+        write_text_atomic(out_dir / 'metrics.json', json.dumps({
             'configuration': configuration, 'preset': preset, 'seed': seed,
             'samples': metrics.samples, 'wall_time_s': wall, **um,
             'glitches': [{'axis': 'xy'[a], 'time_s': tr, 'glitch_um': g * 1e6}

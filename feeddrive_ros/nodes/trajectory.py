@@ -13,8 +13,9 @@ with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
     the whole trajectory in one latched message (``TRANSIENT_LOCAL``), so a
     controller started later still gets it; re-published when a parameter changes.
 ``stream``
-    every ``stream_period`` seconds a message with the points of the next
-    ``lookahead`` seconds.
+    at once and then every ``stream_period`` seconds a message with the points of
+    the next ``lookahead`` seconds (wall-clock operation only: refused under
+    ``use_sim_time``, where a lockstep plant could outrun it).
 """
 
 from __future__ import annotations
@@ -101,9 +102,14 @@ class TrajectoryNode(FeeddriveNode):
             if not _is_unset(value):
                 overrides[name] = list(value) if isinstance(value, (list, tuple)) else value
         spec = spec_with(PRESETS[preset], **overrides)
-        if self._p('publish_mode', changes) not in ('batch', 'stream'):
-            raise ConfigError('publish_mode', 'must be batch or stream',
-                              self._p('publish_mode', changes))
+        mode = self._p('publish_mode', changes)
+        if mode not in ('batch', 'stream'):
+            raise ConfigError('publish_mode', 'must be batch or stream', mode)
+        if mode == 'stream' and self._p('use_sim_time', changes):
+            # a lockstep plant advances as fast as the controller answers, so a stream
+            # paced by sim time could fall behind it: use batch there
+            raise ConfigError('publish_mode', 'stream is for wall-clock operation; with '
+                              'use_sim_time (lockstep) use batch', mode)
         spec.validate()
         return generate(spec), spec
 
@@ -126,6 +132,7 @@ class TrajectoryNode(FeeddriveNode):
             self._publish(self.ref)
         else:
             self.streamed_until = -math.inf
+            self._stream()                      # the first window at once
             self.stream_timer = self.create_timer(self._p('stream_period'), self._stream)
         self.get_logger().info(
             f'reference: {self.spec.shape}, {len(self.ref)} points, '

@@ -318,3 +318,97 @@ def test_controller_adds_mass_feedforward_and_saturates():
     out2 = ContouringController(cfg2, None).step(r, r_d, r_dd, r_ddd, r, r_d)
     assert_allclose(out2.force, [-0.1, 0.0], atol=1e-15)
     assert out2.saturated.tolist() == [True, False]
+
+
+# --- the force of eq. (10) and the observer input of eq. (11) --------------------------
+
+def _table1_maps():
+    from feeddrive_ros.core.friction import FrictionMap
+    from feeddrive_ros.io.axis_yaml import load_axis_file
+    axes = [load_axis_file(f'config/axis_{a}.yaml')[0] for a in 'xy']
+    return axes, {m: FrictionMap([m] * 2, [a.friction.conventional for a in axes],
+                                 [a.friction.gaussian for a in axes])
+                  for m in ('conventional', 'gaussian')}
+
+
+@pytest.mark.parametrize('ff_source', ['reference', 'measured'])
+@pytest.mark.parametrize('obs_source', ['reference', 'measured'])
+def test_force_is_mass_times_law_plus_d_hat_plus_feedforward(ff_source, obs_source):
+    """F = M a + D + F_f (eq. 10) with F_f at the chosen velocity, and the observer is
+    advanced with f - F_f and the chosen velocity (eq. 11)."""
+    from feeddrive_ros.core.observer import DisturbanceObserver
+    axes, maps = _table1_maps()
+    mass = (57.65, 58.93)
+    cfg = ControllerConfig(mass=mass, friction_compensation='gaussian',
+                           observer_velocity=obs_source, friction_velocity=ff_source,
+                           max_force=(1e3, 1e3))
+    ctrl = ContouringController(cfg, maps['gaussian'])
+    ctrl.observer.reset(velocity=[0.004, -0.003], disturbance=[0.25, -0.4])
+    r, r_d, r_dd, r_ddd = ([0.02, 0.001], [0.004, -0.003], [0.001, 0.002], [0.0, 0.0])
+    q, q_d = [0.020002, 0.000999], [0.0045, -0.0025]
+    out = ctrl.step(r, r_d, r_dd, r_ddd, q, q_d)
+    # the pieces, by hand from the module's own (separately tested) functions
+    th, th_d, th_dd = path_frame(np.array(r_d), np.array(r_dd), np.array(r_ddd), 0.0, 1e-6)
+    acc = contour_acceleration(np.array(r_dd), np.subtract(q, r), np.subtract(q_d, r_d),
+                               th, th_d, th_dd, (40.0, 60.0), (1600.0, 3600.0))
+    v_ff = np.array(r_d if ff_source == 'reference' else q_d)
+    ff = maps['gaussian'](v_ff)
+    assert_allclose(out.feedforward, ff, rtol=1e-15)
+    assert_allclose(out.disturbance, [0.25, -0.4], rtol=1e-15)
+    assert_allclose(out.force, np.multiply(mass, acc) + np.array([0.25, -0.4]) + ff,
+                    rtol=1e-12)
+    # the observer saw u = f - F_f and v = the chosen velocity
+    ref_obs = DisturbanceObserver(mass, 40.0, 20.0, 0.005)
+    ref_obs.reset(velocity=[0.004, -0.003], disturbance=[0.25, -0.4])
+    ref_obs.update(out.force - ff, np.array(r_d if obs_source == 'reference' else q_d))
+    assert_allclose(ctrl.observer.state, ref_obs.state, rtol=1e-13, atol=1e-18)
+    # and the two velocities differ enough for a wrong source to show
+    wrong = DisturbanceObserver(mass, 40.0, 20.0, 0.005)
+    wrong.reset(velocity=[0.004, -0.003], disturbance=[0.25, -0.4])
+    wrong.update(out.force, np.array(r_d if obs_source == 'reference' else q_d))
+    assert not np.allclose(ctrl.observer.state, wrong.state, rtol=1e-9, atol=0)
+
+
+def test_configuration_selects_the_feedforward_model_and_observer():
+    axes, maps = _table1_maps()
+    r, r_d, r_dd, r_ddd = ([0.02, 0.0], [0.0, 0.0095], [-0.0045, 0.0], [0.0, -0.0021])
+    q, q_d = [0.020001, 0.0], [0.0, 0.0094]
+    forces = {}
+    for name, (fc, dob) in CONFIGURATIONS.items():
+        cfg = ControllerConfig(friction_compensation=fc, disturbance_observer=dob)
+        ctrl = ContouringController(cfg, maps.get(fc))
+        if dob:
+            ctrl.observer.reset(0.0, [0.1, -0.1])
+        forces[name] = ctrl.step(r, r_d, r_dd, r_ddd, q, q_d).force
+    base = forces['A']
+    assert_allclose(forces['B'] - base, maps['conventional'](np.array(r_d)), rtol=1e-12)
+    assert_allclose(forces['C'] - base, maps['gaussian'](np.array(r_d)), rtol=1e-12)
+    assert_allclose(forces['D'] - base, [0.1, -0.1], rtol=1e-12)
+    assert_allclose(forces['E'] - forces['B'], [0.1, -0.1], rtol=1e-12)
+    assert_allclose(forces['F'] - forces['C'], [0.1, -0.1], rtol=1e-12)
+
+
+def test_closed_loop_on_the_simulated_table_orders_the_configurations():
+    """run_closed_loop (the loop the nodes run over DDS) on half a turn of eq. (13): the
+    feed-forward removes most of the friction error (C, F << A), as in Tables 2-3."""
+    from feeddrive_ros.core.metrics import circle_contour_error
+    from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
+    from feeddrive_ros.core.simulation import run_closed_loop
+    from feeddrive_ros.core.trajectory import PRESETS, generate, spec_with
+    axes, maps = _table1_maps()
+    ref = generate(spec_with(PRESETS['paper_circle_high'], cycles=0.5))
+    rms, peak = {}, {}
+    for name in 'ACF':
+        fc, dob = CONFIGURATIONS[name]
+        ctrl = ContouringController(ControllerConfig(friction_compensation=fc,
+                                                     disturbance_observer=dob), maps.get(fc))
+        plant = SimulatedPlant((57.65, 58.93), maps['gaussian'], PlantConfig(seed=3),
+                               initial_position=ref.p[0])
+        log = run_closed_loop(ref, ctrl, plant)
+        assert log.t.shape == (len(ref),) and log.position.shape == (len(ref), 2)
+        assert_allclose(log.t, ref.t - ref.t[0], atol=1e-12)
+        e_c = circle_contour_error(log.position, (0.0, 0.0), 0.02)
+        rms[name], peak[name] = np.sqrt(np.mean(e_c ** 2)), e_c.max()
+    assert rms['C'] < 0.25 * rms['A'] and peak['C'] < 0.5 * peak['A']
+    assert rms['F'] < 0.25 * rms['A']
+    assert peak['A'] < 20e-6                       # microns: the loop is closed

@@ -389,3 +389,27 @@ def test_batch_trials_get_their_own_noise(truth):
     assert not np.array_equal(plant.x[0], plant.x[1])
     # but the same physics: the trials agree to well within the noise effect (< 1 %)
     assert_allclose(plant.x[0], plant.x[1], rtol=0.01)
+
+
+def test_position_ripple_known_answer_energy():
+    # a pure mass coasting through the ripple force A sin(2 pi x / lead): energy
+    #   m v^2 / 2 - (A / k) cos(k x) is conserved (k = 2 pi / lead), so
+    #   v(x)^2 = v0^2 + (2 A / (m k)) (cos(k x) - cos(k x0))
+    # A = 0.05 N, lead = 5 mm, m = 57.65 kg, v0 = 10 mm/s: the speed swings by
+    #   ~ A / (m k v0) = 0.05 / (57.65 * 1256.6 * 0.01) = 6.9e-5 m/s (0.7 %)
+    A, lead, v0 = 0.05, 0.005, 0.01
+    k = 2 * math.pi / lead
+    plant = SimulatedPlant(MASS, no_friction(), ideal(ripple_amplitude=A, ripple_period=lead,
+                                                      substeps=50))
+    plant.v[:] = v0
+    xs, vs, _ = run(plant, [[0.0, 0.0]] * 200)            # 1 s, two leads
+    m = np.asarray(MASS)
+    v_expected = np.sqrt(v0 ** 2 + 2 * A / (m * k) * (np.cos(k * xs) - 1.0))
+    assert_allclose(vs, v_expected, rtol=2e-5)
+    swing = vs.max(axis=0) - vs.min(axis=0)
+    assert_allclose(swing, v0 - np.sqrt(v0 ** 2 - 4 * A / (m * k)), rtol=0.02)  # cos: 1 -> -1
+    # without the ripple the same mass coasts at exactly v0
+    flat = SimulatedPlant(MASS, no_friction(), ideal(substeps=50))
+    flat.v[:] = v0
+    _, vs0, _ = run(flat, [[0.0, 0.0]] * 200)
+    assert_array_equal(vs0, v0)
