@@ -111,7 +111,7 @@ class Monitor:
         rec.reference = buf
 
         def on_state(msg):
-            order = axis_order('joint_states', msg.name, axes)
+            order = axis_order('joint_states.name', msg.name, axes)
             rec.t.append(stamp_to_sec(msg.header.stamp))
             rec.position.append([msg.position[i] for i in order])
             rec.velocity.append([msg.velocity[i] for i in order])
@@ -170,6 +170,11 @@ class Monitor:
                                f'{rec.t[-1] if rec.t else None})')
         for _ in range(10):
             spin(timeout_sec=0.02)
+        # the reference is latched: on a busy machine discovery of the trajectory node may
+        # complete only now, and the sample then still arrives
+        late = time.monotonic() + 15.0
+        while (rec.reference is None or rec.reference.empty) and time.monotonic() < late:
+            spin(timeout_sec=0.05)
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -68,6 +68,21 @@ def test_ros2_run_resolution_starts_the_installed_node(colcon_install, node_env)
     assert cfg.stdout.strip() == str(prefix / 'share' / 'feeddrive_ros' / 'config'), cfg.stderr
 
 
+def test_contract_layout_is_in_the_repository():
+    for rel in ('package.xml', 'setup.py', 'setup.cfg', 'resource/feeddrive_ros',
+                'feeddrive_ros/__init__.py', 'config/axis_x.yaml', 'config/axis_y.yaml',
+                'test', 'bags/README.md', 'README.md', '.ci/run', 'run.py'):
+        assert (REPO / rel).exists(), rel
+    cfg = (REPO / 'setup.cfg').read_text()
+    assert 'script_dir=$base/lib/feeddrive_ros' in cfg
+    assert 'install_scripts=$base/lib/feeddrive_ros' in cfg
+    # the README opens with the two commands, and CI runs the second one
+    head = (REPO / 'README.md').read_text().split('```')[1]
+    commands = [line.split('#')[0].strip() for line in head.strip().splitlines()[1:]]
+    assert commands == ['python3.11 run.py demo', 'python3.11 run.py test']
+    assert 'python3.11 run.py test' in (REPO / '.ci' / 'run').read_text()
+
+
 def test_package_xml_declares_every_runtime_import():
     root = ET.parse(REPO / 'package.xml').getroot()
     assert root.get('format') == '3'

@@ -216,8 +216,10 @@ class DropCounter:
     def __init__(self, node: Node) -> None:
         self.node = node
         self.counts: Counter[str] = Counter()
+        self.details: dict[str, str] = {}          # the last detail of each reason
 
     def drop(self, reason: str, detail: str) -> None:
+        self.details[reason] = detail
         if self.counts[reason] == 0:
             self.node.get_logger().warning(f'dropped message ({reason}): {detail}; '
                                            'further drops of this kind are only counted')
@@ -226,6 +228,13 @@ class DropCounter:
     @property
     def total(self) -> int:
         return sum(self.counts.values())
+
+    def values(self) -> list[tuple[str, Any]]:
+        """Diagnostics key/values: total, count per reason, last detail per reason."""
+        out: list[tuple[str, Any]] = [('dropped_total', self.total)]
+        for k in sorted(self.counts):
+            out += [(f'dropped_{k}', self.counts[k]), (f'last_{k}', self.details[k])]
+        return out
 
 
 def check_values(topic: str, field: str, values: Sequence[float], n: int) -> list[float]:
@@ -239,11 +248,12 @@ def check_values(topic: str, field: str, values: Sequence[float], n: int) -> lis
     return out
 
 
-def axis_order(topic: str, names: Sequence[str], axes: Sequence[str]) -> list[int]:
-    """Indices of ``axes`` in a message's ``names``; ValueError naming the topic if absent."""
+def axis_order(field: str, names: Sequence[str], axes: Sequence[str]) -> list[int]:
+    """Indices of ``axes`` in a message's ``names``; ValueError naming ``field``
+    (``topic.field``) and the names if they are not exactly the axes."""
     names = list(names)
     if sorted(names) != sorted(axes) or len(set(names)) != len(names):
-        raise ValueError(f'{topic}.name is {names}, expected the axes {list(axes)}')
+        raise ValueError(f'{field} is {names}, expected the axes {list(axes)}')
     return [names.index(a) for a in axes]
 
 
@@ -326,8 +336,12 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     try:
+        files = params_files_from_args(args)
+        from ..io.axis_yaml import load_axis_file
+        for path in files:                  # before rcl parses them: errors name file and key
+            load_axis_file(path, require=False)
         rclpy.init(args=args)
-        node = factory(params_files=params_files_from_args(args))
+        node = factory(params_files=files)
     except STARTUP_ERRORS as exc:
         print(f'[{name}] invalid configuration: {exc}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()

@@ -38,7 +38,7 @@ def reference_to_msg(ref: Reference, axes: Sequence[str], frame_id: str = '') ->
 def msg_to_reference(msg: JointTrajectory, axes: Sequence[str], topic: str = 'reference'
                      ) -> Reference:
     """Validate a JointTrajectory and convert it; ValueError names topic and field."""
-    order = axis_order(f'{topic}.joint', msg.joint_names, axes)
+    order = axis_order(f'{topic}.joint_names', msg.joint_names, axes)
     n = len(msg.points)
     if n == 0:
         raise ValueError(f'{topic}.points is empty')

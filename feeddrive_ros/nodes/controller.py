@@ -169,7 +169,7 @@ class ControllerNode(FeeddriveNode):
     def _on_state(self, msg: JointState) -> None:
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         try:
-            order = axis_order('joint_states', msg.name, self.axes)
+            order = axis_order('joint_states.name', msg.name, self.axes)
             pos = check_values('joint_states', 'position', msg.position, len(msg.name))
             vel = check_values('joint_states', 'velocity', msg.velocity, len(msg.name))
         except ValueError as exc:
@@ -264,9 +264,9 @@ class ControllerNode(FeeddriveNode):
                   ('disturbance_observer', cfg.disturbance_observer),
                   ('configuration', self._p('configuration')), ('steps', self.steps),
                   ('saturated_steps', self.saturations), ('safe_state_entries', self.safe_entries),
-                  ('repeated_samples', self.repeated), ('dropped_total', self.drops.total)]
+                  ('repeated_samples', self.repeated)]
         values += self.loop.values()
-        values += [(f'dropped_{k}', v) for k, v in sorted(self.drops.counts.items())]
+        values += self.drops.values()
         if self.ctrl.observer is not None:
             d_hat = self.ctrl.observer.d_hat
             values += [(f'd_hat_{a}', f'{v:.6g}') for a, v in zip(self.axes, d_hat)]

@@ -191,7 +191,7 @@ class PlantNode(FeeddriveNode):
 
     def _on_command(self, msg: JointState) -> None:
         try:
-            order = axis_order('joint_commands', msg.name, self.axes)
+            order = axis_order('joint_commands.name', msg.name, self.axes)
             effort = check_values('joint_commands', 'effort', msg.effort, len(msg.name))
         except ValueError as exc:
             self.drops.drop('invalid_joint_commands', str(exc))
@@ -266,10 +266,8 @@ class PlantNode(FeeddriveNode):
         else:
             level, text = OK, 'running'
         values = [('mode', self.mode), ('t', f'{self.plant.t:.6f}'), ('steps', self.plant.steps),
-                  ('command_timeouts', self.timeouts), ('overruns', self.overruns),
-                  ('dropped_total', self.drops.total)]
-        values += self.loop.values()
-        values += [(f'dropped_{k}', v) for k, v in sorted(self.drops.counts.items())]
+                  ('command_timeouts', self.timeouts), ('overruns', self.overruns)]
+        values += self.loop.values() + self.drops.values()
         self.pub_diag.publish(status(self, 'simulation', level, text, values))
 
 

@@ -127,22 +127,26 @@ def test_non_increasing_time_is_dropped(harness):
     assert spin_until(harness.ex, lambda: len(harness.commands) == 2)
     assert harness.ctrl.steps == 1
     assert list(harness.commands[1].effort) == list(harness.commands[0].effort)
+    assert harness.ctrl.repeated == 1                       # counted apart, not a drop
+    assert harness.ctrl.drops.total == 1
 
 
 def test_stale_feedback_gives_zero_force_and_error(ros_context):
-    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=4),
+    # feed with a far watchdog first, then arm a 4-period one: no race with the feeding
+    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=100000),
                               Parameter('diagnostics_period', value=0.05)])
     try:
         h.send_reference(0.0)
-        import time
         # fresh feedback in wall-clock time, with a tracking error so the force is not 0
         t0 = h.ctrl.get_clock().now().nanoseconds * 1e-9
         for k in range(3):
             h.send_state(t0 + k * 0.005, pos=(0.0201, 0.0))
             assert spin_until(h.ex, lambda: len(h.commands) == k + 1)
-            time.sleep(0.002)
         assert any(abs(e) > 1.0 for e in h.commands[-1].effort)
+        assert not h.ctrl.safe
         n = len(h.commands)
+        assert h.ctrl.set_parameters([Parameter('feedback_timeout_periods',
+                                                value=4)])[0].successful
         assert spin_until(h.ex, lambda: h.ctrl.safe, timeout=2)      # 4 x 5 ms without feedback
         assert spin_until(h.ex, lambda: len(h.commands) > n + 2)
         assert all(list(c.effort) == [0.0, 0.0] for c in h.commands[n:])
@@ -185,6 +189,59 @@ def test_invalid_parameter_refused_old_value_kept(harness, name, value, words):
         assert w in result.reason, result.reason
     assert harness.ctrl.get_parameter(name).value == old
     assert harness.ctrl.ctrl is old_ctrl
+
+
+def _bad_ref(kind):
+    ref = generate(PRESETS['paper_circle_high'], 0.0)
+    msg = reference_to_msg(ref, ['x', 'y'])
+    msg.points = msg.points[:20]
+    if kind == 'nan':
+        msg.points[3].positions = [math.nan, 0.0]
+    elif kind == 'names':
+        msg.joint_names = ['x', 'z']
+    elif kind == 'time':
+        msg.points[5].time_from_start = msg.points[4].time_from_start
+    elif kind == 'length':
+        msg.points[2].velocities = [0.0]
+    return msg
+
+
+@pytest.mark.parametrize('kind, words', [('nan', ['points[3].positions', 'nan']),
+                                         ('names', ['joint_names', "'z'"]),
+                                         ('time', ['points[5].time_from_start']),
+                                         ('length', ['points[2].velocities', '1 entries'])])
+def test_bad_reference_is_dropped_and_counted(harness, kind, words, caplog):
+    harness.pub_ref.publish(_bad_ref(kind))
+    assert spin_until(harness.ex, lambda: harness.ctrl.drops.counts['bad_reference'] == 1)
+    assert harness.ctrl.buffer.empty                         # nothing of it was kept
+    for w in words:
+        assert w in harness.ctrl.drops.details['bad_reference'], \
+            harness.ctrl.drops.details['bad_reference']
+    harness.send_state(0.0)
+    spin_for(harness.ex, 0.2)
+    assert harness.commands == []                            # no reference: no command
+    assert spin_until(harness.ex, lambda: any(d.get('dropped_bad_reference') == '1'
+                                              for d in harness.diags), timeout=3)
+
+
+def test_diagnostics_report_loop_timing_and_period_mismatch(ros_context):
+    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=100000),
+                              Parameter('diagnostics_period', value=0.1)])
+    try:
+        h.send_reference(0.0)
+        for k in range(30):                                  # feedback every 10 ms of stamp
+            h.send_state(k * 0.010)
+            assert spin_until(h.ex, lambda: len(h.commands) == k + 1)
+        assert spin_until(h.ex, lambda: any(d.get('loop_samples') not in (None, '0')
+                                            for d in h.diags), timeout=3)
+        d = next(d for d in h.diags if d.get('loop_samples') not in (None, '0'))
+        assert float(d['period_mean_ms']) == pytest.approx(10.0, abs=1e-6)
+        assert float(d['period_max_ms']) == pytest.approx(10.0, abs=1e-6)
+        assert float(d['compute_mean_us']) > 0
+        assert d['level'] == 1 and '10.000 ms differs from the configured period 5.000' \
+            in d['message']
+    finally:
+        h.close()
 
 
 def test_parameter_service_over_dds_refuses_and_accepts(harness):

@@ -156,21 +156,26 @@ def test_trajectory_overrides_and_refusals(ros_context):
 
 
 def test_trajectory_stream_mode_covers_the_reference(ros_context):
+    peer = Peer(ros_context)
+    got = []
+    # latched like the controller's subscription: the first window, published at start
+    # before any subscriber can be matched, still arrives
+    peer.node.create_subscription(
+        JointTrajectory, 'reference', lambda m: got.append(msg_to_reference(m, ['x', 'y'])),
+        REFERENCE_QOS)
     traj = TrajectoryNode(context=ros_context, parameter_overrides=[
         Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.05),
         Parameter('publish_mode', value='stream'), Parameter('start_delay', value=0.0),
         Parameter('lookahead', value=0.3), Parameter('stream_period', value=0.02)])
-    peer = Peer(ros_context, traj)
+    peer.ex.add_node(traj)
+    peer.nodes = (traj,)
     try:
         total = len(traj.ref)
-        got = []
-        peer.node.create_subscription(
-            JointTrajectory, 'reference', lambda m: got.append(msg_to_reference(m, ['x', 'y'])),
-            STATE_QOS)
         assert spin_until(peer.ex, lambda: sum(len(r) for r in got) >= total - 5, timeout=10)
         t = np.concatenate([r.t for r in got])
         assert np.all(np.diff(t) > 0)                    # chunks do not overlap
         assert len(got) > 3
+        assert t[0] == pytest.approx(traj.ref.t[0], abs=1e-6)   # the very first point (ns stamps)
     finally:
         peer.close()
 
@@ -236,3 +241,65 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context):
         assert np.hypot(*(q[active][-1] - q[active][0])) > 1e-3      # it really moved
     finally:
         peer.close()
+
+
+def test_plant_diagnostics_report_drops_timing_and_timeouts(ros_context):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from helpers import diag_values
+    from feeddrive_ros.nodes._common import DIAG_QOS
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('mode', value='wallclock'), Parameter('diagnostics_period', value=0.1),
+        Parameter('command_timeout_periods', value=4)])
+    peer = Peer(ros_context, plant)
+    diags = []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                  lambda m: diags.append(diag_values(m, 'plant')), DIAG_QOS)
+    try:
+        assert spin_until(peer.ex, lambda: len(peer.states) > 5)
+        peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[math.inf, 0.0]))
+        peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[1.0, 0.0]))
+        assert spin_until(peer.ex, lambda: plant.timeouts > 0, timeout=3)  # then it went stale
+
+        def seen():
+            d = [x for x in diags if x and x.get('dropped_invalid_joint_commands') == '1']
+            return d and float(d[-1].get('period_mean_ms', 'nan')) > 0 and d[-1]['level'] == 2
+        assert spin_until(peer.ex, seen, timeout=3)
+        d = [x for x in diags if x and x.get('dropped_invalid_joint_commands') == '1'][-1]
+        assert 'joint_commands.effort[0] is inf' in d['last_invalid_joint_commands']
+        assert float(d['period_mean_ms']) == pytest.approx(5.0, rel=0.2)
+        assert 'stale' in d['message'] and int(d['command_timeouts']) > 0
+        assert 'overruns' in d and 'compute_max_us' in d
+    finally:
+        peer.close()
+
+
+def test_stream_mode_is_refused_under_sim_time(ros_context):
+    from feeddrive_ros.core.errors import ConfigError
+    with pytest.raises(ConfigError, match='publish_mode.*use_sim_time'):
+        TrajectoryNode(context=ros_context, parameter_overrides=[
+            Parameter('publish_mode', value='stream'), Parameter('use_sim_time', value=True)])
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True)])
+    try:
+        r = traj.set_parameters([Parameter('publish_mode', value='stream')])[0]
+        assert not r.successful and 'use_sim_time' in r.reason
+    finally:
+        traj.destroy_node()
+
+
+def test_axis_without_a_shipped_file_comes_from_its_params_file(ros_context, tmp_path):
+    from feeddrive_ros.nodes._common import config_dir
+    text = (config_dir() / 'axis_x.yaml').read_text().replace('    x:\n', '    u:\n')
+    path = tmp_path / 'axis_u.yaml'
+    path.write_text(text.replace('mass: 57.65', 'mass: 61.0'))
+    ctrl = ControllerNode(context=ros_context, params_files=[str(path)], parameter_overrides=[
+        Parameter('axes', value=['u', 'y']), Parameter('u.mass', value=61.0)])
+    try:
+        assert list(ctrl.ctrl.config.mass) == [61.0, 58.93]
+        assert ctrl.axis_params.sources['u'] == str(path)
+    finally:
+        ctrl.destroy_node()
+    from feeddrive_ros.core.errors import ConfigError
+    with pytest.raises(ConfigError, match="no --params-file defines axis 'v'"):
+        ControllerNode(context=ros_context, parameter_overrides=[
+            Parameter('axes', value=['v', 'y'])])

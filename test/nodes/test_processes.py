@@ -77,3 +77,29 @@ def test_main_job_prints_the_four_metrics(node_env, tmp_path):
         assert line in r.stdout
     (run_dir,) = list(tmp_path.iterdir())
     assert (run_dir / 'metrics.json').is_file() and (run_dir / 'contour_error.png').is_file()
+
+
+@pytest.mark.parametrize('edit, key', [
+    (('            width: [0.00309, 0.00182, 0.00187]\n', ''),
+     'x.friction.gaussian.positive.width'),
+    (('height: [0.5174', 'heigth: [0.5174'), 'x.friction.gaussian.positive.heigth'),
+    (('model: gaussian', 'model: magic'), 'x.friction.model'),
+    (('center: [-0.00216, -0.00591, -0.0139]', 'center: [-0.00216, -0.00591]'),
+     'x.friction.gaussian.negative.center'),
+])
+def test_broken_axis_file_stops_the_node_naming_file_and_key(node_env, tmp_path, edit, key):
+    text = (REPO_CONFIG / 'axis_x.yaml').read_text()
+    assert edit[0] in text
+    bad = tmp_path / 'my_axis_x.yaml'
+    bad.write_text(text.replace(edit[0], edit[1]))
+    for name in ('controller', 'plant'):
+        r = start(name, ['--params-file', str(bad)], node_env)
+        assert r.returncode == 2, r.stdout + r.stderr
+        assert str(bad) in r.stderr and key in r.stderr, r.stderr
+
+
+def test_unparsable_params_file_is_named(node_env, tmp_path):
+    bad = tmp_path / 'broken.yaml'
+    bad.write_text((REPO_CONFIG / 'axis_x.yaml').read_text().replace('mass: 57.65', 'mass: [57'))
+    r = start('controller', ['--params-file', str(bad)], node_env)
+    assert r.returncode == 2 and str(bad) in r.stderr and 'YAML' in r.stderr, r.stderr
