@@ -110,7 +110,10 @@ class GaussianBranch:
     viscous : float
         eta1 [N s/m] (>= 0).
     height, center, width : tuple of float, shape (n,)
-        a_i [N], b_i [m/s], c_i [m/s] (c_i > 0) of the n Gaussian terms.
+        a_i [N], b_i [m/s], c_i [m/s] of the n Gaussian terms: c_i > 0, and b_i carries
+        the branch's sign (>= 0 positive, <= 0 negative). The heights are not
+        sign-checked: Table 1's carry the branch's sign, but a fitted dip in the
+        friction curve (a height of the other sign) is a legitimate model.
     """
 
     coulomb: float
@@ -154,6 +157,12 @@ class GaussianBranch:
         for i, w in enumerate(self.width):
             if not w > 0:
                 raise ConfigError(f'{key}.width[{i}]', 'must be > 0', w)
+        for i, b in enumerate(self.center):
+            # a peak on the other side of zero is never reached by its branch: a sign error
+            if (positive and b < 0) or (not positive and b > 0):
+                raise ConfigError(f'{key}.center[{i}]', f'must be {">=" if positive else "<="} 0 '
+                                  f'on the {"positive" if positive else "negative"} branch '
+                                  '(Table 1 sign convention)', b)
 
     def to_mapping(self) -> dict[str, Any]:
         return {'coulomb': self.coulomb, 'viscous': self.viscous, 'height': list(self.height),

@@ -223,3 +223,15 @@ def test_axis_params_from_mapping_direct():
     with pytest.raises(ConfigError) as info:
         AxisParams.from_mapping('x', {'mass': 0.0, 'friction': {}})
     assert info.value.key == 'x.mass'
+
+
+def test_center_on_the_wrong_side_of_zero_is_rejected(tmp_path):
+    text = (CONFIG / 'axis_x.yaml').read_text()
+    bad = tmp_path / 'axis_x.yaml'
+    bad.write_text(text.replace('center: [-0.00216, -0.00591, -0.0139]',
+                                'center: [-0.00216, 0.00591, -0.0139]'))
+    with pytest.raises(ConfigError) as exc:
+        load_axis_file(bad)
+    msg = str(exc.value)
+    assert str(bad) in msg and 'x.friction.gaussian.negative.center[1]' in msg
+    assert '0.00591' in msg
