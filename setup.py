@@ -25,6 +25,8 @@ setup(
         'console_scripts': [
             f'trajectory = {PACKAGE}.nodes.trajectory:main',
             f'controller = {PACKAGE}.nodes.controller:main',
+            f'recorder = {PACKAGE}.nodes.recorder:main',
+            f'player = {PACKAGE}.nodes.player:main',
             f'plant = {PACKAGE}.nodes.plant:main',
         ],
     },

@@ -187,7 +187,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                    params_files: tuple[str, ...] | None = None, extra: dict | None = None,
                    output_root: Path | None = Path('runs'), timeout: float | None = None,
                    quiet: bool = False, glitch_window: float = 0.5,
-                   cycles: float | None = None) -> ExperimentResult:
+                   cycles: float | None = None, record: str | None = None,
+                   record_args: tuple[str, ...] = ()) -> ExperimentResult:
     """Run one experiment over DDS and return its metrics.
 
     Parameters
@@ -206,11 +207,14 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         Parent of the run folder; None writes nothing.
     cycles : float, optional
         Override the preset's length (in periods 2 pi / omega; the paper's runs are 2).
+    record : str, optional
+        Also run the ``recorder`` node into this bag directory (sim-time stamps); the
+        plant then waits for it too, so the bag holds the run from its first sample.
     """
     from .nodes._common import config_dir, domain_env
 
-    if configuration not in CONFIGURATIONS:
-        raise ValueError(f"configuration must be one of A-F (got {configuration!r})")
+    if configuration and configuration not in CONFIGURATIONS:
+        raise ValueError(f"configuration must be one of A-F or '' (got {configuration!r})")
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
     log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
@@ -226,11 +230,14 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     extra = extra or {}
     x0 = ','.join(repr(float(v)) for v in ref.p[0])
     args = {
-        'plant': ['-p', 'mode:=lockstep', '-p', 'wait_for_subscribers:=2',     # + monitor
+        'recorder': ['-p', f'bag:={record}', '-p', 'use_sim_time:=true', *record_args],
+        'plant': ['-p', 'mode:=lockstep', '-p',                  # controller + monitor (+ bag)
+                  f'wait_for_subscribers:={3 if record else 2}',
                   '-p', f'initial_position:=[{x0}]', '-p',
                   f'duration:={end_time!r}', '-p', 'exit_when_done:=true', '-p',
                   f'sim.seed:={seed}', *pf],
-        'controller': ['-p', f'configuration:={configuration}', '-p', 'use_sim_time:=true', *pf],
+        'controller': ['-p', f"configuration:='{configuration}'", '-p', 'use_sim_time:=true',
+                       *pf],
         'trajectory': ['-p', f'preset:={preset}', '-p', f'start_time:={start_time!r}', '-p',
                        'use_sim_time:=true'] + (['-p', f'cycles:={float(cycles)!r}']
                                                 if cycles is not None else []),
@@ -241,7 +248,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     procs: dict[str, subprocess.Popen] = {}
     rec = Recording()
     t_wall = time.monotonic()
-    outs = {name: tempfile.TemporaryFile('w+') for name in NODES}  # a pipe could fill and block
+    names = (('recorder',) if record else ()) + NODES
+    outs = {name: tempfile.TemporaryFile('w+') for name in names}  # a pipe could fill and block
     monitor = None
 
     def launch(name):
@@ -251,6 +259,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
 
     try:
         monitor = Monitor(['x', 'y'], rec, domain_id)
+        if record:
+            launch('recorder')
         launch('plant')
         launch('controller')
         # the reference (and so the motion) starts only once this monitor is matched
@@ -277,7 +287,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     codes = {n: p.returncode for n, p in procs.items()}
     failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
     if failed or not rec.t:
-        detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in NODES)
+        detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in names)
         raise RuntimeError(f'experiment failed: exit codes {codes}, '
                            f'{len(rec.t)} joint_states received\n{detail}')
     return _evaluate(rec, ref, configuration, preset, seed, wall, codes, output_root, log,

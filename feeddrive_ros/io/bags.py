@@ -253,7 +253,7 @@ def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds
         mcaps = sorted(path.glob('*.mcap'))
-        if mcaps and 'magic' in str(exc).lower():
+        if mcaps and 'end magic' in str(exc).lower():
             yield from _read_unfinished_mcap(mcaps[0], wanted)   # a recorder killed hard
             return
         raise BagError(f'{path}: cannot be read: {exc}') from None
@@ -269,7 +269,7 @@ def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
 
 def _read_unfinished_mcap(file: Path, wanted) -> Iterator[tuple[str, str, int, bytes]]:
     """Every message of the complete chunks of an MCAP file that has no summary."""
-    from mcap.exceptions import McapError
+    from mcap.exceptions import EndOfFile, McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
     schemas, channels = {}, {}
@@ -284,5 +284,7 @@ def _read_unfinished_mcap(file: Path, wanted) -> Iterator[tuple[str, str, int, b
                     topic, msgtype = channels[rec.channel_id]
                     if wanted is None or topic in wanted:
                         yield topic, msgtype, rec.log_time, bytes(rec.data)
-        except (McapError, EOFError):
+        except (EndOfFile, EOFError):
             return                                      # the unfinished tail
+        except McapError as exc:
+            raise BagError(f'{file}: corrupt MCAP data: {exc}') from None

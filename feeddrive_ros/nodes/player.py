@@ -1,0 +1,171 @@
+"""``player`` node: replays a rosbag2 bag's topics with their recorded timing.
+
+Messages are published as the serialized bytes stored in the bag (the bytes that
+were on the wire), on publishers whose reliability and durability follow the QoS
+recorded for each topic. Timing follows the bag's receive timestamps, scaled by
+``rate``, from ``start_offset`` seconds into the bag; ``topics`` selects topics,
+``loop`` repeats, ``clock`` publishes the bag time on ``/clock`` (so nodes run with
+``use_sim_time`` follow the bag) and ``restamp`` republishes messages that have a
+header with a fresh ``header.stamp`` (deserialized, stamped, serialized again).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from builtin_interfaces.msg import Time
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from ..core.errors import ConfigError
+from ..io.bags import BagError, bag_topics, read_messages
+from ._common import FeeddriveNode, descriptor, run_node
+from .recorder import message_class
+
+
+def _qos(profiles) -> QoSProfile:
+    first = profiles[0] if profiles else {}
+    reliable = str(first.get('reliability', 'reliable')).lower() in ('reliable', '1')
+    latched = str(first.get('durability', 'volatile')).lower() in ('transient_local', '1')
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                   else ReliabilityPolicy.BEST_EFFORT),
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
+
+
+class PlayerNode(FeeddriveNode):
+    """Publishes a bag's messages in a playback thread."""
+
+    def __init__(self, params_files=(), **kwargs) -> None:
+        super().__init__('player', **kwargs)
+        d = descriptor
+        self.declare_parameter('bag', '', d('bag directory to play', read_only=True))
+        self.declare_parameter('rate', 1.0, d('playback speed factor', 1e-3, 1e3, read_only=True))
+        self.declare_parameter('start_offset', 0.0, d('start this many seconds into the bag',
+                                                      0.0, 1e9, read_only=True))
+        self.declare_parameter('topics', [''], d("topics to play; [''] = all", read_only=True))
+        self.declare_parameter('loop', False, d('play again from the start', read_only=True))
+        self.declare_parameter('clock', False, d('publish the bag time on /clock',
+                                                 read_only=True))
+        self.declare_parameter('clock_period', 0.01, d('/clock period of bag time [s]',
+                                                       1e-4, 10.0, read_only=True))
+        self.declare_parameter('restamp', False, d('fresh header.stamp on messages that have '
+                                                   'a header', read_only=True))
+        self.declare_parameter('start_delay', 0.5, d('wait before the first message [s] so '
+                                                     'that subscribers are matched', 0.0, 60.0,
+                                                     read_only=True))
+        self.declare_parameter('wait_for_subscribers', 0, d(
+            'before playing, wait (up to 30 s) until every topic has this many subscribers',
+            0, 1000, integer=True, read_only=True))
+        self.declare_parameter('exit_when_done', True, d('exit 0 at the end of the bag',
+                                                         read_only=True))
+        self.bag = self._p('bag')
+        if not self.bag:
+            raise ConfigError('bag', 'must name the bag to play', self.bag)
+        try:
+            available = {t.name: t for t in bag_topics(self.bag)}
+        except BagError as exc:
+            raise ConfigError('bag', str(exc), self.bag) from None
+        wanted = [t for t in self._p('topics') if t]
+        for t in wanted:
+            if t not in available:
+                raise ConfigError('topics', f'{t!r} is not in {self.bag} (it has '
+                                  f'{", ".join(sorted(available))})', t)
+        self.topics = wanted or sorted(available)
+        self.classes, self.pubs = {}, {}
+        for t in self.topics:
+            info = available[t]
+            self.classes[t] = message_class(info.msgtype)
+            self.pubs[t] = self.create_publisher(self.classes[t], t, _qos(info.qos))
+        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', 10)
+                          if self._p('clock') else None)
+        self.published = 0
+        self.loops = 0
+        self.done = False
+        self.exit_code = 0
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._play, name='player', daemon=True)
+        self.thread.start()
+        self.get_logger().info(f'playing {", ".join(self.topics)} from {self.bag} '
+                               f'at rate {self._p("rate")}')
+
+    @property
+    def should_exit(self) -> bool:
+        return self.done and self._p('exit_when_done')
+
+    def _publish_clock(self, t_ns: int) -> None:
+        self.pub_clock.publish(ClockMsg(clock=Time(sec=t_ns // 1_000_000_000,
+                                                   nanosec=t_ns % 1_000_000_000)))
+
+    def _play(self) -> None:
+        try:
+            need, deadline = self._p('wait_for_subscribers'), time.monotonic() + 30.0
+            while need and time.monotonic() < deadline and not self._stop.is_set() and any(
+                    p.get_subscription_count() < need for p in self.pubs.values()):
+                time.sleep(0.02)
+            time.sleep(self._p('start_delay'))
+            while not self._stop.is_set():
+                self._play_once()
+                self.loops += 1
+                if not self._p('loop'):
+                    break
+        except BagError as exc:
+            self.get_logger().error(str(exc))
+            self.exit_code = 1
+        except Exception as exc:  # noqa: BLE001 - the context went away at shutdown
+            if self.context.ok():
+                raise
+            del exc
+        self.done = True
+
+    def _play_once(self) -> None:
+        rate, offset_ns = self._p('rate'), int(self._p('start_offset') * 1e9)
+        restamp, clock_period = self._p('restamp'), int(self._p('clock_period') * 1e9)
+        t0_bag = None
+        wall0 = time.monotonic()
+        next_clock = None
+        for topic, _, t_ns, raw in read_messages(self.bag, self.topics):
+            if self._stop.is_set() or not self.context.ok():
+                return
+            if t0_bag is None:
+                t0_bag = t_ns + offset_ns
+            if t_ns < t0_bag:
+                continue
+            due = wall0 + (t_ns - t0_bag) * 1e-9 / rate
+            if self.pub_clock is not None:
+                if next_clock is None:
+                    next_clock = t0_bag
+                while next_clock <= t_ns:                # bag time while waiting
+                    wait = wall0 + (next_clock - t0_bag) * 1e-9 / rate - time.monotonic()
+                    if wait > 0 and self._stop.wait(wait):
+                        return
+                    self._publish_clock(next_clock)
+                    next_clock += clock_period
+            wait = due - time.monotonic()
+            if wait > 0 and self._stop.wait(wait):
+                return
+            msg = raw
+            if restamp:
+                obj = deserialize_message(raw, self.classes[topic])
+                if hasattr(obj, 'header'):
+                    obj.header.stamp = self.get_clock().now().to_msg()
+                    msg = obj
+            self.pubs[topic].publish(msg)
+            self.published += 1
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        if self.thread.is_alive():
+            self.thread.join(timeout=2.0)
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run_node(PlayerNode, 'player', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
