@@ -65,6 +65,7 @@ class Recording:
     err: list = field(default_factory=list)
     reference: ReferenceBuffer | None = None
     diagnostics: list = field(default_factory=list)
+    recorder: dict = field(default_factory=dict)      # the recorder's latest status values
 
 
 @dataclass
@@ -130,10 +131,12 @@ class Monitor:
                 JointTrajectory, 'reference', lambda m: buf.insert(msg_to_reference(m, axes)),
                 REFERENCE_QOS),
         }
-        self.node.create_subscription(DiagnosticArray, '/diagnostics',
-                                      lambda m: rec.diagnostics.extend(
-                                          (s.name, s.level[0], s.message) for s in m.status),
-                                      DIAG_QOS)
+        def on_diag(m):
+            for s in m.status:
+                rec.diagnostics.append((s.name, s.level[0], s.message))
+                if s.name.startswith('recorder'):
+                    rec.recorder = {kv.key: kv.value for kv in s.values}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
 
     def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
         """Spin until every topic in ``topics`` has a matched publisher."""
@@ -175,6 +178,16 @@ class Monitor:
         late = time.monotonic() + 15.0
         while (rec.reference is None or rec.reference.empty) and time.monotonic() < late:
             spin(timeout_sec=0.05)
+
+    def wait_for_recorder(self, topic: str, timeout: float = 15.0) -> None:
+        """Spin until the recorder reports a message on ``topic`` (the latched reference
+        may reach it only after discovery, which on a busy machine can outlast a run)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            status = self.rec.recorder
+            if status and int(status.get(f'count {topic}', '1')) > 0:
+                return                          # recorded, or not among its topics
+            self.executor.spin_once(timeout_sec=0.05)
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -267,6 +280,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         monitor.wait_for_publishers(('joint_states', 'contour_error'), procs, 60.0)
         launch('trajectory')
         monitor.run(end_time, procs, timeout, log)
+        if record:
+            monitor.wait_for_recorder(monitor.node.resolve_topic_name('reference'))
     finally:
         if monitor is not None:
             monitor.close()

@@ -173,3 +173,38 @@ def test_writer_killed_hard_loses_at_most_the_last_chunk(tmp_path):
     assert 20000 - 7000 < len(msgs) < 20000
     assert [m[3] for m in msgs] == [joint_state(k) for k in range(len(msgs))]
     assert len(msgs) >= meta['message_count']                # what the metadata promised
+
+
+SAMPLES = REPO / 'bags'
+
+
+@pytest.mark.parametrize('name, preset', [('identification_sine', 'paper_sine'),
+                                          ('constant_velocity_sweep', 'paper_sweep')])
+def test_sample_bags_decode_with_rosbags_and_with_mcap(name, preset):
+    """Every message of the shipped bags decodes with rosbags and, independently, with
+    mcap + mcap-ros2-support; the reference is the preset the README names."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+    from feeddrive_ros.core.trajectory import PRESETS, generate
+    preset_points = len(generate(PRESETS[preset]))
+    bag = SAMPLES / name
+    counts = {t.name: t.count for t in bag_topics(bag)}
+    assert set(counts) == {'/joint_states', '/joint_commands', '/reference', '/diagnostics'}
+    assert counts['/reference'] == 1 and counts['/joint_states'] > 15_000
+    n_rosbags = 0
+    with AnyReader([bag], default_typestore=STORE) as reader:
+        for conn, t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            n_rosbags += 1
+            if conn.topic == '/reference':
+                assert len(msg.points) == preset_points
+                assert list(msg.joint_names) == ['x', 'y']
+    n_mcap = 0
+    with open(bag / f'{name}.mcap', 'rb') as fh:
+        for _, channel, _, decoded in make_reader(
+                fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            n_mcap += 1
+            if channel.topic == '/joint_states':
+                assert len(decoded.position) == 2 and len(decoded.effort) == 2
+    assert n_rosbags == n_mcap == sum(counts.values())

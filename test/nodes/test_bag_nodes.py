@@ -1,0 +1,249 @@
+"""recorder and player nodes over real DDS: stop conditions, signals, replay options, and
+the round trip record -> replay -> record on a live closed loop."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from helpers import spin_for, spin_until
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from feeddrive_ros.core.errors import ConfigError
+from feeddrive_ros.experiment import node_command, run_experiment
+from feeddrive_ros.io.bags import BagWriter, bag_topics, qos_profile, read_messages
+from feeddrive_ros.nodes._common import STATE_QOS
+from feeddrive_ros.nodes._msgs import joint_state
+from feeddrive_ros.nodes.player import PlayerNode
+from feeddrive_ros.nodes.recorder import RecorderNode
+
+
+def synthetic_bag(path: Path, n: int = 200, period_ns: int = 10_000_000) -> list[bytes]:
+    """A bag of JointState at a known rate plus a second topic, written directly."""
+    w = BagWriter(path)
+    c = w.add_topic('/joint_states', 'sensor_msgs/msg/JointState',
+                    [qos_profile(True, False, 100)])
+    s = w.add_topic('/chatter', 'std_msgs/msg/String', [qos_profile(True, False, 10)])
+    raws = []
+    for k in range(n):
+        raw = serialize_message(joint_state(k * period_ns * 1e-9, ['x', 'y'], [k * 1e-6, 0.0],
+                                            [0.0, 0.0], [0.0, 0.0]))
+        raws.append(raw)
+        w.write(c, 5_000_000_000 + k * period_ns, raw)
+        if k % 10 == 0:
+            w.write(s, 5_000_000_000 + k * period_ns, serialize_message(String(data=f'{k}')))
+    w.close()
+    return raws
+
+
+class Rig:
+    def __init__(self, ctx, *nodes):
+        self.node = Node('rig', context=ctx)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        for n in (self.node, *nodes):
+            self.ex.add_node(n)
+        self.nodes = list(nodes)
+
+    def add(self, n):
+        self.ex.add_node(n)
+        self.nodes.append(n)
+        return n
+
+    def close(self):
+        self.ex.shutdown()
+        for n in (*self.nodes, self.node):
+            n.destroy_node()
+
+
+def test_recorder_stops_after_max_messages_with_a_complete_bag(ros_context, tmp_path):
+    bag = tmp_path / 'rec'
+    rec = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('topics', value=['joint_states']),
+        Parameter('max_messages', value=50)])
+    rig = Rig(ros_context, rec)
+    pub = rig.node.create_publisher(JointState, 'joint_states', STATE_QOS)
+    try:
+        assert spin_until(rig.ex, lambda: pub.get_subscription_count() > 0)
+        sent = []
+        for k in range(80):
+            msg = joint_state(k * 0.005, ['x', 'y'], [k * 1e-6, 0.0], [0.0, 0.0], [1.0, 2.0])
+            sent.append(msg)
+            pub.publish(msg)
+            spin_for(rig.ex, 0.002)
+        assert spin_until(rig.ex, lambda: rec.done)
+    finally:
+        rig.close()                                  # destroy_node closes the bag
+    # the bytes on the wire, in order: the same messages as sent (compared decoded: Fast
+    # CDR leaves padding bytes uninitialised, so two serialisations of one message differ)
+    got = [deserialize_message(m[3], JointState) for m in read_messages(bag)]
+    assert got == sent[:50]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['message_count'] == 50 and 'feeddrive_ros.provisional' not in meta['custom_data']
+
+
+def test_recorder_refuses_an_existing_bag_and_bad_storage(ros_context, tmp_path):
+    bag = tmp_path / 'rec'
+    synthetic_bag(bag, 5)
+    before = sorted(p.name for p in bag.iterdir())
+    with pytest.raises(ConfigError, match="'bag'.*exists; refusing"):
+        RecorderNode(context=ros_context, parameter_overrides=[Parameter('bag', value=str(bag))])
+    assert sorted(p.name for p in bag.iterdir()) == before
+    with pytest.raises(ConfigError, match="'storage'"):
+        RecorderNode(context=ros_context, parameter_overrides=[
+            Parameter('bag', value=str(tmp_path / 'x')), Parameter('storage', value='rosbag1')])
+    rec = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('overwrite', value=True),
+        Parameter('storage', value='sqlite3'), Parameter('topics', value=['joint_states'])])
+    rec.destroy_node()
+    assert (bag / 'rec.db3').is_file()
+
+
+def test_recorder_discovers_a_topic_that_appears_later(ros_context, tmp_path):
+    bag = tmp_path / 'rec'
+    rec = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('topics', value=['late_topic']),
+        Parameter('discovery_period', value=0.05)])
+    rig = Rig(ros_context, rec)
+    try:
+        spin_for(rig.ex, 0.3)
+        assert '/late_topic' not in rec.subs
+        pub = rig.node.create_publisher(String, 'late_topic', 10)
+        assert spin_until(rig.ex, lambda: '/late_topic' in rec.subs, timeout=10)
+        assert spin_until(rig.ex, lambda: pub.get_subscription_count() > 0)
+        for k in range(5):
+            pub.publish(String(data=str(k)))
+        assert spin_until(rig.ex, lambda: rec.total == 5)
+    finally:
+        rig.close()
+    assert [deserialize_message(m[3], String).data for m in read_messages(bag)] == list('01234')
+    (topic,) = bag_topics(bag)
+    assert topic.msgtype == 'std_msgs/msg/String' and topic.qos[0]['reliability'] == 'reliable'
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_recorder_process_stops_cleanly_on_signals(node_env, tmp_path, sig):
+    bag = tmp_path / 'rec'
+    proc = subprocess.Popen(node_command('recorder') + [
+        '--ros-args', '-p', f'bag:={bag}', '-p', 'topics:=[/diagnostics]'], env=node_env,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(3.0)                                  # its own diagnostics are recorded
+    proc.send_signal(sig)
+    out = proc.communicate(timeout=20)[0]
+    assert proc.returncode == 0, out
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert 'feeddrive_ros.provisional' not in meta['custom_data']
+    assert meta['message_count'] == len(list(read_messages(bag))) >= 1
+
+
+def test_recorder_duration_stop(node_env, tmp_path):
+    bag = tmp_path / 'rec'
+    r = subprocess.run(node_command('recorder') + [
+        '--ros-args', '-p', f'bag:={bag}', '-p', 'topics:=[/diagnostics]', '-p',
+        'duration:=1.5'], env=node_env, capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and 'duration 1.5 s reached' in r.stderr, r.stderr
+    assert (bag / 'metadata.yaml').is_file()
+
+
+def test_player_replays_bytes_with_timing_rate_and_topic_selection(ros_context, tmp_path):
+    bag = tmp_path / 'bag'
+    raws = synthetic_bag(bag, 200, 10_000_000)                   # 2 s at 100 Hz
+    rig = Rig(ros_context)
+    got, t_rx, chatter = [], [], []
+    rig.node.create_subscription(JointState, 'joint_states',
+                                 lambda m: (got.append(m), t_rx.append(time.monotonic())),
+                                 STATE_QOS, raw=False)
+    rig.node.create_subscription(String, 'chatter', chatter.append, 10)
+    try:
+        player = rig.add(PlayerNode(context=ros_context, parameter_overrides=[
+            Parameter('bag', value=str(bag)), Parameter('rate', value=2.0),
+            Parameter('topics', value=['/joint_states']), Parameter('wait_for_subscribers',
+                                                                      value=1)]))
+        assert spin_until(rig.ex, lambda: player.done, timeout=20)
+        spin_for(rig.ex, 0.2)
+    finally:
+        rig.close()
+    assert got == [deserialize_message(r, JointState) for r in raws]   # every message
+    assert chatter == []                                        # not selected
+    span = t_rx[-1] - t_rx[0]
+    assert span == pytest.approx(1.99 / 2.0, rel=0.1)          # 1.99 s of bag at rate 2
+
+
+def test_player_offset_loop_clock_and_restamp(ros_context, tmp_path):
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 100, 10_000_000)                         # 1 s
+    rig = Rig(ros_context)
+    got, clocks = [], []
+    rig.node.create_subscription(JointState, 'joint_states', got.append, STATE_QOS)
+    rig.node.create_subscription(Clock, '/clock', clocks.append, 10)
+    try:
+        t_start = rig.node.get_clock().now().nanoseconds
+        player = rig.add(PlayerNode(context=ros_context, parameter_overrides=[
+            Parameter('bag', value=str(bag)), Parameter('start_offset', value=0.5),
+            Parameter('topics', value=['/joint_states']), Parameter('loop', value=True),
+            Parameter('clock', value=True), Parameter('restamp', value=True),
+            Parameter('wait_for_subscribers', value=1), Parameter('rate', value=4.0)]))
+        assert spin_until(rig.ex, lambda: player.loops >= 2, timeout=20)
+        player._stop.set()
+        spin_for(rig.ex, 0.2)
+    finally:
+        rig.close()
+    first = [m for m in got if m.position[0] >= 49.5e-6]
+    assert len(first) >= 100                                    # two loops of the last 0.5 s
+    assert min(m.position[0] for m in got) == pytest.approx(50e-6)   # offset: from k = 50
+    stamps = np.array([m.header.stamp.sec * 1e9 + m.header.stamp.nanosec for m in got])
+    assert np.all(stamps >= t_start)                            # fresh stamps, not bag's
+    ct = np.array([c.clock.sec * 1e9 + c.clock.nanosec for c in clocks])
+    assert ct.min() >= 5.5e9 - 1 and ct.max() <= 6.0e9          # bag time from the offset
+    assert len(clocks) > 20
+
+
+def test_player_errors_name_bag_and_topic(ros_context, tmp_path):
+    with pytest.raises(ConfigError, match='no such bag'):
+        PlayerNode(context=ros_context, parameter_overrides=[
+            Parameter('bag', value=str(tmp_path / 'none'))])
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 5)
+    with pytest.raises(ConfigError, match="'/nope' is not in"):
+        PlayerNode(context=ros_context, parameter_overrides=[
+            Parameter('bag', value=str(bag)), Parameter('topics', value=['/nope'])])
+    with pytest.raises(ConfigError, match="'bag'"):
+        PlayerNode(context=ros_context)
+
+
+def test_round_trip_live_loop_replay_record(domain_id, tmp_path, node_env):
+    """Record a live closed loop, replay it, record the replay: the same messages."""
+    first = tmp_path / 'live'
+    run_experiment('F', 'paper_circle_high', seed=2, domain_id=domain_id, output_root=None,
+                   cycles=0.1, quiet=True, record=str(first),
+                   record_args=('-p', "topics:=['joint_states', 'joint_commands', "
+                                "'reference', 'contour_error']"))
+    counts = {t.name: t.count for t in bag_topics(first)}
+    assert counts['/joint_states'] > 150 and counts['/reference'] == 1
+    assert counts['/joint_commands'] > 150 and counts['/contour_error'] > 150
+    second = tmp_path / 'replayed'
+    rec = subprocess.Popen(node_command('recorder') + [
+        '--ros-args', '-p', f'bag:={second}', '-p',
+        "topics:=['joint_states', 'joint_commands', 'reference', 'contour_error']"],
+        env=node_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    play = subprocess.run(node_command('player') + [
+        '--ros-args', '-p', f'bag:={first}', '-p', 'rate:=4.0', '-p', 'wait_for_subscribers:=1'],
+        env=node_env, capture_output=True, text=True, timeout=120)
+    assert play.returncode == 0, play.stderr
+    time.sleep(0.5)
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(timeout=20) == 0, rec.communicate()[0]
+    for topic in counts:
+        a = [m[3] for m in read_messages(first, [topic])]
+        b = [m[3] for m in read_messages(second, [topic])]
+        assert a == b, topic
