@@ -131,6 +131,7 @@ class Monitor:
                 JointTrajectory, 'reference', lambda m: buf.insert(msg_to_reference(m, axes)),
                 REFERENCE_QOS),
         }
+
         def on_diag(m):
             for s in m.status:
                 rec.diagnostics.append((s.name, s.level[0], s.message))

@@ -167,8 +167,8 @@ def test_player_replays_bytes_with_timing_rate_and_topic_selection(ros_context, 
     try:
         player = rig.add(PlayerNode(context=ros_context, parameter_overrides=[
             Parameter('bag', value=str(bag)), Parameter('rate', value=2.0),
-            Parameter('topics', value=['/joint_states']), Parameter('wait_for_subscribers',
-                                                                      value=1)]))
+            Parameter('topics', value=['/joint_states']),
+            Parameter('wait_for_subscribers', value=1)]))
         assert spin_until(rig.ex, lambda: player.done, timeout=20)
         spin_for(rig.ex, 0.2)
     finally:
