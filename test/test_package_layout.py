@@ -94,7 +94,8 @@ def test_package_xml_declares_every_runtime_import():
               'diagnostic_msgs': 'diagnostic_msgs', 'builtin_interfaces': 'builtin_interfaces',
               'rcl_interfaces': 'rcl_interfaces', 'ament_index_python': 'ament_index_python',
               'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
-              'matplotlib': 'python3-matplotlib'}
+              'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags',
+              'mcap': 'python3-mcap'}
     imported = set()
     for path in (REPO / 'feeddrive_ros').rglob('*.py'):
         for node in ast.walk(ast.parse(path.read_text())):

@@ -138,7 +138,6 @@ class BagWriter:
             self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self.writer.open()
         self.connections: dict[tuple[str, str], object] = {}
-        self.count = 0
         self.closed = False
         self._hook_chunks()
 
@@ -186,7 +185,6 @@ class BagWriter:
     def write(self, connection, timestamp_ns: int, data: bytes) -> None:
         """Append one serialized message received at ``timestamp_ns``."""
         self.writer.write(connection, timestamp_ns, data)
-        self.count += 1
 
     def close(self) -> None:
         if not self.closed:

@@ -281,6 +281,22 @@ def status(node: Node, name: str, level: int, message: str,
 OK, WARN, ERROR = 0, 1, 2
 
 
+class _CountingPublisher:
+    """Delegates to an rclpy Publisher and counts what it publishes."""
+
+    __slots__ = ('_pub', '_counts', '_topic')
+
+    def __init__(self, pub, counts) -> None:
+        self._pub, self._counts, self._topic = pub, counts, pub.topic_name
+
+    def publish(self, msg) -> None:
+        self._pub.publish(msg)
+        self._counts[self._topic] += 1
+
+    def __getattr__(self, name):
+        return getattr(self._pub, name)
+
+
 class FeeddriveNode(Node):
     """A Node whose refused parameter updates always name the parameter and value.
 
@@ -295,6 +311,27 @@ class FeeddriveNode(Node):
             return result
         what = ', '.join(f"'{p.name}' = {p.value!r}" for p in params)
         return SetParametersResult(successful=False, reason=f'{what} refused: {result.reason}')
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
+        """A publisher whose ``publish`` calls are counted per topic (``publish_counts``)."""
+        pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
+        if not hasattr(self, 'publish_counts'):
+            self.publish_counts: Counter[str] = Counter()
+        return _CountingPublisher(pub, self.publish_counts)
+
+    def destroy_node(self):
+        # let reliable subscribers (a recorder) acknowledge the last messages first
+        from rclpy.duration import Duration
+        for pub in list(self.publishers):
+            try:
+                pub.wait_for_all_acked(Duration(seconds=0.5))
+            except Exception:  # noqa: BLE001 - the context may already be shut down
+                break
+        counts = getattr(self, 'publish_counts', None)
+        if counts:
+            print(f'[{self.get_name()}] published: ' + ', '.join(
+                f'{t} {n}' for t, n in sorted(counts.items())), file=sys.stderr, flush=True)
+        return super().destroy_node()
 
     def _p(self, name: str, changes: dict | None = None):
         """Parameter ``name``: its proposed new value in ``changes``, else the current one."""
@@ -332,15 +369,23 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     Returns the process exit code: 0 after a clean shutdown, 2 when the start-up
     configuration is invalid (the message names the parameter and value).
     """
+    import signal
+
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     try:
         files = params_files_from_args(args)
         from ..io.axis_yaml import load_axis_file
         for path in files:                  # before rcl parses them: errors name file and key
             load_axis_file(path, require=False)
-        rclpy.init(args=args)
+        # SIGINT/SIGTERM end the loop below instead of shutting the context down at once,
+        # so destroy_node still can flush a bag and wait for the last acknowledgements
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        stop = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.append(True))
         node = factory(params_files=files)
     except STARTUP_ERRORS as exc:
         print(f'[{name}] invalid configuration: {exc}', file=sys.stderr, flush=True)
@@ -358,7 +403,7 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok() and not getattr(node, 'should_exit', False):
+        while rclpy.ok() and not stop and not getattr(node, 'should_exit', False):
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

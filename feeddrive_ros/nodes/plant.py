@@ -13,7 +13,8 @@ Modes
     bit-identical ``joint_states``. A command with another stamp is ignored; if
     no command arrives for ``lockstep_resend`` seconds the sample is re-sent.
     With ``wait_for_subscribers`` = N the first step waits until N subscribers
-    of ``joint_states`` are matched (a recorder or monitor then sees t = 0).
+    of ``joint_states`` are matched (a recorder or monitor then sees t = 0); in
+    wall-clock mode time starts when they are.
 ``wallclock``
     A timer at ``rate`` Hz applies the newest command; a command older than
     ``command_timeout_periods`` periods is replaced by zero force (counted,
@@ -84,8 +85,8 @@ class PlantNode(FeeddriveNode):
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
-            'lockstep: do not advance before joint_states has this many subscribers (e.g. '
-            'controller + recorder), so that none misses the start', 0, 1000, integer=True,
+            'do not start before joint_states has this many subscribers (e.g. controller + '
+            'recorder), so that none misses the start', 0, 1000, integer=True,
             read_only=True))
         self.declare_parameter('diagnostics_period', 1.0, d('diagnostics period [s]', 0.01, 60.0))
         defaults = PlantConfig()
@@ -234,6 +235,14 @@ class PlantNode(FeeddriveNode):
         if self.done:
             return
         now = time.monotonic()
+        if not self.subscribers_ready:
+            if self.pub_state.get_subscription_count() < self._p('wait_for_subscribers'):
+                return
+            self.subscribers_ready = True           # time starts now
+            self.mono_t0 = now
+            self.t0_ns = self.get_clock().now().nanoseconds
+            self._publish()
+            return
         due = int((now - self.mono_t0) / (self.period_ns * 1e-9))
         n = due - self.plant.steps
         if n <= 0:

@@ -152,14 +152,19 @@ class RecorderNode(FeeddriveNode):
 
     def _callback(self, topic: str, conn):
         clock = self.get_clock()
-        write = self.writer.write
+        # the system clock is what the node clock reads without use_sim_time; time_ns
+        # avoids building a Time object per message
+        now_ns = ((lambda: clock.now().nanoseconds) if self._p('use_sim_time')
+                  else time.time_ns)
+        write = self.writer.writer.write             # the rosbags writer itself
         limit = self._p('max_messages')
+        counts = self.counts
 
         def on_message(raw: bytes) -> None:     # hot path: one write, no deserialization
             if self.done:
                 return
-            write(conn, clock.now().nanoseconds, raw)
-            self.counts[topic] += 1
+            write(conn, now_ns(), raw)
+            counts[topic] += 1
             self.total += 1
             if limit and self.total >= limit:
                 self._stop(f'{self.total} messages recorded')
