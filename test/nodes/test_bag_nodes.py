@@ -247,3 +247,33 @@ def test_round_trip_live_loop_replay_record(domain_id, tmp_path, node_env):
         a = [m[3] for m in read_messages(first, [topic])]
         b = [m[3] for m in read_messages(second, [topic])]
         assert a == b, topic
+
+
+def test_recorder_killed_hard_leaves_every_closed_chunk_readable(ros_context, node_env,
+                                                                 tmp_path):
+    """SIGKILL, no clean-up at all: the bag opens and holds every message of the chunks
+    closed before the kill (the recorder flushes and rewrites metadata.yaml per chunk)."""
+    import os
+    bag = tmp_path / 'killed'
+    rig = Rig(ros_context)
+    pub = rig.node.create_publisher(JointState, 'joint_states', STATE_QOS)
+    proc = subprocess.Popen(node_command('recorder') + [
+        '--ros-args', '-p', f'bag:={bag}', '-p', 'topics:=[joint_states]', '-p',
+        'compress:=false'], env=node_env,      # the same domain as ros_context
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert spin_until(rig.ex, lambda: pub.get_subscription_count() > 0, timeout=20)
+        big = [float(i) for i in range(1000)]          # ~8 kB per message
+        for k in range(600):                            # ~5 MB: several 1 MiB chunks
+            pub.publish(joint_state(k * 1e-3, ['x', 'y'], [k, 0.0], big, big))
+            spin_for(rig.ex, 0.001)
+        spin_for(rig.ex, 1.0)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        rig.close()
+    msgs = [deserialize_message(m[3], JointState) for m in read_messages(bag)]
+    assert len(msgs) >= 600 - 130                       # at most one chunk (~128 msgs) lost
+    assert [m.position[0] for m in msgs] == [float(k) for k in range(len(msgs))]
