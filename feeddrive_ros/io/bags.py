@@ -82,14 +82,36 @@ def _time(d) -> QosTime:
 
 
 def qos_from_ros(profile) -> Qos:
-    """rosbags QoS record of an rclpy ``QoSProfile`` (what rosbag2 stores per publisher)."""
-    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+    """rosbags QoS record of an rclpy ``QoSProfile`` (what rosbag2 stores per publisher).
+
+    Graph discovery does not carry the history; an unknown one is stored as keep_last.
+    """
+    history = QosHistory(int(profile.history))
+    if history in (QosHistory.UNKNOWN, QosHistory.SYSTEM_DEFAULT):
+        history = QosHistory.KEEP_LAST
+    return Qos(history=history, depth=int(profile.depth),
                reliability=QosReliability(int(profile.reliability)),
                durability=QosDurability(int(profile.durability)),
                deadline=_time(profile.deadline), lifespan=_time(profile.lifespan),
                liveliness=QosLiveliness(int(profile.liveliness)),
                liveliness_lease_duration=_time(profile.liveliness_lease_duration),
                avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _is(value, *names) -> bool:
+    """A QoS field from metadata (a lowercase name, or an integer in old bags) is one of
+    ``names`` (enum members of rosbags)."""
+    return str(value).lower() in {n.name.lower() for n in names} | {str(n.value) for n in names}
+
+
+def replay_settings(profiles) -> tuple[bool, bool]:
+    """(reliable, transient_local) for a subscriber or a replaying publisher: each only if
+    every recorded publisher offered it (the rule of ``ros2 bag``)."""
+    profiles = [p for p in profiles if isinstance(p, dict)]
+    if not profiles:
+        return True, False
+    return (all(_is(p.get('reliability'), QosReliability.RELIABLE) for p in profiles),
+            all(_is(p.get('durability'), QosDurability.TRANSIENT_LOCAL) for p in profiles))
 
 
 def qos_profile(reliable: bool, transient_local: bool, depth: int = 10) -> Qos:
@@ -144,7 +166,8 @@ class BagWriter:
     def _hook_chunks(self) -> None:
         store = self.writer.storage
         if not hasattr(store, 'close_chunk'):
-            return                                      # sqlite3: every write is in the db
+            return          # sqlite3: rosbags commits at close only (see README)
+        self._write_provisional_metadata()              # a bag from the first moment
         original = store.close_chunk
 
         def close_chunk():
@@ -168,7 +191,11 @@ class BagWriter:
             'starting_time': {'nanoseconds_since_epoch': start},
             'message_count': sum(w.counts.values()), 'topics_with_message_count': topics,
             'compression_format': '', 'compression_mode': '',
-            'relative_file_paths': [f'{self.path.name}.mcap'], 'files': [],
+            'relative_file_paths': [f'{self.path.name}.mcap'],
+            'files': [{'path': f'{self.path.name}.mcap',
+                       'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': max(0, w.max_timestamp - start)},
+                       'message_count': sum(w.counts.values())}],
             'custom_data': {'feeddrive_ros.provisional': 'true'}, 'ros_distro': 'jazzy'}}
         write_text_atomic(self.path / 'metadata.yaml', yaml.safe_dump(meta, sort_keys=False),
                           overwrite=True)
@@ -221,10 +248,24 @@ def bag_topics(path: str | os.PathLike) -> list[BagTopic]:
         out = []
         for t in info['topics_with_message_count']:
             md = t['topic_metadata']
+            qos = md.get('offered_qos_profiles') or ()
+            if isinstance(qos, str):               # version <= 8: a YAML string
+                qos = yaml.safe_load(qos) or ()
             out.append(BagTopic(md['name'], md['type'], int(t['message_count']),
-                                tuple(md.get('offered_qos_profiles') or ())))
+                                tuple(q for q in qos if isinstance(q, dict))))
         return out
     except (KeyError, TypeError, yaml.YAMLError) as exc:
+        raise BagError(f'{path}/metadata.yaml: malformed ({exc})') from None
+
+
+def bag_start_ns(path: str | os.PathLike) -> int:
+    """``starting_time`` of a bag [ns since the epoch], from its metadata."""
+    path = Path(path)
+    _check_path(path)
+    try:
+        info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        return int(info['starting_time']['nanoseconds_since_epoch'])
+    except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
         raise BagError(f'{path}/metadata.yaml: malformed ({exc})') from None
 
 
@@ -251,8 +292,15 @@ def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds
         mcaps = sorted(path.glob('*.mcap'))
-        if mcaps and 'end magic' in str(exc).lower():
-            yield from _read_unfinished_mcap(mcaps[0], wanted)   # a recorder killed hard
+        meta = yaml.safe_load((path / 'metadata.yaml').read_text())
+        custom = (meta.get('rosbag2_bagfile_information') or {}).get('custom_data') or {}
+        if mcaps and custom.get('feeddrive_ros.provisional') == 'true':
+            # a recorder killed hard: its closed chunks are complete
+            import logging
+            logging.getLogger('feeddrive_ros.bags').warning(
+                '%s: unfinished bag (recorder stopped without closing it); reading its '
+                'complete chunks', path)
+            yield from _read_unfinished_mcap(mcaps[0], wanted)
             return
         raise BagError(f'{path}: cannot be read: {exc}') from None
     try:

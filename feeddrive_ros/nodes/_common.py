@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -405,6 +406,12 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     try:
         while rclpy.ok() and not stop and not getattr(node, 'should_exit', False):
             executor.spin_once(timeout_sec=0.1)
+        if stop and rclpy.ok():
+            # messages DDS already took in are still handed to their callbacks (a
+            # recorder stopped by a signal keeps everything received before the stop)
+            drain_until = time.monotonic() + 0.3
+            while time.monotonic() < drain_until:
+                executor.spin_once(timeout_sec=0.02)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -20,15 +20,13 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ..core.errors import ConfigError
-from ..io.bags import BagError, bag_topics, read_messages
+from ..io.bags import BagError, bag_start_ns, bag_topics, read_messages, replay_settings
 from ._common import FeeddriveNode, descriptor, run_node
 from .recorder import message_class
 
 
 def _qos(profiles) -> QoSProfile:
-    first = profiles[0] if profiles else {}
-    reliable = str(first.get('reliability', 'reliable')).lower() in ('reliable', '1')
-    latched = str(first.get('durability', 'volatile')).lower() in ('transient_local', '1')
+    reliable, latched = replay_settings(profiles)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=(ReliabilityPolicy.RELIABLE if reliable
                                    else ReliabilityPolicy.BEST_EFFORT),
@@ -75,6 +73,9 @@ class PlayerNode(FeeddriveNode):
                 raise ConfigError('topics', f'{t!r} is not in {self.bag} (it has '
                                   f'{", ".join(sorted(available))})', t)
         self.topics = wanted or sorted(available)
+        if self._p('clock') and '/clock' in self.topics:
+            self.topics.remove('/clock')        # this player publishes the bag time itself
+        self.bag_start = bag_start_ns(self.bag)
         self.classes, self.pubs = {}, {}
         for t in self.topics:
             info = available[t]
@@ -82,7 +83,6 @@ class PlayerNode(FeeddriveNode):
             self.pubs[t] = self.create_publisher(self.classes[t], t, _qos(info.qos))
         self.pub_clock = (self.create_publisher(ClockMsg, '/clock', 10)
                           if self._p('clock') else None)
-        self.published = 0
         self.loops = 0
         self.done = False
         self.exit_code = 0
@@ -124,16 +124,16 @@ class PlayerNode(FeeddriveNode):
     def _play_once(self) -> None:
         rate, offset_ns = self._p('rate'), int(self._p('start_offset') * 1e9)
         restamp, clock_period = self._p('restamp'), int(self._p('clock_period') * 1e9)
-        t0_bag = None
-        wall0 = time.monotonic()
+        t0_bag = self.bag_start + offset_ns     # as ros2 bag play: from the bag's start
+        wall0 = None
         next_clock = None
         for topic, _, t_ns, raw in read_messages(self.bag, self.topics):
             if self._stop.is_set() or not self.context.ok():
                 return
-            if t0_bag is None:
-                t0_bag = t_ns + offset_ns
             if t_ns < t0_bag:
                 continue
+            if wall0 is None:                   # after opening and skipping: no burst
+                wall0 = time.monotonic() - (t_ns - t0_bag) * 1e-9 / rate
             due = wall0 + (t_ns - t0_bag) * 1e-9 / rate
             if self.pub_clock is not None:
                 if next_clock is None:
@@ -154,7 +154,6 @@ class PlayerNode(FeeddriveNode):
                     obj.header.stamp = self.get_clock().now().to_msg()
                     msg = obj
             self.pubs[topic].publish(msg)
-            self.published += 1
 
     def destroy_node(self) -> None:
         self._stop.set()

@@ -113,7 +113,10 @@ class RecorderNode(FeeddriveNode):
 
     def _tick(self) -> None:
         duration = self._p('duration')
-        if duration and (self.get_clock().now().nanoseconds - self.start) * 1e-9 >= duration:
+        now = self.get_clock().now().nanoseconds
+        if self.start == 0:                     # sim time: count from the first /clock
+            self.start = now
+        if duration and now and (now - self.start) * 1e-9 >= duration:
             self._stop(f'duration {duration} s reached')
         self._discover()
 

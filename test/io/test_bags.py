@@ -208,3 +208,41 @@ def test_sample_bags_decode_with_rosbags_and_with_mcap(name, preset):
             if channel.topic == '/joint_states':
                 assert len(decoded.position) == 2 and len(decoded.effort) == 2
     assert n_rosbags == n_mcap == sum(counts.values())
+
+
+def test_version_8_bag_qos_strings_are_read(tmp_path):
+    """ros2 bag on Humble/Iron writes version 8, with offered_qos_profiles as a string."""
+    from rosbags.rosbag2 import Writer
+    from feeddrive_ros.io.bags import replay_settings
+    bag = tmp_path / 'v8'
+    w = Writer(bag, version=8)
+    w.open()
+    c = w.add_connection('/ref', 'std_msgs/msg/String', typestore=STORE,
+                         offered_qos_profiles=[qos_profile(True, True, 1)])
+    w.write(c, 5, bytes(STORE.serialize_cdr(STORE.types['std_msgs/msg/String'](data='a'),
+                                            'std_msgs/msg/String')))
+    w.close()
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert isinstance(meta['topics_with_message_count'][0]['topic_metadata']
+                      ['offered_qos_profiles'], str)
+    (topic,) = bag_topics(bag)
+    assert replay_settings(topic.qos) == (True, True)
+    assert [m[0] for m in read_messages(bag)] == ['/ref']
+
+
+def test_replay_settings_need_every_publisher():
+    from feeddrive_ros.io.bags import replay_settings
+    rel = {'reliability': 'reliable', 'durability': 'transient_local'}
+    be = {'reliability': 'best_effort', 'durability': 'volatile'}
+    assert replay_settings([rel]) == (True, True)
+    assert replay_settings([rel, be]) == (False, False)
+    assert replay_settings([{'reliability': 1, 'durability': 1}]) == (True, True)   # integers
+
+
+def test_truncated_bag_not_left_by_the_recorder_is_an_error(tmp_path):
+    bag = tmp_path / 'b'
+    write_bag(bag, 3000, compress=False)
+    data = (bag / 'b.mcap').read_bytes()
+    (bag / 'b.mcap').write_bytes(data[:len(data) // 2])         # no footer, not provisional
+    with pytest.raises(BagError, match=f'{bag}: cannot be read'):
+        list(read_messages(bag))

@@ -137,7 +137,11 @@ def test_recorder_process_stops_cleanly_on_signals(node_env, tmp_path, sig):
     proc = subprocess.Popen(node_command('recorder') + [
         '--ros-args', '-p', f'bag:={bag}', '-p', 'topics:=[/diagnostics]'], env=node_env,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(3.0)                                  # its own diagnostics are recorded
+    deadline = time.monotonic() + 30
+    for line in proc.stdout:                         # up, with its signal handlers
+        if 'recording' in line or time.monotonic() > deadline:
+            break
+    time.sleep(2.5)                                  # its own 1 Hz diagnostics get recorded
     proc.send_signal(sig)
     out = proc.communicate(timeout=20)[0]
     assert proc.returncode == 0, out
@@ -277,3 +281,31 @@ def test_recorder_killed_hard_leaves_every_closed_chunk_readable(ros_context, no
     msgs = [deserialize_message(m[3], JointState) for m in read_messages(bag)]
     assert len(msgs) >= 600 - 130                       # at most one chunk (~128 msgs) lost
     assert [m.position[0] for m in msgs] == [float(k) for k in range(len(msgs))]
+
+
+def test_player_start_offset_counts_from_the_bag_start_without_a_burst(ros_context, tmp_path):
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 1500, 10_000_000)                        # 15 s at 100 Hz
+    rig = Rig(ros_context)
+    got, t_pub = [], []
+    rig.node.create_subscription(JointState, 'joint_states', got.append, STATE_QOS)
+    try:
+        player = rig.add(PlayerNode(context=ros_context, parameter_overrides=[
+            Parameter('bag', value=str(bag)), Parameter('start_offset', value=14.0),
+            Parameter('topics', value=['/joint_states']),
+            Parameter('wait_for_subscribers', value=1), Parameter('start_delay', value=0.5)]))
+        # time the publish calls themselves (reception of the first reliable samples after
+        # matching can be bunched by the transport)
+        inner = player.pubs['/joint_states']._pub
+        original = inner.publish
+        inner.publish = lambda m: (t_pub.append(time.monotonic()), original(m))
+        assert spin_until(rig.ex, lambda: player.done, timeout=20)
+        spin_for(rig.ex, 0.2)
+    finally:
+        rig.close()
+    assert len(got) == 100 and got[0].position[0] == pytest.approx(1400e-6)   # k = 1400..1499
+    gaps = np.diff(t_pub)
+    # paced from the first message on: no burst of messages "due" while the bag was opened
+    # and the first 14 s were skipped
+    assert len(t_pub) == 100 and np.all(gaps[:20] > 0.005), gaps[:20]
+    assert t_pub[-1] - t_pub[0] == pytest.approx(0.99, rel=0.05)
