@@ -97,6 +97,67 @@ def loss_at_1khz(seconds: float, work: Path) -> dict:
     return {'seconds': seconds, 'topics': rows, 'plant_log_mentions_overruns': len(overruns)}
 
 
+def loss_synthetic_1khz(seconds: float, work: Path) -> dict:
+    """A publisher that holds 1 kHz (absolute deadlines) on the three topics, recorded by
+    a recorder process: the recorder at a true 1 kHz, whatever the plant achieves."""
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import JointState
+    from feeddrive_ros.nodes._common import STATE_QOS
+    from feeddrive_ros.nodes._msgs import joint_state
+    bag = work / 'synthetic_1khz'
+    log = tempfile.TemporaryFile('w+')
+    rec = subprocess.Popen(node_command('recorder') + [
+        '--ros-args', '-p', f'bag:={bag}', '-p', f'topics:={TOPICS}'], env=dict(os.environ),
+        stdout=log, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('bench_publisher', context=ctx)
+    pubs = {'/joint_states': node.create_publisher(JointState, '/joint_states', STATE_QOS),
+            '/joint_commands': node.create_publisher(JointState, '/joint_commands', STATE_QOS),
+            '/contour_error': node.create_publisher(Vector3Stamped, '/contour_error',
+                                                    STATE_QOS)}
+    deadline = time.monotonic() + 30
+    while any(p.get_subscription_count() == 0 for p in pubs.values()):
+        if time.monotonic() > deadline:
+            raise TimeoutError('the recorder did not subscribe within 30 s')
+        time.sleep(0.05)
+    time.sleep(1.0)
+    print(f'  synthetic 1 kHz publisher for {seconds:.0f} s ...', flush=True)
+    n = int(seconds * 1000)
+    sent = {t: 0 for t in TOPICS}
+    late = 0
+    t0 = time.monotonic()
+    for k in range(n):
+        due = t0 + k * 1e-3
+        wait = due - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        elif wait < -1e-3:
+            late += 1
+        js = joint_state(k * 1e-3, ['x', 'y'], [k * 1e-7, 0.0], [0.0, 0.0], [0.0, 0.0])
+        pubs['/joint_states'].publish(js)
+        pubs['/joint_commands'].publish(js)
+        err = Vector3Stamped()
+        err.header.stamp = js.header.stamp
+        pubs['/contour_error'].publish(err)
+        for t in TOPICS:
+            sent[t] += 1
+    elapsed = time.monotonic() - t0
+    for p in pubs.values():
+        p.wait_for_all_acked(Duration(seconds=5))
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    rec.send_signal(signal.SIGINT)
+    rec.wait(timeout=60)
+    got = {t.name: t.count for t in bag_topics(bag)}
+    rows = {t: {'published': sent[t], 'recorded': got.get(t, 0),
+                'lost': sent[t] - got.get(t, 0)} for t in TOPICS}
+    return {'seconds': seconds, 'rate_hz': n / elapsed, 'late_over_1ms': late, 'topics': rows,
+            'recorder_exit': rec.returncode}
+
+
 def messages(n: int) -> list[bytes]:
     from rclpy.serialization import serialize_message
     from feeddrive_ros.nodes._msgs import joint_state
@@ -183,6 +244,7 @@ def main(argv=None) -> int:
     try:
         seconds, n = (10.0, 20_000) if a.quick else (60.0, 100_000)
         loss = loss_at_1khz(seconds, work)
+        synthetic = loss_synthetic_1khz(seconds, work)
         rec = recorder_throughput(n, work)
         play = player_throughput(work)
     finally:
@@ -191,6 +253,9 @@ def main(argv=None) -> int:
     for t, r in loss['topics'].items():
         print(f'| 1 kHz loop {loss["seconds"]:.0f} s, {t} | {r["recorded"]} recorded | '
               f'{r["published"]} published | lost {r["lost"]} |')
+    for t, r in synthetic['topics'].items():
+        print(f'| synthetic {synthetic["rate_hz"]:.0f} Hz {synthetic["seconds"]:.0f} s, {t} | '
+              f'{r["recorded"]} recorded | {r["published"]} published | lost {r["lost"]} |')
     print(f'| recorder, {rec["messages"]} JointState | {rec["recorder_s"]:.3f} s '
           f'({rec["recorder_msgs_per_s"]:.0f}/s) | bare rosbags writer {rec["bare_writer_s"]:.3f}'
           f' s ({rec["bare_msgs_per_s"]:.0f}/s) | {rec["ratio"]:.2f}x |')
@@ -200,7 +265,8 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     path = out / f'record_replay_{time.strftime("%Y%m%d-%H%M%S")}.json'
     from feeddrive_ros.io.axis_yaml import write_text_atomic
-    write_text_atomic(path, json.dumps({'loss': loss, 'recorder': rec, 'player': play},
+    write_text_atomic(path, json.dumps({'loss': loss, 'synthetic_1khz': synthetic,
+                                        'recorder': rec, 'player': play},
                                        indent=2) + '\n')
     print(f'\nwritten {path}')
     return 0
