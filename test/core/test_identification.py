@@ -61,15 +61,16 @@ def test_gaussian_branch_fit_recovers_a_curve_it_was_not_tuned_to(positive):
     truth = GaussianBranch(coulomb=s * 0.55, viscous=88.0, height=(s * 0.42, s * 0.9),
                            center=(s * 0.0025, s * 0.0085), width=(0.0016, 0.0022))
     rng = np.random.default_rng(7)
+
+    def curve(v):           # eq. (2) written out independently of the package
+        terms = zip(truth.height, truth.center, truth.width)
+        return truth.coulomb + truth.viscous * v + sum(a * np.exp(-((v - b) / c) ** 2)
+                                                       for a, b, c in terms)
     v = s * rng.uniform(0.0005, 0.012, 4000)
-    f_true = truth.coulomb + truth.viscous * v + sum(
-        a * np.exp(-((v - b) / c) ** 2) for a, b, c in zip(truth.height, truth.center,
-                                                         truth.width))
+    f_true = curve(v)
     fit = fit_gaussian_branch(v, f_true + rng.normal(0, 0.02, v.size), 2, positive)
     grid = s * np.linspace(0.0005, 0.012, 500)
-    rms = branch_rms(fit, grid, truth.coulomb + truth.viscous * grid + sum(
-        a * np.exp(-((grid - b) / c) ** 2) for a, b, c in zip(truth.height, truth.center,
-                                                            truth.width)))
+    rms = branch_rms(fit, grid, curve(grid))
     peak = np.max(np.abs(f_true))
     assert rms < 0.01 * peak, (rms, peak)
     assert (fit.coulomb >= 0) == positive and all((b >= 0) == positive for b in fit.center)
