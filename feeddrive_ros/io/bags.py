@@ -258,13 +258,14 @@ def bag_topics(path: str | os.PathLike) -> list[BagTopic]:
         raise BagError(f'{path}/metadata.yaml: malformed ({exc})') from None
 
 
-def bag_start_ns(path: str | os.PathLike) -> int:
-    """``starting_time`` of a bag [ns since the epoch], from its metadata."""
+def bag_time_range(path: str | os.PathLike) -> tuple[int, int]:
+    """(start, end) of a bag [ns], from ``starting_time`` and ``duration`` in its metadata."""
     path = Path(path)
     _check_path(path)
     try:
         info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-        return int(info['starting_time']['nanoseconds_since_epoch'])
+        start = int(info['starting_time']['nanoseconds_since_epoch'])
+        return start, start + int(info['duration']['nanoseconds'])
     except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
         raise BagError(f'{path}/metadata.yaml: malformed ({exc})') from None
 

@@ -20,7 +20,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ..core.errors import ConfigError
-from ..io.bags import BagError, bag_start_ns, bag_topics, read_messages, replay_settings
+from ..io.bags import BagError, bag_time_range, bag_topics, read_messages, replay_settings
 from ._common import FeeddriveNode, descriptor, run_node
 from .recorder import message_class
 
@@ -75,7 +75,7 @@ class PlayerNode(FeeddriveNode):
         self.topics = wanted or sorted(available)
         if self._p('clock') and '/clock' in self.topics:
             self.topics.remove('/clock')        # this player publishes the bag time itself
-        self.bag_start = bag_start_ns(self.bag)
+        self.bag_start, self.bag_end = bag_time_range(self.bag)
         self.classes, self.pubs = {}, {}
         for t in self.topics:
             info = available[t]
@@ -132,18 +132,15 @@ class PlayerNode(FeeddriveNode):
                 return
             if t_ns < t0_bag:
                 continue
-            if wall0 is None:                   # after opening and skipping: no burst
-                wall0 = time.monotonic() - (t_ns - t0_bag) * 1e-9 / rate
+            if wall0 is None:                   # bag time t0_bag is now: opening the bag and
+                wall0 = time.monotonic()        # skipping to the offset cause no burst
+                next_clock = t0_bag
             due = wall0 + (t_ns - t0_bag) * 1e-9 / rate
-            if self.pub_clock is not None:
-                if next_clock is None:
-                    next_clock = t0_bag
-                while next_clock <= t_ns:                # bag time while waiting
-                    wait = wall0 + (next_clock - t0_bag) * 1e-9 / rate - time.monotonic()
-                    if wait > 0 and self._stop.wait(wait):
-                        return
-                    self._publish_clock(next_clock)
-                    next_clock += clock_period
+            if self.pub_clock is not None and not self._clock_until(t_ns, next_clock, wall0,
+                                                                    t0_bag, rate, clock_period):
+                return
+            next_clock = max(next_clock, t0_bag + -(-(t_ns - t0_bag) // clock_period)
+                             * clock_period)
             wait = due - time.monotonic()
             if wait > 0 and self._stop.wait(wait):
                 return
@@ -154,6 +151,18 @@ class PlayerNode(FeeddriveNode):
                     obj.header.stamp = self.get_clock().now().to_msg()
                     msg = obj
             self.pubs[topic].publish(msg)
+        if self.pub_clock is not None and wall0 is not None:   # /clock on to the bag's end
+            self._clock_until(self.bag_end, next_clock, wall0, t0_bag, rate, clock_period)
+
+    def _clock_until(self, t_ns, next_clock, wall0, t0_bag, rate, period) -> bool:
+        """Publish bag time every ``period`` up to ``t_ns``; False if stopped meanwhile."""
+        while next_clock <= t_ns:
+            wait = wall0 + (next_clock - t0_bag) * 1e-9 / rate - time.monotonic()
+            if wait > 0 and self._stop.wait(wait):
+                return False
+            self._publish_clock(next_clock)
+            next_clock += period
+        return True
 
     def destroy_node(self) -> None:
         self._stop.set()

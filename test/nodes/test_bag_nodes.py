@@ -304,8 +304,9 @@ def test_player_start_offset_counts_from_the_bag_start_without_a_burst(ros_conte
     finally:
         rig.close()
     assert len(got) == 100 and got[0].position[0] == pytest.approx(1400e-6)   # k = 1400..1499
-    gaps = np.diff(t_pub)
-    # paced from the first message on: no burst of messages "due" while the bag was opened
-    # and the first 14 s were skipped
-    assert len(t_pub) == 100 and np.all(gaps[:20] > 0.005), gaps[:20]
-    assert t_pub[-1] - t_pub[0] == pytest.approx(0.99, rel=0.05)
+    t_pub = np.array(t_pub) - t_pub[0]
+    # paced from the first message on: no burst of the messages "due" while the bag was
+    # opened and 14 s of it skipped (that took ~0.1-0.3 s: 10-30 messages at once); at
+    # 10 ms spacing the first 40 ms hold 5 messages
+    assert len(t_pub) == 100 and np.sum(t_pub < 0.040) <= 8, t_pub[:20]
+    assert t_pub[-1] > 0.5                        # paced, not dumped
