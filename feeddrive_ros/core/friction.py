@@ -342,6 +342,12 @@ class FrictionMap:
         self._pos = stack([g.positive for g in gp])
         self._neg = stack([g.negative for g in gp])
 
+    @classmethod
+    def for_axes(cls, model: str, axes) -> 'FrictionMap':
+        """The same ``model`` on every axis, from per-axis parameters (``AxisParams``)."""
+        return cls([model] * len(axes), [a.friction.conventional for a in axes],
+                   [a.friction.gaussian for a in axes])
+
     @property
     def n_axes(self) -> int:
         return len(self.models)

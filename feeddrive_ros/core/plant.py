@@ -127,13 +127,8 @@ class SimulatedPlant:
 
     def __init__(self, mass, truth: FrictionMap, config: PlantConfig,
                  initial_position=0.0, batch_shape: tuple[int, ...] = ()) -> None:
-        config.validate()
-        self.config = config
-        self.mass = np.asarray(mass, dtype=float) * config.mass_scale
+        self._set_physics(mass, truth, config)
         n = self.mass.size
-        if truth.n_axes != n:
-            raise ValueError('truth and mass have different axis counts')
-        self.truth = truth
         shape = tuple(batch_shape) + (n,)
         self.rng = np.random.default_rng(config.seed)
         self.x = np.broadcast_to(np.asarray(initial_position, dtype=float), shape).copy()
@@ -142,8 +137,6 @@ class SimulatedPlant:
         self.t = 0.0
         self.steps = 0
         self.applied = np.zeros(shape)
-        self._break_pos = truth.limit_at_zero(True)
-        self._break_neg = truth.limit_at_zero(False)
         self._xm = self._encode(self.x)
         self._xm_prev = self._xm.copy()
 
@@ -156,16 +149,20 @@ class SimulatedPlant:
 
         ``period`` and ``seed`` cannot change during a run.
         """
-        config.validate()
         if config.period != self.config.period or config.seed != self.config.seed:
             raise ConfigError('sim.period', 'period and seed cannot change during a run',
                               config.period)
         if truth.n_axes != self.n_axes:
             raise ValueError('truth has a different axis count')
-        self.config = config
-        self.mass = np.asarray(mass, dtype=float) * config.mass_scale
-        self.truth = truth
-        self._break_pos = truth.limit_at_zero(True)
+        self._set_physics(mass, truth, config)
+
+    def _set_physics(self, mass, truth: FrictionMap, config: PlantConfig) -> None:
+        config.validate()
+        mass = np.asarray(mass, dtype=float) * config.mass_scale
+        if truth.n_axes != mass.size:
+            raise ValueError('truth and mass have different axis counts')
+        self.config, self.mass, self.truth = config, mass, truth
+        self._break_pos = truth.limit_at_zero(True)     # breakaway forces of the static map
         self._break_neg = truth.limit_at_zero(False)
 
     def _encode(self, x):

@@ -159,6 +159,9 @@ class BagWriter:
         if storage == 'mcap' and compress:
             self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self.writer.open()
+        #: ``write(connection, timestamp_ns, data)``: the rosbags writer's own method, so
+        #: the recorder's hot path has no wrapper call per message
+        self.write = self.writer.write
         self.connections: dict[tuple[str, str], object] = {}
         self.closed = False
         self._hook_chunks()
@@ -208,10 +211,6 @@ class BagWriter:
             self.connections[key] = self.writer.add_connection(
                 topic, msgtype, typestore=typestore(), offered_qos_profiles=list(qos))
         return self.connections[key]
-
-    def write(self, connection, timestamp_ns: int, data: bytes) -> None:
-        """Append one serialized message received at ``timestamp_ns``."""
-        self.writer.write(connection, timestamp_ns, data)
 
     def close(self) -> None:
         if not self.closed:

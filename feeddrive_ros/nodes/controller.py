@@ -80,6 +80,7 @@ class ControllerNode(FeeddriveNode):
         self.axis_params = AxisParameters(self, self.axes, params_files)
 
         self.ctrl = self._build({})          # raises ConfigError on a bad start-up value
+        self.contour_window = self._p('contour_window')   # read once, not per step
         self.add_on_set_parameters_callback(validating(self._build))
         self.add_post_set_parameters_callback(self._apply)
 
@@ -137,9 +138,7 @@ class ControllerNode(FeeddriveNode):
             friction_velocity=self._p('friction_velocity', changes),
             period=float(self._p('period', changes)), max_force=(max_force,) * len(axes),
             v_min=float(self._p('v_min', changes)))
-        fmap = None if fc == 'none' else FrictionMap(
-            [fc] * len(axes), [a.friction.conventional for a in axes],
-            [a.friction.gaussian for a in axes])
+        fmap = None if fc == 'none' else FrictionMap.for_axes(fc, axes)
         return ContouringController(cfg, fmap)
 
     def _apply(self, params) -> None:
@@ -149,6 +148,7 @@ class ControllerNode(FeeddriveNode):
             new.observer.state[...] = old.observer.state     # keep the disturbance estimate
         new.theta = old.theta
         self.ctrl = new
+        self.contour_window = self._p('contour_window')
         if any(p.name == 'period' for p in params):
             self.watchdog.timer_period_ns = int(self._p('period') * 1e9)
         self.get_logger().info(f'parameters changed: {self._describe(new.config)}')
@@ -213,7 +213,7 @@ class ControllerNode(FeeddriveNode):
         err.header.stamp = msg.header.stamp
         err.vector.x, err.vector.y = float(out.e_l[0]), float(out.e_l[1])
         err.vector.z = float(contour_error(q[None], self.buffer.ref.p, np.array([s.index]),
-                                           window=self._p('contour_window'))[0])
+                                           window=self.contour_window)[0])
         self.pub_err.publish(err)
 
     # --- safety and health ----------------------------------------------------------

@@ -117,7 +117,6 @@ class PlantNode(FeeddriveNode):
         self.done = False
         self.first_step_wall: float | None = None
         self.subscribers_ready = False
-        self.exit_at = float('inf')
         self.command = np.zeros(len(self.axes))
         self.command_rx: float | None = None
         self.timeouts = 0
@@ -152,8 +151,7 @@ class PlantNode(FeeddriveNode):
             raise ConfigError('truth_model', f'must be one of {", ".join(MODELS)}', model)
         axes = self.axis_params.build({k: v for k, v in changes.items()
                                        if k.split('.')[0] in self.axes})
-        truth = FrictionMap([model] * len(axes), [a.friction.conventional for a in axes],
-                            [a.friction.gaussian for a in axes])
+        truth = FrictionMap.for_axes(model, axes)
         cfg = PlantConfig(period=self.period_ns * 1e-9,
                           **{k: self._p(f'sim.{k}', changes) for k in SIM_HELP})
         cfg.validate()
@@ -167,8 +165,9 @@ class PlantNode(FeeddriveNode):
 
     @property
     def should_exit(self) -> bool:
-        """True once ``duration`` is reached, ``exit_when_done`` is set and the tail is out."""
-        return self.done and self._p('exit_when_done') and time.monotonic() >= self.exit_at
+        """True once ``duration`` is reached and ``exit_when_done`` is set (the tail is
+        delivered by ``destroy_node``, which waits for the subscribers' acknowledgements)."""
+        return self.done and self._p('exit_when_done')
 
     # --- loop -----------------------------------------------------------------------
     def _stamp(self) -> Time:
@@ -206,10 +205,8 @@ class PlantNode(FeeddriveNode):
             return                              # an answer to another sample: not ours
         if self.done:
             return
-        if not self.subscribers_ready:
-            if self.pub_state.get_subscription_count() < self._p('wait_for_subscribers'):
-                return                          # the sample is re-sent until they are there
-            self.subscribers_ready = True
+        if not self._subscribers_ready():
+            return                              # the sample is re-sent until they are there
         if self.first_step_wall is None:
             self.first_step_wall = time.monotonic()
         self.plant.step(force)
@@ -219,11 +216,17 @@ class PlantNode(FeeddriveNode):
 
     def _finish(self) -> None:
         self.done = True
-        self.exit_at = time.monotonic() + 0.5          # let subscribers acknowledge the tail
         wall = time.monotonic() - (self.first_step_wall or time.monotonic())
         speed = f', {self.plant.t / wall:.1f}x real time' if wall > 0 else ''
         self.get_logger().info(f'duration reached at t = {self.plant.t:.3f} s '
                                f'({self.plant.steps} steps in {wall:.2f} s wall{speed})')
+
+    def _subscribers_ready(self) -> bool:
+        """``wait_for_subscribers`` is met (latched once it is)."""
+        if not self.subscribers_ready:
+            need = self._p('wait_for_subscribers')
+            self.subscribers_ready = self.pub_state.get_subscription_count() >= need
+        return self.subscribers_ready
 
     def _resend(self) -> None:
         if not self.done and time.monotonic() - self.last_publish > self._p('lockstep_resend'):
@@ -236,10 +239,9 @@ class PlantNode(FeeddriveNode):
             return
         now = time.monotonic()
         if not self.subscribers_ready:
-            if self.pub_state.get_subscription_count() < self._p('wait_for_subscribers'):
+            if not self._subscribers_ready():
                 return
-            self.subscribers_ready = True           # time starts now
-            self.mono_t0 = now
+            self.mono_t0 = now                      # time starts now
             self.t0_ns = self.get_clock().now().nanoseconds
             self._publish()
             return

@@ -25,7 +25,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..core.errors import ConfigError
-from ..io.bags import STORAGES, BagError, BagWriter, qos_from_ros
+from rosbags.rosbag2.metadata import dump_qos_v9
+
+from ..io.bags import STORAGES, BagError, BagWriter, qos_from_ros, replay_settings
 from ._common import (DIAG_QOS, OK, REFERENCE_QOS, STATE_QOS, WARN, FeeddriveNode, descriptor,
                       run_node, status)
 
@@ -134,15 +136,15 @@ class RecorderNode(FeeddriveNode):
 
     def _subscribe(self, topic: str, msgtype: str, offered) -> None:
         """Add the bag connection and a raw subscription that matches ``offered`` QoS."""
+        records = [qos_from_ros(q) for q in offered]
         try:
             cls = message_class(msgtype)
-            conn = self.writer.add_topic(topic, msgtype, [qos_from_ros(q) for q in offered])
+            conn = self.writer.add_topic(topic, msgtype, records)
         except (ConfigError, BagError) as exc:
             self.get_logger().error(f'cannot record {topic}: {exc}')
             self.subs[topic] = None
             return
-        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        reliable, latched = replay_settings(dump_qos_v9(records))
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                          reliability=(ReliabilityPolicy.RELIABLE if reliable
                                       else ReliabilityPolicy.BEST_EFFORT),
@@ -159,7 +161,7 @@ class RecorderNode(FeeddriveNode):
         # avoids building a Time object per message
         now_ns = ((lambda: clock.now().nanoseconds) if self._p('use_sim_time')
                   else time.time_ns)
-        write = self.writer.writer.write             # the rosbags writer itself
+        write = self.writer.write
         limit = self._p('max_messages')
         counts = self.counts
 
