@@ -64,14 +64,14 @@ class Recording:
     err_t: list = field(default_factory=list)
     err: list = field(default_factory=list)
     reference: ReferenceBuffer | None = None
-    diagnostics: list = field(default_factory=list)
     recorder: dict = field(default_factory=dict)      # the recorder's latest status values
 
 
 @dataclass
 class ExperimentResult:
+    """Metrics of a run, the evaluated samples and every joint_states sample received."""
+
     metrics: ContourMetrics
-    samples: int
     t: np.ndarray
     position: np.ndarray
     contour: np.ndarray
@@ -134,7 +134,6 @@ class Monitor:
 
         def on_diag(m):
             for s in m.status:
-                rec.diagnostics.append((s.name, s.level[0], s.message))
                 if s.name.startswith('recorder'):
                     rec.recorder = {kv.key: kv.value for kv in s.values}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
@@ -306,11 +305,11 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in names)
         raise RuntimeError(f'experiment failed: exit codes {codes}, '
                            f'{len(rec.t)} joint_states received\n{detail}')
-    return _evaluate(rec, ref, configuration, preset, seed, wall, codes, output_root, log,
+    return _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
                      glitch_window)
 
 
-def _evaluate(rec, ref_expected, configuration, preset, seed, wall, codes, output_root, log,
+def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
               glitch_window) -> ExperimentResult:
     # a lockstep plant re-sends a sample nobody answered yet: keep the first of each stamp
     t_all = np.asarray(rec.t)
@@ -361,8 +360,7 @@ def _evaluate(rec, ref_expected, configuration, preset, seed, wall, codes, outpu
         log(f'  written: {out_dir}/metrics.json, contour_error.png')
     raw = {'t': t, 'position': q, 'velocity': np.asarray(rec.velocity)[first],
            'effort': np.asarray(rec.effort)[first]}
-    return ExperimentResult(metrics, metrics.samples, ts, qs, e_c, diff, wall, codes, out_dir,
-                            raw)
+    return ExperimentResult(metrics, ts, qs, e_c, diff, wall, codes, out_dir, raw)
 
 
 def _new_dir(root: Path, name: str) -> Path:
