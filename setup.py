@@ -28,6 +28,7 @@ setup(
             f'recorder = {PACKAGE}.nodes.recorder:main',
             f'player = {PACKAGE}.nodes.player:main',
             f'plant = {PACKAGE}.nodes.plant:main',
+            f'identifier = {PACKAGE}.nodes.identifier:main',
         ],
     },
 )

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('trajectory', 'controller', 'plant', 'recorder', 'player')
+EXECUTABLES = ('trajectory', 'controller', 'plant', 'recorder', 'player', 'identifier')
 
 
 @pytest.fixture(scope='module')

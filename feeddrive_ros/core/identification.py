@@ -1,64 +1,228 @@
 """Friction identification, Sec. 3.3-3.4: eq. (7), filtering, fits of eq. (1) and eq. (2).
 
-* Friction estimate, eq. (7): ``d = f - m r''`` from the applied force and the reference
-  acceleration (assuming r' ~ x', r'' ~ x''), or, without a reference, from the
-  zero-phase filtered second derivative of the measured position.
-* Zero-phase low-pass filter (Butterworth, forward-backward), which the paper only calls
-  "a lower frequency filter".
-* Conventional model, eq. (1), per direction from constant-velocity plateaus (Sec. 3.3):
-  linear least squares for a0 (= a1) and a2.
-* Proposed model, eq. (2), per direction by Nelder-Mead (Sec. 3.4), started from the
-  linear part and the peaks of the residual; widths are fitted in log space so they stay
-  positive.
+The steps, each a function here so that the identifier node, the batch campaign and the
+tests run the same code:
 
-Units: s, m, m/s, m/s^2, N, kg. Arrays are 1-D (one axis at a time).
+1. :func:`estimate` -- the friction estimate of eq. (7), ``d = f - m x''``, per sample of
+   one axis, with a zero-phase low-pass filter. ``x''`` is the reference acceleration
+   r'' (the paper's choice, valid when x tracks r), by default corrected by the
+   measured tracking error (``x'' = r'' + e''`` with ``e = x - r`` filtered and
+   differentiated), or, without a reference, the filtered second derivative of the
+   measured position. The applied force of a sample is the force held over the period
+   that *ended* at its stamp (CONTRACT.md), so it is re-centred on the stamps first.
+   Standstill (``|v| < v_min``), the edges of each contiguous stretch (filter
+   start-up) and gaps are excluded explicitly.
+2. :func:`bin_samples` -- per direction, the estimates are averaged in velocity bins, so
+   every velocity counts once however long the experiment dwelt there, and the fits
+   below cost the same for a one-minute and a one-hour bag.
+3. :func:`fit_conventional` -- eq. (1) on constant-velocity plateaus (Sec. 3.3) or on
+   bins, by linear least squares; the Stribeck term is kept only when it lowers the
+   held-out error by :data:`STRIBECK_GAIN`.
+4. :func:`fit_gaussian_branch` -- eq. (2) on one direction by Nelder-Mead (Sec. 3.4),
+   started from the peaks of the residual. Eq. (2) is linear in eta0, eta1 and a_i, so
+   Nelder-Mead searches the centres and log-widths with the linear parameters solved
+   exactly inside the cost (variable projection), then a last Nelder-Mead pass polishes
+   all parameters together as the paper does.
+5. :func:`select_gaussians` -- the number of Gaussians per direction by K-fold
+   cross-validation over passes (stretches of one direction): the smallest n whose
+   held-out RMS is within :data:`N_TOLERANCE` (of the curve's peak) of the best.
+
+Units: s, m, m/s, m/s^2, N, kg. Arrays are 1-D (one axis at a time) unless stated.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import optimize, signal
 
-from .friction import ConventionalParams, FrictionMap, GaussianBranch
+from .friction import ConventionalParams, FrictionMap, GaussianBranch, _conventional
 
+#: acceleration sources of :func:`estimate`
+ACCELERATION_SOURCES = ('reference_corrected', 'reference', 'position')
+#: n is the smallest whose cross-validated RMS is within this fraction of the branch's
+#: peak friction of the best n's: a further Gaussian must buy a practically visible gain
+N_TOLERANCE = 0.0025
+#: gaps of up to this many missing samples are bridged (linearly) for the filter
+MAX_FILL = 10
+#: cost of a point outside the bounds (finite: Nelder-Mead compares costs by difference)
+_OUTSIDE = 1e30
+#: the Stribeck term of eq. (1) is kept when it lowers the held-out RMS by this fraction
+STRIBECK_GAIN = 0.10
+
+
+# --- eq. (7) ---------------------------------------------------------------------------
 
 def lowpass(x, sample_period: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
-    """Zero-phase Butterworth low-pass of ``x`` (1-D) sampled every ``sample_period`` s."""
-    nyquist = 0.5 / sample_period
-    if not 0 < cutoff_hz < nyquist:
-        raise ValueError(f'cutoff {cutoff_hz} Hz must lie in (0, {nyquist}) Hz')
-    b, a = signal.butter(order, cutoff_hz / nyquist)
-    return signal.filtfilt(b, a, np.asarray(x, dtype=float))
-
-
-def friction_estimate(force, mass: float, r_dd=None, position=None, sample_period=None,
-                      cutoff_hz: float | None = None) -> np.ndarray:
-    """Eq. (7): ``d = f - m r''`` [N] per sample.
+    """Zero-phase Butterworth low-pass (forward-backward) of ``x`` along axis 0.
 
     Parameters
     ----------
+    x : array_like, shape (N, ...)
+    sample_period : float
+        [s].
+    cutoff_hz : float
+        -3 dB frequency of each pass [Hz], in (0, Nyquist).
+    """
+    nyquist = 0.5 / sample_period
+    if not 0 < cutoff_hz < nyquist:
+        raise ValueError(f'cutoff {cutoff_hz} Hz must lie in (0, {nyquist:g}) Hz '
+                         f'(Nyquist of the {sample_period:g} s sampling)')
+    sos = signal.butter(order, cutoff_hz / nyquist, output='sos')
+    return signal.sosfiltfilt(sos, np.asarray(x, dtype=float), axis=0)
+
+
+def segments(t, max_gap: float) -> list[slice]:
+    """Contiguous stretches of stamps ``t`` [s] with no step above ``max_gap``."""
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(t) > max_gap) + 1
+    edges = np.concatenate([[0], cuts, [t.size]])
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+@dataclass
+class Estimate:
+    """Output of :func:`estimate` for one axis, arrays of shape (N,).
+
+    Attributes
+    ----------
+    v : ndarray
+        Velocity at each stamp [m/s] (filtered).
+    d : ndarray
+        Friction estimate of eq. (7) [N].
+    a : ndarray
+        Acceleration used in eq. (7) [m/s^2].
+    ref_a : ndarray or None
+        Reference acceleration [m/s^2] (plateau detection), if there was a reference.
+    valid : ndarray of bool
+        Samples usable for fitting: inside a stretch (not its filter edges), moving
+        (``|v| >= v_min``) and finite.
+    """
+
+    v: np.ndarray
+    d: np.ndarray
+    a: np.ndarray
+    ref_a: np.ndarray | None
+    valid: np.ndarray
+
+
+def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=None,
+             source: str = 'reference_corrected', cutoff_hz: float = 10.0,
+             v_min: float = 2e-4, edge: float = 1.0,
+             max_inertia_ratio: float = 0.5) -> Estimate:
+    """Eq. (7), ``d = f - m x''``, for one axis.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample stamps [s], increasing. Gaps of up to :data:`MAX_FILL` missing samples
+        are bridged by linear interpolation for the filter (the bridged points are not
+        fitted); longer gaps split the data into stretches filtered separately.
+    position : array_like, shape (N,)
+        Measured position [m].
     force : array_like, shape (N,)
-        Applied force f [N].
+        Applied force [N], held over the period that ended at each stamp.
     mass : float
         Nominal mass m [kg].
-    r_dd : array_like, shape (N,), optional
-        Reference acceleration [m/s^2]; when absent, the measured ``position`` is
-        low-pass filtered (``cutoff_hz``) and differentiated twice.
+    ref_p, ref_v, ref_a : array_like, shape (N,), optional
+        Reference position, velocity, acceleration at the stamps (all three or none).
+    source : str
+        ``reference_corrected`` (default): ``x'' = r'' + e''``, ``v = r' + e'``;
+        ``reference``: ``x'' = r''``, ``v = r'`` (eq. 7 exactly as printed);
+        ``position``: derivatives of the filtered measured position.
+    cutoff_hz : float
+        Low-pass cut-off [Hz].
+    v_min : float
+        Standstill threshold [m/s]; slower samples are not used.
+    edge : float
+        Time [s] dropped at both ends of every stretch (filter start-up, drive start).
+    max_inertia_ratio : float
+        Transients: samples whose inertial force ``|m x''|`` exceeds this fraction of
+        the median ``|d|`` of the moving samples are not used, nor those within
+        ``2 / cutoff_hz`` s of them (the filter smears a transient over that time).
+        A sweep's accelerations between plateaus go; a slow sine's stay.
     """
-    force = np.asarray(force, dtype=float)
-    if r_dd is None:
-        if position is None or sample_period is None or cutoff_hz is None:
-            raise ValueError('without r_dd, position, sample_period and cutoff_hz are needed')
-        smooth = lowpass(position, sample_period, cutoff_hz)
-        r_dd = np.gradient(np.gradient(smooth, sample_period), sample_period)
-    return force - mass * np.asarray(r_dd, dtype=float)          # eq. (7)
+    if source not in ACCELERATION_SOURCES:
+        raise ValueError(f'acceleration source {source!r}: must be one of '
+                         f'{", ".join(ACCELERATION_SOURCES)}')
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(position, dtype=float)
+    f = np.asarray(force, dtype=float)
+    have_ref = ref_a is not None
+    if source != 'position' and not have_ref:
+        raise ValueError(f'acceleration source {source!r} needs the reference')
+    n = t.size
+    v_out, a_out, d_out = np.zeros(n), np.zeros(n), np.zeros(n)
+    valid = np.zeros(n, dtype=bool)
+    if n < 2:
+        return Estimate(v_out, d_out, a_out, None, valid)
+    period = float(np.median(np.diff(t)))
+    min_len = max(int(np.ceil(2 * edge / period)) + 16, 32)
+    refs = [None if r is None else np.asarray(r, dtype=float) for r in (ref_p, ref_v, ref_a)]
+    for seg in segments(t, (MAX_FILL + 0.5) * period):
+        ts = t[seg]
+        k = int(round((ts[-1] - ts[0]) / period)) + 1
+        if k < min_len:
+            continue
+        # short gaps (dropped samples) are bridged on a uniform grid for the filter
+        grid = ts[0] + period * np.arange(k)
+        on_grid = ts.size == k and np.allclose(grid, ts, rtol=0, atol=0.01 * period)
+
+        def g(y):
+            return y[seg] if on_grid else np.interp(grid, ts, y[seg])
+        fs = g(f)
+        # re-centre the held force on the stamps: f(t_k) ~ (f_k + f_{k+1}) / 2
+        fk = np.concatenate([0.5 * (fs[:-1] + fs[1:]), fs[-1:]])
+        if source == 'position':
+            xf = lowpass(g(x), period, cutoff_hz)
+            v = np.gradient(xf, period)
+            a = np.gradient(v, period)
+            d = lowpass(fk, period, cutoff_hz) - mass * a              # eq. (7)
+        else:
+            rp, rv, ra = (g(r) for r in refs)
+            base = lowpass(fk - mass * ra, period, cutoff_hz)         # eq. (7) with r''
+            if source == 'reference':
+                v, a, d = rv, ra, base
+            else:
+                ef = lowpass(g(x) - rp, period, cutoff_hz)
+                e_d = np.gradient(ef, period)
+                e_dd = np.gradient(e_d, period)
+                v, a, d = rv + e_d, ra + e_dd, base - mass * e_dd    # x'' = r'' + e''
+        if not on_grid:
+            v, a, d = (np.interp(ts, grid, y) for y in (v, a, d))
+        v_out[seg], a_out[seg], d_out[seg] = v, a, d
+        valid[seg] = (ts >= ts[0] + edge) & (ts <= ts[-1] - edge)
+    valid &= np.isfinite(d_out) & np.isfinite(v_out) & (np.abs(v_out) >= v_min)
+    if valid.any() and max_inertia_ratio > 0:
+        level = float(np.median(np.abs(d_out[valid])))
+        fast = np.abs(mass * a_out) > max_inertia_ratio * level
+        w = int(round(2.0 / (cutoff_hz * period)))
+        if fast.any() and w > 0:
+            fast = np.convolve(fast.astype(float), np.ones(2 * w + 1), mode='same') > 0
+        valid &= ~fast
+    return Estimate(v_out, d_out, a_out,
+                    np.asarray(ref_a, float) if have_ref else None, valid)
+
+
+# --- passes, plateaus, bins -------------------------------------------------------------
+
+def passes(v, valid) -> np.ndarray:
+    """Pass id per sample: runs of valid samples of one sign (-1 where not valid)."""
+    v = np.asarray(v, dtype=float)
+    valid = np.asarray(valid, dtype=bool)
+    sgn = np.where(valid, np.sign(v), 0)
+    start = valid & np.concatenate([[True], sgn[1:] != sgn[:-1]])
+    ids = np.cumsum(start) - 1
+    return np.where(valid, ids, -1)
 
 
 @dataclass(frozen=True)
 class Plateau:
-    """A constant-velocity stretch of the reference: its velocity and mean friction."""
+    """A constant-velocity stretch: sample range, velocity [m/s], mean friction [N]."""
 
     start: int
     stop: int
@@ -66,101 +230,133 @@ class Plateau:
     friction: float
 
 
-def plateaus(v_ref, d, sample_period: float, settle: float = 1.0,
-             min_length: float = 0.5) -> list[Plateau]:
-    """Constant-velocity plateaus (exactly zero reference acceleration) of a sweep.
+def plateaus(v, d, accel, valid, sample_period: float, accel_tol: float = 1e-9,
+             settle: float = 1.0, min_length: float = 0.5) -> list[Plateau]:
+    """Constant-velocity plateaus (``|accel| <= accel_tol``) of a sweep, Sec. 3.3.
 
-    The first ``settle`` seconds of each plateau are left out (the observer and the
-    drive settle), and plateaus shorter than ``min_length`` after that are dropped.
+    ``accel`` is the reference acceleration (exactly zero on a plateau) or, without a
+    reference, the filtered measured one (then a tolerance of order 1e-4 m/s^2 is
+    needed). The first ``settle`` seconds of each plateau are left out (the observer
+    and the drive settle); plateaus shorter than ``min_length`` after that are dropped.
     """
-    v_ref = np.asarray(v_ref, dtype=float)
+    v = np.asarray(v, dtype=float)
     d = np.asarray(d, dtype=float)
-    const = np.concatenate([[False], np.diff(v_ref) == 0]) & (v_ref != 0)
+    flat = (np.abs(np.asarray(accel, dtype=float)) <= accel_tol) & np.asarray(valid, bool)
     out = []
-    k, n = 0, v_ref.size
     skip = int(round(settle / sample_period))
-    need = int(round(min_length / sample_period))
-    while k < n:
-        if not const[k]:
-            k += 1
-            continue
-        j = k
-        while j < n and const[j] and v_ref[j] == v_ref[k]:
-            j += 1
-        a = k + skip
-        if j - a >= need:
-            out.append(Plateau(a, j, float(v_ref[k]), float(np.mean(d[a:j]))))
-        k = j
+    need = max(int(round(min_length / sample_period)), 1)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flat.astype(np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2]):
+        a2 = a + skip
+        if b - a2 >= need:
+            out.append(Plateau(int(a2), int(b), float(np.mean(v[a2:b])),
+                               float(np.mean(d[a2:b]))))
     return out
 
 
-def fit_conventional(v, friction) -> ConventionalParams:
-    """Eq. (1) without a Stribeck term (as Sec. 3.3 found): least squares of
-    ``F = a0 sgn(v) + a2 v`` over both directions; a1 = a0."""
+@dataclass(frozen=True)
+class Bins:
+    """Velocity-binned friction estimates of one direction, arrays of shape (B,)."""
+
+    v: np.ndarray       # mean velocity in the bin [m/s]
+    d: np.ndarray       # mean friction estimate [N]
+    count: np.ndarray   # samples in the bin
+
+    @property
+    def size(self) -> int:
+        return int(self.v.size)
+
+
+def bin_edges(v_lo: float, v_hi: float, n_bins: int) -> np.ndarray:
+    """``n_bins`` equal bins over [v_lo, v_hi] (magnitudes, m/s)."""
+    return np.linspace(v_lo, v_hi, n_bins + 1)
+
+
+def bin_samples(v, d, edges, positive: bool, min_count: int = 3) -> Bins:
+    """Average (v, d) of one direction in bins of ``|v|`` with ``edges`` [m/s]."""
     v = np.asarray(v, dtype=float)
-    f = np.asarray(friction, dtype=float)
-    A = np.stack([np.sign(v), v], axis=1)
-    (a0, a2), *_ = np.linalg.lstsq(A, f, rcond=None)
-    return ConventionalParams(coulomb=float(max(a0, 0.0)), static=float(max(a0, 0.0)),
-                              viscous=float(max(a2, 0.0)))
+    d = np.asarray(d, dtype=float)
+    side = v > 0 if positive else v < 0
+    speed = np.abs(v[side])
+    idx = np.searchsorted(edges, speed, side='right') - 1
+    inside = (idx >= 0) & (idx < edges.size - 1)
+    idx = idx[inside]
+    nb = edges.size - 1
+    count = np.bincount(idx, minlength=nb)
+    sv = np.bincount(idx, weights=v[side][inside], minlength=nb)
+    sd = np.bincount(idx, weights=d[side][inside], minlength=nb)
+    keep = count >= min_count
+    c = count[keep]
+    return Bins(sv[keep] / c, sd[keep] / c, c)
 
 
-def _branch_force(v, eta0, eta1, a, b, c):
-    return FrictionMap._branch(v, eta0, eta1, a, b, c)       # eq. (2), the one implementation
+# --- eq. (1) ----------------------------------------------------------------------------
+
+def _stribeck_design(v, v0: float, delta: float) -> np.ndarray:
+    s = np.sign(v)
+    cols = [s, v]
+    if v0 > 0:
+        cols.append(np.exp(-(np.abs(v) / v0) ** delta) * s)
+    return np.stack(cols, axis=1)
 
 
-def fit_gaussian_branch(v, friction, n: int, positive: bool,
-                        max_iter: int = 20000) -> GaussianBranch:
-    """Eq. (2) on one direction by Nelder-Mead, started from the detected peaks.
+def _conventional_lsq(v, f, v0: float, delta: float) -> tuple[np.ndarray, float]:
+    """Eq. (1) is linear in (a0, a2, a1 - a0) for fixed (v0, delta): bounded least squares."""
+    A = _stribeck_design(v, v0, delta)
+    lo = [0.0, 0.0] + ([0.0] if v0 > 0 else [])
+    sol = optimize.lsq_linear(A, f, bounds=(lo, np.inf), method='bvls')
+    return sol.x, float(np.mean((A @ sol.x - f) ** 2))
+
+
+def fit_conventional(v, friction, stribeck: bool = False) -> ConventionalParams:
+    """Eq. (1) by least squares over both directions.
 
     Parameters
     ----------
     v, friction : array_like, shape (N,)
-        Velocities [m/s] (all of one sign) and friction estimates [N].
-    n : int
-        Number of Gaussian terms.
-    positive : bool
-        Branch (sets the sign conventions of the result).
+        Plateau (or bin) velocities [m/s] and friction [N], both signs together.
+    stribeck : bool
+        Also fit v0 and delta (Nelder-Mead over them, a0, a1, a2 solved linearly);
+        otherwise a1 = a0 and v0 = 0, as Sec. 3.3 found.
     """
     v = np.asarray(v, dtype=float)
     f = np.asarray(friction, dtype=float)
-    order = np.argsort(v)
-    v, f = v[order], f[order]
-    sgn = 1.0 if positive else -1.0
-    # linear start: the upper half of |v| is mostly Coulomb + viscous
-    lin = np.polyfit(v, f, 1)
-    eta1, eta0 = float(max(lin[0], 0.0)), float(lin[1])
-    resid = f - (eta0 + eta1 * v)
-    span = float(np.ptp(v)) or 1e-3
-    peaks, props = signal.find_peaks(sgn * resid, prominence=0.0)
-    if peaks.size:
-        best = peaks[np.argsort(props['prominences'])[::-1][:n]]
-    else:
-        best = np.array([], dtype=int)
-    b0 = list(v[best])
-    a0 = list(resid[best])
-    while len(b0) < n:                         # spread the missing starts over the range
-        b0.append(float(v[0] + span * (len(b0) + 1) / (n + 1)))
-        a0.append(0.1 * sgn * (float(np.max(np.abs(resid))) or 1e-3))
-    c0 = [span / (2.0 * n)] * n
-    x0 = np.concatenate([[eta0, eta1], a0, b0, np.log(c0)])
-
-    def unpack(x):
-        return x[0], x[1], x[2:2 + n], x[2 + n:2 + 2 * n], np.exp(x[2 + 2 * n:])
+    if not stribeck:
+        (a0, a2), _ = _conventional_lsq(v, f, 0.0, 2.0)
+        return ConventionalParams(coulomb=float(a0), static=float(a0), viscous=float(a2))
+    speed = np.abs(v[v != 0])
+    lo, hi = float(np.min(speed)), float(np.max(speed))
 
     def cost(x):
-        return float(np.mean((_branch_force(v, *unpack(x)) - f) ** 2))
+        v0, delta = np.exp(x[0]), x[1]
+        if not (lo * 0.5 <= v0 <= hi and 0.5 <= delta <= 4.0):
+            return _OUTSIDE
+        return _conventional_lsq(v, f, v0, delta)[1]
 
-    res = optimize.minimize(cost, x0, method='Nelder-Mead',
-                            options={'maxiter': max_iter, 'maxfev': max_iter,
-                                     'xatol': 1e-10, 'fatol': 1e-14, 'adaptive': True})
-    eta0, eta1, a, b, c = unpack(res.x)
-    # the branch's sign conventions (eq. 2 / Table 1): keep centres on their side of zero
-    b = np.clip(b, 0.0, None) if positive else np.clip(b, None, 0.0)
-    eta0 = max(eta0, 0.0) if positive else min(eta0, 0.0)
-    return GaussianBranch(coulomb=float(eta0), viscous=float(max(eta1, 0.0)),
-                          height=tuple(float(x) for x in a), center=tuple(float(x) for x in b),
-                          width=tuple(float(x) for x in c))
+    best = None
+    for v0 in np.geomspace(max(lo, 1e-6), hi, 6):
+        res = optimize.minimize(cost, [np.log(v0), 2.0], method='Nelder-Mead',
+                                options={'xatol': 1e-4, 'fatol': 1e-12, 'maxiter': 400})
+        if best is None or res.fun < best.fun:
+            best = res
+    v0, delta = float(np.exp(best.x[0])), float(best.x[1])
+    (a0, a2, da), _ = _conventional_lsq(v, f, v0, delta)
+    return ConventionalParams(coulomb=float(a0), static=float(a0 + da), viscous=float(a2),
+                              stribeck_velocity=v0, stribeck_exponent=delta)
+
+
+def conventional_rms(p: ConventionalParams, v, friction) -> float:
+    """RMS residual [N] of eq. (1) with ``p`` on (v, friction)."""
+    v = np.asarray(v, dtype=float)
+    fit = _conventional(v, p.coulomb, p.static, p.viscous, p.stribeck_velocity,
+                        p.stribeck_exponent)
+    return float(np.sqrt(np.mean((fit - np.asarray(friction, dtype=float)) ** 2)))
+
+
+# --- eq. (2) ----------------------------------------------------------------------------
+
+def _branch_force(v, eta0, eta1, a, b, c):
+    return FrictionMap._branch(v, eta0, eta1, a, b, c)       # eq. (2), the one implementation
 
 
 def branch_rms(branch: GaussianBranch, v, friction) -> float:
@@ -169,3 +365,303 @@ def branch_rms(branch: GaussianBranch, v, friction) -> float:
     f = _branch_force(v, branch.coulomb, branch.viscous, np.array(branch.height),
                       np.array(branch.center), np.array(branch.width))
     return float(np.sqrt(np.mean((f - np.asarray(friction, dtype=float)) ** 2)))
+
+
+@dataclass
+class _Problem:
+    """Bins of one direction with the bounds the centres and widths must keep."""
+
+    v: np.ndarray
+    f: np.ndarray
+    positive: bool
+    b_lo: float = field(init=False)
+    b_hi: float = field(init=False)
+    c_lo: float = field(init=False)
+    c_hi: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        speed = np.abs(self.v)
+        lo, hi = float(np.min(speed)), float(np.max(speed))
+        span = max(hi - lo, 1e-9)
+        step = span / max(self.v.size - 1, 1)
+        # centres stay on their side of zero and in (a little beyond) the data
+        self.b_lo, self.b_hi = 0.0, hi
+        self.c_lo, self.c_hi = max(1.5 * step, 1e-3 * span), span
+
+    def sign(self) -> float:
+        return 1.0 if self.positive else -1.0
+
+    def linear(self, b, c):
+        """eta0, eta1, a solved for centres ``b`` (signed) and widths ``c`` (eq. 2)."""
+        A = self.design(b, c)
+        G = A.T @ A
+        try:
+            coef = np.linalg.solve(G + np.eye(G.shape[0]) * (1e-12 * np.trace(G)), A.T @ self.f)
+        except np.linalg.LinAlgError:
+            coef = np.linalg.lstsq(A, self.f, rcond=None)[0]
+        if coef[0] < 0 or coef[1] < 0:          # eta0 carries the branch's sign, eta1 >= 0
+            lb = np.r_[0.0, 0.0, np.full(b.size, -np.inf)]
+            coef = optimize.lsq_linear(A, self.f, bounds=(lb, np.inf), method='bvls').x
+        r = A @ coef - self.f
+        return coef, float(r @ r) / r.size
+
+    def design(self, b, c) -> np.ndarray:
+        A = np.empty((self.v.size, 2 + b.size))
+        A[:, 0] = self.sign()
+        A[:, 1] = self.v
+        A[:, 2:] = np.exp(-(((self.v[:, None] - b) / c) ** 2))
+        return A
+
+    def in_bounds(self, speed_b, c) -> bool:
+        return (speed_b.min() >= self.b_lo and speed_b.max() <= self.b_hi
+                and c.min() >= self.c_lo and c.max() <= self.c_hi)
+
+    def projected_cost(self, x) -> float:
+        """MSE for the scaled centres/log-widths ``x`` (see :meth:`unscale`)."""
+        speed_b, c = self.unscale(x)
+        if not self.in_bounds(speed_b, c):
+            return _OUTSIDE
+        return self.linear(self.sign() * speed_b, c)[1]
+
+    def scale(self, speed_b, c) -> np.ndarray:
+        """Search coordinates: centre / v_hi and log(width / v_hi), all of order 1."""
+        return np.concatenate([np.asarray(speed_b) / self.b_hi,
+                               np.log(np.asarray(c) / self.b_hi)])
+
+    def unscale(self, x):
+        n = x.size // 2
+        return x[:n] * self.b_hi, np.exp(x[n:]) * self.b_hi
+
+
+def _nelder_mead(fun, x0, step, max_iter: int, xatol: float = 1e-5):
+    x0 = np.asarray(x0, dtype=float)
+    step = np.broadcast_to(np.asarray(step, dtype=float), x0.shape)
+    simplex = np.vstack([x0] + [x0 + np.eye(x0.size)[i] * step[i] for i in range(x0.size)])
+    return optimize.minimize(fun, x0, method='Nelder-Mead',
+                             options={'initial_simplex': simplex, 'maxiter': max_iter,
+                                      'maxfev': max_iter, 'xatol': xatol, 'fatol': 1e-12,
+                                      'adaptive': x0.size > 4})
+
+
+def _to_branch(p: _Problem, speed_b, c) -> tuple[GaussianBranch, float]:
+    order = np.argsort(speed_b)
+    speed_b, c = np.asarray(speed_b)[order], np.asarray(c)[order]
+    coef, mse = p.linear(p.sign() * speed_b, c)
+    return GaussianBranch(coulomb=float(p.sign() * coef[0]), viscous=float(coef[1]),
+                          height=tuple(float(a) for a in coef[2:]),
+                          center=tuple(float(p.sign() * s) for s in speed_b),
+                          width=tuple(float(w) for w in c)), mse
+
+
+def _polish(p: _Problem, br: GaussianBranch, mse: float, max_iter: int
+            ) -> tuple[GaussianBranch, float]:
+    """All parameters together by Nelder-Mead (Sec. 3.4), kept only if it helps."""
+    n = br.n
+    if n == 0:
+        return br, mse
+    sgn = p.sign()
+    lin0 = np.r_[br.coulomb, br.viscous, br.height]
+    lin_step = np.abs(lin0) * 0.01 + 1e-4
+    x0 = np.concatenate([lin0 / lin_step, p.scale(np.abs(br.center), br.width)])
+
+    def unpack(x):
+        lin = x[:2 + n] * lin_step
+        speed_b, c = p.unscale(x[2 + n:])
+        return lin, speed_b, c
+
+    def cost(x):
+        lin, speed_b, c = unpack(x)
+        if not p.in_bounds(speed_b, c) or sgn * lin[0] < 0 or lin[1] < 0:
+            return _OUTSIDE
+        r = _branch_force(p.v, lin[0], lin[1], lin[2:], sgn * speed_b, c) - p.f
+        return float(r @ r) / r.size
+
+    res = _nelder_mead(cost, x0, np.r_[np.ones(2 + n), np.full(2 * n, 0.01)], max_iter)
+    if not res.fun < mse:
+        return br, mse
+    lin, speed_b, c = unpack(res.x)
+    order = np.argsort(speed_b)
+    return GaussianBranch(coulomb=float(lin[0]), viscous=float(lin[1]),
+                          height=tuple(float(h) for h in lin[2:][order]),
+                          center=tuple(float(sgn * s) for s in speed_b[order]),
+                          width=tuple(float(w) for w in c[order])), float(res.fun)
+
+
+def _residual_peaks(resid, k: int) -> list[int]:
+    """Indices of the ``k`` most prominent peaks of the smoothed residual (either sign)."""
+    if resid.size < 3:
+        return []
+    w = max(int(resid.size // 40), 1)
+    smooth = np.convolve(resid, np.ones(2 * w + 1) / (2 * w + 1), mode='same')
+    out = []
+    for s in (1.0, -1.0):
+        pk, props = signal.find_peaks(s * smooth, prominence=0.0)
+        out += [(props['prominences'][i], int(pk[i])) for i in range(pk.size)]
+    out.sort(reverse=True)
+    return [i for _, i in out[:k]]
+
+
+def _branch_eval(br: GaussianBranch, v) -> np.ndarray:
+    return _branch_force(v, br.coulomb, br.viscous, np.array(br.height),
+                         np.array(br.center), np.array(br.width))
+
+
+def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int = 3,
+                          max_iter: int = 2000, polish: bool = True,
+                          warm: list[GaussianBranch] | None = None
+                          ) -> list[tuple[GaussianBranch, float]]:
+    """Eq. (2) fits with n = 0, 1, ..., n_max Gaussians on one direction.
+
+    Each n is searched by Nelder-Mead over the centres and log-widths (the linear
+    parameters solved exactly inside the cost), from these starts, best kept:
+
+    * the n-1 solution plus a new term at each of the ``starts`` most prominent peaks
+      of its residual (Sec. 3.4 starts from the peaks of the data);
+    * n of the n + 2 most prominent peaks of the residual of the straight line (n = 0),
+      up to six such choices.
+
+    With ``polish`` the best start is refined over all parameters together by
+    Nelder-Mead, as the paper does. With ``warm`` (branches per n from a previous fit,
+    e.g. on all data before cross-validating on part of it) each n instead starts
+    only from ``warm[n]``.
+
+    Parameters
+    ----------
+    v, friction : array_like, shape (B,)
+        Velocities [m/s] of one sign and friction [N] (usually bins).
+
+    Returns
+    -------
+    list of (GaussianBranch, float)
+        Per n, the branch and its mean squared residual [N^2] on the data; shorter
+        than n_max + 1 when the data has too few points for more parameters.
+    """
+    v = np.asarray(v, dtype=float)
+    f = np.asarray(friction, dtype=float)
+    order = np.argsort(np.abs(v))
+    p = _Problem(v[order], f[order], positive)
+    speed = np.abs(p.v)
+    out = [_to_branch(p, np.zeros(0), np.zeros(0))]
+    line_resid = p.f - _branch_eval(out[0][0], p.v)
+    line_peaks = _residual_peaks(line_resid, n_max + 2)
+    width0 = (speed[-1] - speed[0]) / 8
+    for n in range(1, n_max + 1):
+        if p.v.size < 2 + 3 * n + 1:           # fewer bins than parameters: stop
+            break
+        x0s = []
+        if warm is not None:
+            if n < len(warm) and warm[n].n == n:
+                x0s.append(p.scale(np.abs(warm[n].center), warm[n].width))
+        else:
+            prev = out[-1][0]
+            pb, pc = np.abs(np.array(prev.center)), np.array(prev.width)
+            cands = _residual_peaks(p.f - _branch_eval(prev, p.v), starts)
+            cands += [int(i) for i in np.linspace(0, p.v.size - 1, starts + 2)[1:-1]]
+            for i in cands[:starts]:
+                x0s.append(p.scale(np.r_[pb, speed[i]], np.r_[pc, width0]))
+            for combo in itertools.islice(itertools.combinations(line_peaks[:n + 2], n), 6):
+                x0s.append(p.scale(speed[list(combo)], np.full(n, width0)))
+        best = None
+        for x0 in x0s:
+            c_lo = np.log(p.c_lo / p.b_hi) + 1e-9
+            x0 = np.r_[np.clip(x0[:n], 0, 1), np.clip(x0[n:], c_lo, 0)]
+            res = _nelder_mead(p.projected_cost, x0, np.r_[np.full(n, 0.05), np.full(n, 0.2)],
+                               max_iter)
+            if res.fun < _OUTSIDE and (best is None or res.fun < best.fun):
+                best = res
+        if best is None:
+            break
+        br, mse = _to_branch(p, *p.unscale(best.x))
+        if polish:
+            br, mse = _polish(p, br, mse, max_iter)
+        out.append((br, mse))
+    return out
+
+
+def fit_gaussian_branch(v, friction, n: int, positive: bool,
+                        max_iter: int = 2000) -> GaussianBranch:
+    """Eq. (2) with exactly ``n`` Gaussians on one direction (see
+    :func:`fit_gaussian_sequence`)."""
+    seq = fit_gaussian_sequence(v, friction, positive, n, max_iter=max_iter)
+    if len(seq) <= n:
+        raise ValueError(f'{np.size(v)} points cannot fit {n} Gaussians '
+                         f'({2 + 3 * n} parameters)')
+    return seq[n][0]
+
+
+# --- cross-validation -------------------------------------------------------------------
+
+def folds_of(pass_ids, k: int) -> np.ndarray:
+    """Fold per sample (-1 where ``pass_ids`` is -1): passes dealt round-robin."""
+    pass_ids = np.asarray(pass_ids)
+    uniq = np.unique(pass_ids[pass_ids >= 0])
+    rank = np.full(int(uniq.max()) + 1 if uniq.size else 0, -1)
+    rank[uniq] = np.arange(uniq.size) % k
+    return np.where(pass_ids >= 0, rank[np.maximum(pass_ids, 0)] if rank.size else -1, -1)
+
+
+@dataclass
+class GaussianSelection:
+    """Cross-validated choice of n for one direction."""
+
+    n: int
+    cv_rms: list[float]           # held-out RMS [N] per n = 0..n_max (inf if not fitted)
+    branch: GaussianBranch        # fit on all data with the chosen n
+    fit_rms: float                # its RMS residual on all bins [N]
+    sequence: list[GaussianBranch]
+
+
+def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
+                     n_force: int | None = None, min_count: int = 3) -> GaussianSelection:
+    """Fit eq. (2) on one direction and choose n by cross-validation.
+
+    Parameters
+    ----------
+    v, d : array_like, shape (N,)
+        Valid samples' velocities [m/s] and friction estimates [N] (both directions
+        may be present; this direction's are used).
+    fold : array_like of int, shape (N,)
+        Fold of each sample (see :func:`folds_of`); with fewer than two folds on this
+        side n cannot be cross-validated and ``n_force`` (or ``n_max``) is used.
+    edges : ndarray
+        Bin edges of |v| [m/s].
+    n_force : int, optional
+        Use this n instead of choosing.
+    """
+    v, d, fold = np.asarray(v, float), np.asarray(d, float), np.asarray(fold)
+    side = v > 0 if positive else v < 0
+    all_bins = bin_samples(v, d, edges, positive, min_count)
+    seq = fit_gaussian_sequence(all_bins.v, all_bins.d, positive,
+                                n_max if n_force is None else n_force)
+    branches = [b for b, _ in seq]
+    ks = np.unique(fold[side & (fold >= 0)])
+    cv = [np.inf] * (n_max + 1)
+    if n_force is None and ks.size >= 2:
+        sse, cnt = np.zeros(n_max + 1), np.zeros(n_max + 1)
+        for k in ks:
+            train = bin_samples(v[fold != k], d[fold != k], edges, positive, min_count)
+            test = bin_samples(v[fold == k], d[fold == k], edges, positive, min_count)
+            if train.size == 0 or test.size == 0:
+                continue
+            fits = fit_gaussian_sequence(train.v, train.d, positive, len(seq) - 1,
+                                         polish=False, warm=branches)
+            for n, (br, _) in enumerate(fits):
+                r = branch_rms(br, test.v, test.d)
+                sse[n] += r * r * test.size
+                cnt[n] += test.size
+        ok = cnt == cnt.max()
+        cv = [float(np.sqrt(sse[n] / cnt[n])) if ok[n] and cnt[n] else np.inf
+              for n in range(n_max + 1)]
+    if n_force is not None:
+        if len(seq) <= n_force:
+            raise ValueError(f'{all_bins.size} velocity bins cannot fit {n_force} Gaussians')
+        n = n_force
+    elif np.isfinite(min(cv)):
+        best = min(cv)
+        peak = float(np.max(np.abs(all_bins.d)))
+        n = next(i for i, c in enumerate(cv) if c <= best + N_TOLERANCE * peak)
+        n = min(n, len(seq) - 1)
+    else:
+        n = len(seq) - 1
+    br, mse = seq[n]
+    return GaussianSelection(n, cv, br, float(np.sqrt(mse)), branches)

@@ -19,7 +19,7 @@ def start(name, args, env, timeout=30):
 
 
 def test_console_scripts_are_installed():
-    for name in ('trajectory', 'controller', 'plant', 'recorder', 'player'):
+    for name in ('trajectory', 'controller', 'plant', 'recorder', 'player', 'identifier'):
         cmd = node_command(name)
         assert len(cmd) == 1, f'console script {name} is not installed next to {sys.executable}'
 

@@ -1,0 +1,167 @@
+"""``identifier`` node: reads rosbag2 bags, fits eq. (1) and eq. (2), writes per-axis YAML.
+
+    identifier --ros-args -p bag:=PATH -p output_dir:=DIR
+
+``bag`` is one bag or a list (``-p "bag:=[sine_bag, sweep_bag]"``), MCAP or sqlite3.
+The node runs once and exits: 0 when every ``DIR/axis_<name>.yaml`` (and ``.png``) is
+written, 1 when the bags cannot give the result (the message says what is missing and
+which experiment supplies it; nothing is written), 2 for an invalid parameter. The work
+is :func:`feeddrive_ros.identify.run`; this wrapper turns parameters into its arguments.
+
+Masses: ``masses`` (one per entry of ``axes``), else ``<axis>.mass`` from a
+``--params-file``, else the shipped ``config/axis_<axis>.yaml``.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+
+from rcl_interfaces.msg import ParameterType
+
+from .. import identify
+from ..core.errors import ConfigError
+from ._common import FeeddriveNode, config_dir, descriptor, run_node
+
+
+class Interrupted(Exception):
+    pass
+
+
+class IdentifierNode(FeeddriveNode):
+    """One identification run, started from a timer once the node is up."""
+
+    def __init__(self, params_files=(), **kwargs) -> None:
+        super().__init__('identifier', **kwargs)
+        d = descriptor
+        o = identify.Options()
+        self.declare_parameter('bag', '', d('rosbag2 bag folder, or a list of them',
+                                            dynamic=True, read_only=True))
+        self.declare_parameter('output_dir', '', d('folder for axis_<name>.yaml and .png',
+                                                   read_only=True))
+        self.declare_parameter('overwrite', False, d('replace existing output files',
+                                                     read_only=True))
+        self.declare_parameter('axes', [''], d("axes to identify; [''] = every axis found",
+                                               read_only=True))
+        self.declare_parameter('masses', [0.0], d('nominal mass per entry of axes [kg]; '
+                                                  '[0.0] = from params files / config',
+                                                  read_only=True))
+        self.declare_parameter('cutoff_hz', o.cutoff_hz, d('zero-phase low-pass cut-off [Hz]',
+                                                           0.01, 1e4, read_only=True))
+        self.declare_parameter('n_gaussians', o.n_gaussians, d(
+            'Gaussians per direction, -1 = choose by cross-validation', -1, 8, integer=True,
+            read_only=True))
+        self.declare_parameter('max_gaussians', o.max_gaussians, d(
+            'largest n tried when choosing', 0, 8, integer=True, read_only=True))
+        self.declare_parameter('velocity_min', o.velocity_min, d(
+            'slowest |v| used [m/s] (standstill below)', 1e-7, 10.0, read_only=True))
+        self.declare_parameter('velocity_max', o.velocity_max, d(
+            'fastest |v| used [m/s], 0 = no limit', 0.0, 100.0, read_only=True))
+        self.declare_parameter('acceleration_source', o.acceleration_source, d(
+            "x'' of eq. (7): auto | reference_corrected | reference | position",
+            read_only=True))
+        self.declare_parameter('folds', o.folds, d('cross-validation folds', 2, 20,
+                                                   integer=True, read_only=True))
+        self.declare_parameter('bins', o.bins, d('velocity bins per direction', 10, 5000,
+                                                 integer=True, read_only=True))
+        self.declare_parameter('edge', o.edge, d('seconds dropped at both ends of a stretch',
+                                                 1e-3, 60.0, read_only=True))
+        self.declare_parameter('max_inertia_ratio', o.max_inertia_ratio, d(
+            'transients: drop samples with |m a| above this fraction of the median friction '
+            '(0 = keep)', 0.0, 1e6, read_only=True))
+        self.declare_parameter('model', o.model, d(
+            'friction.model written: auto (lower held-out RMS) | conventional | gaussian',
+            read_only=True))
+        self.declare_parameter('stribeck', o.stribeck, d('eq. (1) Stribeck term: auto | on | off',
+                                                         read_only=True))
+        self.declare_parameter('plot', True, d('write axis_<name>.png', read_only=True))
+        self.declare_parameter('joint_states_topic', 'joint_states', d(
+            'JointState topic in the bag', read_only=True))
+        self.declare_parameter('reference_topic', 'reference', d(
+            'JointTrajectory topic in the bag (optional)', read_only=True))
+        p = self.get_parameter('bag').get_parameter_value()
+        if p.type == ParameterType.PARAMETER_STRING:
+            self.bags = [p.string_value] if p.string_value else []
+        elif p.type == ParameterType.PARAMETER_STRING_ARRAY:
+            self.bags = [b for b in p.string_array_value if b]
+        else:
+            raise ConfigError('bag', 'must be a path or a list of paths',
+                              self.get_parameter('bag').value)
+        if not self.bags:
+            raise ConfigError('bag', 'must name a rosbag2 bag folder', self._p('bag'))
+        if not self._p('output_dir'):
+            raise ConfigError('output_dir', 'must name the folder for the axis files', '')
+        self.options = identify.Options(**{k: self._p(k) for k in (
+            'cutoff_hz', 'n_gaussians', 'max_gaussians', 'velocity_min', 'velocity_max',
+            'acceleration_source', 'folds', 'bins', 'edge', 'max_inertia_ratio', 'model',
+            'stribeck')})
+        self.options.validate()
+        self.axes = [a for a in self._p('axes') if a]
+        masses = [m for m in self._p('masses') if m != 0.0]
+        if masses and len(masses) != len(self.axes):
+            raise ConfigError('masses', f'needs one entry per entry of axes {self.axes}',
+                              list(self._p('masses')))
+        if any(not m > 0 for m in masses):
+            raise ConfigError('masses', 'entries must be > 0 kg', masses)
+        self.masses = dict(zip(self.axes, masses))
+        self.params_files = list(params_files)
+        self.exit_code = 0
+        self.should_exit = False
+        self._interrupted = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            prev = signal.getsignal(sig)
+
+            def handler(s, f, prev=prev):
+                self._interrupted.set()
+                if callable(prev):
+                    prev(s, f)
+            signal.signal(sig, handler)
+        self._timer = self.create_timer(0.01, self._run)
+
+    def _mass(self, name: str) -> float | None:
+        """``masses``, else the last --params-file with the axis, else the shipped file."""
+        from ..io.axis_yaml import load_axis_file
+        if name in self.masses:
+            return self.masses[name]
+        for path in reversed(self.params_files):
+            for a in load_axis_file(path, require=False):
+                if a.name == name:
+                    return a.mass
+        shipped = config_dir() / f'axis_{name}.yaml'
+        if shipped.is_file():
+            for a in load_axis_file(shipped):
+                if a.name == name:
+                    return a.mass
+        return None
+
+    def _progress(self, text: str) -> None:
+        if self._interrupted.is_set():
+            raise Interrupted()
+        self.get_logger().info(text)
+
+    def _run(self) -> None:
+        self._timer.cancel()
+        log = self.get_logger()
+        try:
+            identify.run(self.bags, self._p('output_dir'), self._mass, self.options,
+                         axes=self.axes, overwrite=self._p('overwrite'), plot=self._p('plot'),
+                         joint_states_topic=self._p('joint_states_topic'),
+                         reference_topic=self._p('reference_topic'), progress=self._progress)
+        except Interrupted:
+            log.error('interrupted: nothing written')
+            self.exit_code = 1
+        except ConfigError as exc:
+            log.error(f'invalid configuration: {exc}')
+            self.exit_code = 2
+        except (identify.IdentificationError, FileExistsError, OSError) as exc:
+            log.error(f'identification failed, nothing written: {exc}')
+            self.exit_code = 1
+        self.should_exit = True
+
+
+def main(args=None) -> int:
+    return run_node(IdentifierNode, 'identifier', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
