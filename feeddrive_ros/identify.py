@@ -217,15 +217,16 @@ def read_bag(path: str | os.PathLike, axes: Sequence[str] | None = None,
                 progress(f'{bag}: read {i} of {total} messages ({100 * i / total:.0f} %)')
     except BagError as exc:
         raise IdentificationError(str(exc)) from None
-    batch = decode_joint_states(js_raw, None if not axes else list(axes))
+    batch = decode_joint_states(js_raw)
     if len(batch) == 0:
         raise IdentificationError(f'{bag}: {js_topic} has no usable message '
                                   f'({len(js_raw)} messages; dropped: {batch.dropped or "none"})')
-    names = list(batch.names)
-    ref = _reference_points(ref_raw, names, bag) if ref_raw else None
+    names = [n for n in batch.names if not axes or n in axes]
+    ref = _reference_points(ref_raw, list(batch.names), bag) if ref_raw else None
     t_all = batch.stamp.astype(np.float64) * 1e-9
     out = {}
-    for j, name in enumerate(names):
+    for name in names:
+        j = batch.names.index(name)
         x, f = batch.position[:, j], batch.effort[:, j]
         dropped = dict(batch.dropped)
         ok = np.isfinite(x) & np.isfinite(f) & np.isfinite(t_all)
@@ -313,7 +314,7 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
                   progress: Progress | None = None) -> AxisResult:
     """Identify eq. (1) and eq. (2) for one axis from its series (one per bag)."""
     opts.validate()
-    vs, ds, pids, plats, sources = [], [], [], [], set()
+    vs, ds, pids, plats, plat_pass, sources = [], [], [], [], [], set()
     pass_base = 0
     dropped: dict[str, int] = {}
     n_samples = 0
@@ -343,8 +344,10 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
             valid = valid & (np.abs(est.v) <= opts.velocity_max)
         accel = est.ref_a if est.ref_a is not None else est.a
         tol = 1e-9 if est.ref_a is not None else 2e-4
-        plats += idf.plateaus(est.v, est.d, accel, valid, period, accel_tol=tol)
         pid = idf.passes(est.v, valid)
+        for q in idf.plateaus(est.v, est.d, accel, valid, period, accel_tol=tol):
+            plats.append(q)
+            plat_pass.append(int(pid[q.start]) + pass_base)
         vs.append(est.v[valid])
         ds.append(est.d[valid])
         pids.append(pid[valid] + pass_base)
@@ -380,8 +383,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     pv = np.array([p.velocity for p in plats])
     use_plateaus = (pv > 0).sum() >= 2 and (pv < 0).sum() >= 2
     plateau_fold = None
-    if use_plateaus:
-        plateau_fold = np.arange(pv.size) % opts.folds
+    if use_plateaus:               # a plateau is held out with the pass it belongs to
+        ids, first = np.unique(pid, return_index=True)
+        plateau_fold = fold[first][np.searchsorted(ids, plat_pass)]
         pdv = np.array([p.friction for p in plats])
 
     def plateaus_by_fold(k):

@@ -251,3 +251,12 @@ def test_forced_n_is_written(tmp_path, two_on_one_bags):
     assert (g.positive.n, g.negative.n) == (3, 3)
     assert fitted['x'].extra['fit']['n_selection'] == 'forced by n_gaussians'
     assert fitted['x'].extra['fit']['rms_heldout_gaussian'] > 0
+
+
+def test_axes_selects_a_subset(tmp_path, two_on_one_bags):
+    out = tmp_path / 'out'
+    (res,) = identify.run([str(two_on_one_bags / 'sine')], out, {'y': 58.93}, axes=['y'],
+                          plot=False)
+    assert res.params.name == 'y' and [p.name for p in out.iterdir()] == ['axis_y.yaml']
+    with pytest.raises(identify.IdentificationError, match=r'axis z: not in the joint_states'):
+        identify.run([str(two_on_one_bags / 'sine')], tmp_path / 'o2', {'z': 1.0}, axes=['z'])

@@ -69,42 +69,62 @@ class _Layout:
     fields: list[tuple[int, int]]           # (raw offset of first double, count) per field
 
 
+class _Cursor:
+    """Reads a little-endian CDR message from just after its header stamp.
+
+    ``pos`` is the payload offset (raw offset - 4); ``key`` collects the raw indices
+    of the bytes read by ``u32`` and ``names`` (``None``: not collected).
+    """
+
+    def __init__(self, raw, keyed: bool = True):
+        self.raw = memoryview(raw).cast('B')
+        if len(self.raw) < 12 or bytes(self.raw[:2]) != b'\x00\x01':
+            raise ValueError('not little-endian CDR')
+        self.pos, self.key = 8, [0, 1] if keyed else None
+
+    def take(self, n: int, align: int = 1) -> int:
+        """Raw offset of the next ``n`` bytes after aligning to ``align``."""
+        pos = -(-self.pos // align) * align
+        if n < 0 or 4 + pos + n > len(self.raw):
+            raise ValueError(f'truncated at payload offset {pos}')
+        self.pos = pos + n
+        return 4 + pos
+
+    def u32(self) -> int:
+        start = self.take(4, 4)
+        if self.key is not None:
+            self.key.extend(range(start, start + 4))
+        return int.from_bytes(self.raw[start:start + 4], 'little')
+
+    def names(self) -> tuple[str, ...]:
+        """A sequence of strings, characters part of the key (NUL-terminated)."""
+        names = []
+        for _ in range(self.u32()):
+            n = self.u32()
+            start = self.take(n)
+            if n == 0 or self.raw[start + n - 1] != 0:
+                raise ValueError('name not NUL-terminated')
+            if self.key is not None:
+                self.key.extend(range(start, start + n))
+            names.append(bytes(self.raw[start:start + n - 1]).decode())
+        return tuple(names)
+
+    def end(self) -> None:
+        if 4 + self.pos + 3 < len(self.raw):    # up to 3 padding bytes allowed, like rosbags
+            raise ValueError('trailing bytes')
+
+
 def _walk(raw) -> _Layout:
     """Walk one little-endian CDR JointState; raise ValueError if it is not one."""
-    raw = memoryview(raw).cast('B')
-    if len(raw) < 12 or bytes(raw[:2]) != b'\x00\x01':
-        raise ValueError('not little-endian CDR')
-    key, pos = [0, 1], 8                    # pos: payload offset (raw offset - 4)
-
-    def take(n: int, align: int = 1) -> int:
-        nonlocal pos
-        pos = -(-pos // align) * align
-        if n < 0 or 4 + pos + n > len(raw):
-            raise ValueError(f'truncated at payload offset {pos}')
-        start, pos = 4 + pos, pos + n
-        return start
-
-    def u32() -> int:
-        start = take(4, 4)
-        key.extend(range(start, start + 4))
-        return int.from_bytes(raw[start:start + 4], 'little')
-
-    take(u32())                             # frame_id (characters not part of the key)
-    names = []
-    for _ in range(u32()):
-        n = u32()
-        start = take(n)
-        if n == 0 or raw[start + n - 1] != 0:
-            raise ValueError('joint name not NUL-terminated')
-        key.extend(range(start, start + n))
-        names.append(bytes(raw[start:start + n - 1]).decode())
+    cur = _Cursor(raw)
+    cur.take(cur.u32())                     # frame_id (characters not part of the key)
+    names = cur.names()
     fields = []
     for _ in _FIELDS:
-        count = u32()
-        fields.append((take(8 * count, 8) if count else 0, count))
-    if 4 + pos + 3 < len(raw):              # up to 3 padding bytes allowed, like rosbags
-        raise ValueError('trailing bytes')
-    return _Layout(np.array(key, np.intp), tuple(names), fields)
+        count = cur.u32()
+        fields.append((cur.take(8 * count, 8) if count else 0, count))
+    cur.end()
+    return _Layout(np.array(cur.key, np.intp), names, fields)
 
 
 def _same_layout(block: np.ndarray, key: np.ndarray) -> np.ndarray:
@@ -237,3 +257,311 @@ def decode_joint_states(raws: Sequence[bytes],
     keep = np.flatnonzero(ok)
     return JointStateBatch(target, stamp[keep], *(values[f][keep] for f in _FIELDS),
                            index=keep.astype(np.int64), dropped=dropped)
+
+
+# --- trajectory_msgs/msg/JointTrajectory -------------------------------------------
+
+TRAJECTORY_TYPENAME = 'trajectory_msgs/msg/JointTrajectory'
+_MAX_GROUP_POINTS = 16  # more points per message: decoded message by message (strided)
+_POINT_FIELDS = ('positions', 'velocities', 'accelerations', 'effort')
+_NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class TrajectoryPoints:
+    """Decoded JointTrajectory points, one row per used point, in input order.
+
+    Rows follow message order, then point order within a message.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Joint names; column ``j`` of the value arrays belongs to ``names[j]``.
+    time : np.ndarray
+        Shape (K,), float64: ``time_ns / 1e9``.
+    time_ns : np.ndarray
+        Shape (K,), int64: header stamp plus the point's ``time_from_start``, in ns.
+    positions, velocities, accelerations : np.ndarray
+        Shape (K, len(names)), float64, columns in the order of ``names``.
+    message : np.ndarray
+        Shape (K,), int64: position of each point's message in the input sequence.
+    dropped : dict of str to int
+        Not used, by reason: ``'undecodable'`` and ``'names differ'`` (joint_names
+        lacking one of ``names``, or holding it twice) count messages; ``'field
+        length'`` counts points whose positions, velocities or accelerations are
+        not ``len(joint_names)`` long. Extra joint_names are ignored; the effort
+        field is not read.
+    """
+
+    names: tuple[str, ...]
+    time: np.ndarray
+    time_ns: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    message: np.ndarray
+    dropped: dict[str, int] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.message)
+
+
+def _pick(msg_names, target) -> list[int] | None:
+    """Index in ``msg_names`` of each target name, None unless each is there once."""
+    msg_names = list(msg_names)
+    if any(msg_names.count(n) != 1 for n in target):
+        return None
+    return [msg_names.index(n) for n in target]
+
+
+def _walk_head(raw, keyed: bool = True) -> tuple[_Cursor, tuple[str, ...], int]:
+    """Cursor at the first point, joint names and point count of one JointTrajectory."""
+    cur = _Cursor(raw, keyed)
+    cur.take(cur.u32())                     # frame_id (characters not part of the key)
+    names = cur.names()
+    return cur, names, cur.u32()
+
+
+def _read_point(cur: _Cursor) -> tuple[tuple[int, ...], list[int], int]:
+    """Field lengths, raw offsets of the first doubles, raw offset of time_from_start."""
+    counts, starts = [], []
+    for _ in _POINT_FIELDS:
+        count = cur.u32()
+        counts.append(count)
+        starts.append(cur.take(8 * count, 8) if count else 0)
+    return tuple(counts), starts, cur.take(8, 4)
+
+
+def _point_shape(phase: int, counts) -> tuple[list[int], list[int], int, int]:
+    """Offsets relative to the point start (payload offset = ``phase`` mod 8) of the
+    length words, the first doubles and time_from_start, and the point's size."""
+    pos, cnt, dat = phase, [], []
+    for count in counts:
+        pos = -(-pos // 4) * 4
+        cnt.append(pos - phase)
+        pos += 4
+        if count:                           # an empty sequence adds no padding
+            pos = -(-pos // 8) * 8
+        dat.append(pos - phase)
+        pos += 8 * count
+    pos = -(-pos // 4) * 4
+    return cnt, dat, pos - phase, pos + 8 - phase
+
+
+def _uniform_runs(cur: _Cursor, n: int, base: np.ndarray):
+    """Strided runs of the ``n`` points of one message if all have the first point's
+    field lengths, else None; leaves ``cur`` after the first point.
+
+    A point's padding depends on its start offset mod 8 (0 or 4): the first double
+    is 8 bytes after the point start at phase 0 and 4 at phase 4, after that the two
+    agree. So either the point size is a multiple of 8 and all points are alike, or
+    the first point is 4 bytes larger or smaller than the others, which are then
+    alike (an all-empty point is 24 bytes at either phase). Runs are (first point,
+    step, count, raw offset of its first point, stride, shape from ``_point_shape``).
+    """
+    p0 = cur.pos
+    counts = _read_point(cur)[0]
+    shape = {ph: _point_shape(ph, counts) for ph in (0, 4)}
+    ph0 = p0 % 8
+    s0 = shape[ph0][3]
+    ph1 = (ph0 + s0) % 8
+    s1 = shape[ph1][3]
+    if ph1 == ph0:
+        runs = [(0, 1, n, p0, s0, shape[ph0])]
+    elif s1 % 8 == 0:
+        runs = [(0, 1, 1, p0, s0, shape[ph0]), (1, 1, n - 1, p0 + s0, s1, shape[ph1])]
+    else:                                   # alternating; cannot happen (see above)
+        return None
+    runs = [(f, st, c, 4 + p, b, sh) for f, st, c, p, b, sh in runs if c > 0]
+    end = max(p + (c - 1) * b + sh[3] for _, _, c, p, b, sh in runs)
+    if not 0 <= len(base) - end <= 3:
+        return None
+    for _, _, c, p, b, sh in runs:
+        for off, count in zip(sh[0], counts):
+            words = np.ndarray((c,), '<u4', base, p + off, (b,))
+            if (words != count).any():
+                return None
+    return counts, runs
+
+
+def _strided(base, p, c, b, off, dtype, width=None) -> np.ndarray:
+    shape, strides = ((c,), (b,)) if width is None else ((c, width), (b, 8))
+    return np.ndarray(shape, dtype, base, p + off, strides)
+
+
+def decode_joint_trajectories(raws: Sequence[bytes],
+                              names: Sequence[str]) -> TrajectoryPoints:
+    """Decode raw CDR ``trajectory_msgs/msg/JointTrajectory`` messages into arrays.
+
+    Messages of one byte length and layout (typically streamed one-point references)
+    are decoded together like JointState messages. A message with more than
+    ``_MAX_GROUP_POINTS`` points is decoded alone: if all its points have the same
+    field lengths, with one strided view per field and run (see ``_uniform_runs``),
+    else with a per-point walker. Big-endian and other messages the walker rejects
+    go through ``rosbags``.
+
+    Parameters
+    ----------
+    raws : sequence of bytes-like
+        Serialized messages, each with its 4-byte CDR encapsulation header.
+    names : sequence of str
+        Joint names fixing the columns, selected from each message's joint_names.
+
+    Returns
+    -------
+    TrajectoryPoints
+        Rows for the usable points in input order; the others counted in ``dropped``.
+    """
+    target = tuple(names)
+    k, n_in = len(target), len(raws)
+    chunks: list[tuple[np.ndarray, ...]] = []   # (message, point, time_ns, pos, vel, acc)
+    dropped: dict[str, int] = {}
+
+    def drop(reason: str, count: int = 1) -> None:
+        if count:
+            dropped[reason] = dropped.get(reason, 0) + count
+
+    def emit(msg, point, time_ns, values) -> None:
+        chunks.append((np.broadcast_to(np.asarray(msg, np.int64), time_ns.shape),
+                       np.broadcast_to(np.asarray(point, np.int64), time_ns.shape),
+                       time_ns, *values))
+
+    def stamp_ns(block: np.ndarray) -> np.ndarray:  # (n, L) uint8 -> header stamps
+        sec = np.ascontiguousarray(block[:, 4:8]).view('<i4')[:, 0]
+        nsec = np.ascontiguousarray(block[:, 8:12]).view('<u4')[:, 0]
+        return sec.astype(np.int64) * _NS + nsec
+
+    def duration_ns(sec, nsec) -> np.ndarray:
+        return np.asarray(sec).astype(np.int64) * _NS + np.asarray(nsec, np.int64)
+
+    def one_message(i: int) -> bool:
+        """Decode message ``i`` alone without rosbags; False if the walker rejects it."""
+        try:
+            cur, msg_names, n = _walk_head(raws[i], keyed=False)
+            base = np.frombuffer(cur.raw, np.uint8)
+            uniform = _uniform_runs(cur, n, base) if n else ((0,) * 4, [])
+            if uniform is None:                   # mixed layouts: walk point by point
+                cur.pos = _walk_head(raws[i], keyed=False)[0].pos
+                pts = [_read_point(cur) for _ in range(n)]
+                cur.end()
+            elif not n:
+                cur.end()
+        except ValueError:
+            return False
+        perm = _pick(msg_names, target)
+        if perm is None:
+            drop('names differ')
+            return True
+        m, t0 = len(msg_names), int(stamp_ns(base[None, :12])[0])
+        if uniform is not None:
+            counts, runs = uniform
+            if any(c != m for c in counts[:3]):
+                drop('field length', n)
+                return True
+            time_ns = np.empty(n, np.int64)
+            values = [np.empty((n, k)) for _ in range(3)]
+            for f, st, c, p, b, (_, dat, tfs, _) in runs:
+                time_ns[f::st] = t0 + duration_ns(_strided(base, p, c, b, tfs, '<i4'),
+                                                  _strided(base, p, c, b, tfs + 4, '<u4'))
+                for v, off in zip(values, dat):
+                    v[f::st] = _strided(base, p, c, b, off, '<f8', m)[:, perm]
+            emit(i, np.arange(n), time_ns, values)
+            return True
+        good = [j for j, (counts, _, _) in enumerate(pts) if counts[:3] == (m,) * 3]
+        drop('field length', n - len(good))
+        starts = np.array([pts[j][1][:3] for j in good], np.intp).reshape(-1, 3)
+        tfs = np.array([pts[j][2] for j in good], np.intp)
+        gather = tfs[:, None] + np.arange(8)
+        words = np.ascontiguousarray(base[gather])
+        time_ns = t0 + duration_ns(words[:, :4].view('<i4')[:, 0],
+                                   words[:, 4:].view('<u4')[:, 0])
+        values = [np.ascontiguousarray(base[starts[:, [f]] + np.arange(8 * m)])
+                  .view('<f8')[:, perm] for f in range(3)]
+        emit(i, good, time_ns, values)
+        return True
+
+    def slow(i: int) -> None:
+        try:
+            msg = _store().deserialize_cdr(raws[i], TRAJECTORY_TYPENAME)
+        except Exception:                   # rosbags raises SerdeError and others
+            drop('undecodable')
+            return
+        perm = _pick(msg.joint_names, target)
+        if perm is None:
+            drop('names differ')
+            return
+        m = len(msg.joint_names)
+        t0 = msg.header.stamp.sec * _NS + msg.header.stamp.nanosec
+        good, time_ns, values = [], [], ([], [], [])
+        for j, pt in enumerate(msg.points):
+            arrays = [np.asarray(getattr(pt, f), np.float64) for f in _POINT_FIELDS[:3]]
+            if any(len(a) != m for a in arrays):
+                drop('field length')
+                continue
+            good.append(j)
+            time_ns.append(t0 + pt.time_from_start.sec * _NS + pt.time_from_start.nanosec)
+            for v, a in zip(values, arrays):
+                v.append(a[perm])
+        emit(i, good, np.array(time_ns, np.int64),
+             [np.array(v, np.float64).reshape(len(good), k) for v in values])
+
+    slow_rows: list[int] = []
+    alone_rows: list[int] = []
+    lengths = np.fromiter(map(len, raws), np.int64, n_in)
+    order = np.argsort(lengths, kind='stable')
+    bounds = np.flatnonzero(np.diff(lengths[order])) + 1
+    for idx in np.split(order, bounds) if n_in else []:
+        joined = b''.join([raws[i] for i in idx.tolist()])
+        block = np.frombuffer(joined, np.uint8).reshape(len(idx), int(lengths[idx[0]]))
+        layouts = 0
+        while len(idx) and layouts < _MAX_LAYOUTS:
+            try:
+                cur, msg_names, n = _walk_head(block[0])
+                if n > _MAX_GROUP_POINTS:
+                    break                   # the rest of this length one by one
+                pts = [_read_point(cur) for _ in range(n)]
+                cur.end()
+            except ValueError:
+                slow_rows.append(int(idx[0]))
+                block, idx = block[1:], idx[1:]
+                continue
+            layouts += 1
+            same = _same_layout(block, np.array(cur.key, np.intp))
+            if same.all():
+                sub, out, block, idx = block, idx, block[:0], idx[:0]
+            else:
+                sub, out, block, idx = block[same], idx[same], block[~same], idx[~same]
+            perm = _pick(msg_names, target)
+            if perm is None:
+                drop('names differ', len(out))
+                continue
+            m, t0 = len(msg_names), stamp_ns(sub)
+            for j, (counts, starts, tfs) in enumerate(pts):
+                if counts[:3] != (m,) * 3:
+                    drop('field length', len(out))
+                    continue
+                words = np.ascontiguousarray(sub[:, tfs:tfs + 8])
+                time_ns = t0 + duration_ns(words[:, :4].view('<i4')[:, 0],
+                                           words[:, 4:].view('<u4')[:, 0])
+                values = [np.ascontiguousarray(sub[:, s:s + 8 * m]).view('<f8')[:, perm]
+                          for s in starts[:3]]
+                emit(out, j, time_ns, values)
+        alone_rows.extend(idx.tolist())
+
+    for i in alone_rows:
+        if not one_message(i):
+            slow_rows.append(i)
+    for i in slow_rows:
+        slow(i)
+
+    if chunks:
+        msg, point, time_ns, *values = (np.concatenate(c) for c in zip(*chunks))
+        step, later = np.diff(msg), np.diff(point) > 0
+        if not ((step > 0) | (step == 0) & later).all():     # usually in order already
+            keep = np.lexsort((point, msg))
+            msg, time_ns, values = msg[keep], time_ns[keep], [v[keep] for v in values]
+    else:
+        msg, time_ns = np.zeros(0, np.int64), np.zeros(0, np.int64)
+        values = [np.zeros((0, k)) for _ in range(3)]
+    return TrajectoryPoints(target, time_ns / 1e9, time_ns, *values, message=msg,
+                            dropped=dropped)

@@ -178,3 +178,171 @@ def test_200k_messages():
     for f, a in out.items():
         assert_array_equal(getattr(batch, f)[rows], a)
     assert_array_equal(batch.position[50:100], batch.position[:50])
+
+
+# --- JointTrajectory -------------------------------------------------------------
+
+from feeddrive_ros.io.cdr_batch import (  # noqa: E402
+    TRAJECTORY_TYPENAME, TrajectoryPoints, decode_joint_trajectories)
+
+Trajectory = STORE.types[TRAJECTORY_TYPENAME]
+Point = STORE.types['trajectory_msgs/msg/JointTrajectoryPoint']
+Duration = STORE.types['builtin_interfaces/msg/Duration']
+
+
+def point(n, n_acc=None, n_eff=0, t=None):
+    """A JointTrajectoryPoint with n positions/velocities, random values and time."""
+    def vals(m):
+        return RNG.standard_normal(m) * 10.0 ** RNG.integers(-9, 9, m)
+    sec, nsec = t if t is not None else (int(RNG.integers(-5, 100)), int(RNG.integers(10**9)))
+    return Point(positions=vals(n), velocities=vals(n), accelerations=vals(n if n_acc is None
+                                                                         else n_acc),
+                 effort=vals(n_eff), time_from_start=Duration(sec=sec, nanosec=nsec))
+
+
+def traj(names, points, sec=None, frame='', little_endian=True) -> bytes:
+    sec = int(RNG.integers(-2**31, 2**31)) if sec is None else sec
+    msg = Trajectory(header=Header(stamp=Time(sec=sec, nanosec=int(RNG.integers(10**9))),
+                                   frame_id=frame),
+                     joint_names=list(names), points=list(points))
+    return bytes(STORE.serialize_cdr(msg, TRAJECTORY_TYPENAME, little_endian=little_endian))
+
+
+def streamed(names, count, frame='', **kw):
+    return [traj(names, [point(len(names), **kw)], frame=frame) for _ in range(count)]
+
+
+def check_traj(got: TrajectoryPoints, raws, names, dropped=None):
+    """Compare bit for bit with rosbags, message by message."""
+    rows, drops = {f: [] for f in ('msg', 't', 'p', 'v', 'a')}, {}
+    for i, raw in enumerate(raws):
+        try:
+            msg = STORE.deserialize_cdr(raw, TRAJECTORY_TYPENAME)
+        except Exception:
+            drops['undecodable'] = drops.get('undecodable', 0) + 1
+            continue
+        if not all(msg.joint_names.count(n) == 1 for n in names):
+            drops['names differ'] = drops.get('names differ', 0) + 1
+            continue
+        perm, m = [msg.joint_names.index(n) for n in names], len(msg.joint_names)
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        for pt in msg.points:
+            if not len(pt.positions) == len(pt.velocities) == len(pt.accelerations) == m:
+                drops['field length'] = drops.get('field length', 0) + 1
+                continue
+            rows['msg'].append(i)
+            rows['t'].append(stamp + pt.time_from_start.sec * 10**9 + pt.time_from_start.nanosec)
+            for key, f in zip('pva', ('positions', 'velocities', 'accelerations')):
+                rows[key].append(getattr(pt, f)[perm])
+    assert got.names == tuple(names)
+    assert got.dropped == drops
+    if dropped is not None:
+        assert got.dropped == dropped
+    assert got.message.dtype == got.time_ns.dtype == np.int64 and got.time.dtype == np.float64
+    assert_array_equal(got.message, rows['msg'])
+    assert_array_equal(got.time_ns, np.array(rows['t'], np.int64))
+    assert_array_equal(got.time, np.array(rows['t'], np.int64) / 1e9)
+    for key, f in zip('pva', ('positions', 'velocities', 'accelerations')):
+        a = getattr(got, f)
+        assert a.dtype == np.float64 and a.shape == (len(rows['msg']), len(names))
+        want = np.array(rows[key], np.float64).reshape(len(rows['msg']), len(names))
+        assert_array_equal(a.view(np.int64), want.view(np.int64))
+    return got
+
+
+def test_traj_streamed_10k_bit_exact():
+    raws = streamed(('x', 'y'), 10_000, 'base_link')
+    got = check_traj(decode_joint_trajectories(raws, ('x', 'y')), raws, ('x', 'y'), {})
+    assert len(got) == 10_000 and len(np.unique(got.time_ns)) > 9_990
+
+
+@pytest.mark.parametrize('frame', ['', 'a', 'ab', 'abc', 'abcd', 'abcde', 'abcdef', 'abcdefg'])
+@pytest.mark.parametrize('names', [('x',), ('x', 'yy'), ('axis_1', 'b', 'cde')])
+def test_traj_alignment_variants(frame, names):
+    raws = streamed(names, 10, frame) + streamed(names, 3, frame, n_eff=len(names))
+    check_traj(decode_joint_trajectories(raws, names), raws, names, {})
+    many = [traj(names, [point(len(names), n_eff=e) for _ in range(n)], frame=frame)
+            for n, e in ((40, 0), (17, len(names)), (33, 1), (5, 0))]
+    check_traj(decode_joint_trajectories(many, names), many, names, {})
+
+
+def test_traj_reordered_missing_and_extra_names():
+    raws = (streamed(('x', 'y', 'z'), 3) + streamed(('z', 'x', 'y'), 3)
+            + streamed(('x', 'q', 'z'), 2) + streamed(('y', 'x'), 2)
+            + streamed(('w', 'z', 'v', 'y', 'x'), 3) + streamed(('x', 'y', 'z', 'x'), 1)
+            + [traj(('y', 'extra', 'z', 'x'), [point(4) for _ in range(30)])])
+    got = check_traj(decode_joint_trajectories(raws, ('x', 'y', 'z')), raws, ('x', 'y', 'z'),
+                     {'names differ': 5})
+    assert got.positions[3, 0] == STORE.deserialize_cdr(
+        raws[3], TRAJECTORY_TYPENAME).points[0].positions[1]
+    check_traj(decode_joint_trajectories(raws, ('z', 'x')), raws, ('z', 'x'))
+    check_traj(decode_joint_trajectories(raws, ()), raws, ())
+
+
+@pytest.mark.parametrize('frame', ['', 'abc', 'abcd'])
+@pytest.mark.parametrize('n_eff', [0, 1, 2])
+def test_traj_multi_point_5000(frame, n_eff):
+    raws = [traj(('x', 'y'), [point(2, n_eff=n_eff) for _ in range(5000)], frame=frame)]
+    got = check_traj(decode_joint_trajectories(raws, ('y', 'x')), raws, ('y', 'x'), {})
+    assert len(got) == 5000 and (got.message == 0).all()
+
+
+def test_traj_zero_points_and_uniform_bad_lengths():
+    raws = [traj(('x',), []), traj((), []), traj(('x',), [point(1, n_acc=0)] * 20),
+            traj(('x',), [point(1, n_acc=0)]), traj(('x',), [point(1)] * 2)]
+    check_traj(decode_joint_trajectories(raws, ('x',)), raws, ('x',),
+               {'names differ': 1, 'field length': 21})
+
+
+@pytest.mark.parametrize('n', [3, 30])
+def test_traj_mixed_point_layouts(n):
+    pts = [point(2) for _ in range(n)]
+    pts[1] = point(2, n_acc=0)
+    pts[-1] = point(2, n_eff=3)
+    raws = [traj(('x', 'y'), pts), traj(('x', 'y'), [point(2), point(2, n_acc=3)])]
+    check_traj(decode_joint_trajectories(raws, ('x', 'y')), raws, ('x', 'y'),
+               {'field length': 2})
+
+
+def test_traj_undecodable():
+    good = streamed(('x', 'y'), 3, 'map')
+    big = traj(('x', 'y'), [point(2) for _ in range(50)])
+    raws = [good[0], good[1][:-5], b'', b'\x00\x01\x00\x00garbage!', big[:-8], big,
+            big + b'\x00' * 8, good[2], good[2] + b'\x00' * 3]
+    check_traj(decode_joint_trajectories(raws, ('x', 'y')), raws, ('x', 'y'),
+               {'undecodable': 5})
+
+
+def test_traj_big_endian_and_no_rosbags_on_fast_path(monkeypatch):
+    calls = []
+    real = type(STORE).deserialize_cdr
+
+    def counting(self, raw, typename):
+        calls.append(bytes(raw[:2]))
+        return real(self, raw, typename)
+    raws = [traj(('x', 'y'), [point(2) for _ in range(k % 3 * 10)], frame='ab'[:k % 3],
+                 little_endian=k % 4 != 3) for k in range(12)]
+    raws += streamed(('y', 'x'), 5) + [traj(('x', 'y'), [point(2), point(2, n_acc=0)] * 10)]
+    assert raws[3][:2] == b'\x00\x00'
+    monkeypatch.setattr(type(STORE), 'deserialize_cdr', counting)
+    got = decode_joint_trajectories(raws, ('x', 'y'))
+    assert calls == [b'\x00\x00'] * 3
+    monkeypatch.setattr(type(STORE), 'deserialize_cdr', real)
+    check_traj(got, raws, ('x', 'y'), {'field length': 10})
+
+
+def test_traj_interleaved_keep_input_order():
+    raws = []
+    for k in range(200):
+        n = [1, 1, 0, 3, 25][k % 5]
+        raws.append(traj(('x', 'y')[::(-1) ** k], [point(2, n_eff=k % 2) for _ in range(n)],
+                         frame='abcdefg'[:k % 7]))
+    got = check_traj(decode_joint_trajectories(raws, ('x', 'y')), raws, ('x', 'y'), {})
+    assert (np.diff(got.message) >= 0).all()
+
+
+def test_traj_empty_input_and_memoryview():
+    got = decode_joint_trajectories([], ('x', 'y'))
+    assert len(got) == 0 and got.positions.shape == (0, 2) and got.dropped == {}
+    raws = [traj(('x',), [point(1)]), traj(('x',), [point(1)] * 20)]
+    check_traj(decode_joint_trajectories([memoryview(r) for r in raws], ['x']), raws, ['x'])
