@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +35,7 @@ from .core import identification as idf
 from .core.axis import AxisParams
 from .core.errors import ConfigError
 from .core.friction import AxisFriction, ConventionalParams, FrictionMap, GaussianParams
-from .io.axis_yaml import axis_document, write_text_atomic
+from .io.axis_yaml import axis_document
 
 #: what to record when a bag lacks something
 SWEEP_HINT = ('the constant-velocity sweep of Sec. 3.3 (trajectory preset paper_sweep, '
@@ -148,35 +149,36 @@ def _topic_name(name: str) -> str:
     return name if name.startswith('/') else '/' + name
 
 
-def _reference_points(raws, axes: Sequence[str], bag: str):
-    """(t [s], p, v, a of shape (K, n_axes)) of every reference point, later ones winning."""
-    from .io.bags import typestore
-    ts = typestore()
-    times, rows = [], []
-    for seq, raw in enumerate(raws):
-        msg = ts.deserialize_cdr(raw, 'trajectory_msgs/msg/JointTrajectory')
-        names = list(msg.joint_names)
-        try:
-            cols = [names.index(a) for a in axes]
-        except ValueError:
-            continue                    # a reference for other axes
-        base = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        for pt in msg.points:
-            arrs = [np.asarray(getattr(pt, k), dtype=float)
-                    for k in ('positions', 'velocities', 'accelerations')]
-            if any(a.size != len(names) for a in arrs):
-                continue
-            times.append((base + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9,
-                          seq))
-            rows.append(np.stack([a[cols] for a in arrs]))
-    if not rows:
+def _reference_points(raws, axes: Sequence[str]):
+    """(t [s], p, v, a of shape (K, n_axes)) of the reference the controller followed.
+
+    As :meth:`~feeddrive_ros.core.trajectory.ReferenceBuffer.insert` does, a message
+    replaces every point of earlier messages at or after its own first point.
+    """
+    from .io.cdr_batch import decode_joint_trajectories
+    pts = decode_joint_trajectories(raws, list(axes))
+    if len(pts) == 0:
         return None
-    order = sorted(range(len(times)), key=lambda i: times[i])
-    t = np.array([times[i][0] for i in order])
-    data = np.stack([rows[i] for i in order])             # (K, 3, n_axes)
-    # of points with equal times the latest message's wins (it is last after the sort)
-    keep = np.concatenate([t[1:] != t[:-1], [True]])
-    return t[keep], data[keep, 0], data[keep, 1], data[keep, 2]
+    msg, t = pts.message, pts.time_ns
+    ids = np.unique(msg)
+    first = _first_times(msg, t, ids)
+    # earliest first time among the later messages, per message
+    later = np.minimum.accumulate(first[::-1])[::-1]
+    later = np.concatenate([later[1:], [np.iinfo(np.int64).max]])
+    keep = t < later[np.searchsorted(ids, msg)]
+    order = np.lexsort((np.arange(len(pts))[keep], t[keep]))
+    sel = np.flatnonzero(keep)[order]
+    ts = t[sel]
+    uniq = np.concatenate([ts[1:] != ts[:-1], [True]])     # equal times: the later point
+    sel = sel[uniq]
+    return (pts.time_ns[sel] * 1e-9, pts.positions[sel], pts.velocities[sel],
+            pts.accelerations[sel])
+
+
+def _first_times(msg, t, ids):
+    out = np.full(ids.size, np.iinfo(np.int64).max)
+    np.minimum.at(out, np.searchsorted(ids, msg), t)
+    return out
 
 
 def read_bag(path: str | os.PathLike, axes: Sequence[str] | None = None,
@@ -222,7 +224,7 @@ def read_bag(path: str | os.PathLike, axes: Sequence[str] | None = None,
         raise IdentificationError(f'{bag}: {js_topic} has no usable message '
                                   f'({len(js_raw)} messages; dropped: {batch.dropped or "none"})')
     names = [n for n in batch.names if not axes or n in axes]
-    ref = _reference_points(ref_raw, list(batch.names), bag) if ref_raw else None
+    ref = _reference_points(ref_raw, list(batch.names)) if ref_raw else None
     t_all = batch.stamp.astype(np.float64) * 1e-9
     out = {}
     for name in names:
@@ -242,7 +244,12 @@ def read_bag(path: str | os.PathLike, axes: Sequence[str] | None = None,
         s = AxisSeries(bag, t, x, f, dropped=dropped)
         if ref is not None:
             rt, rp, rv, ra = ref
-            inside = (t >= rt[0]) & (t <= rt[-1])
+            # covered: within two reference periods of a point (no made-up ramp across a
+            # gap between two runs in one bag)
+            step = float(np.median(np.diff(rt))) if rt.size > 1 else 0.0
+            i = np.clip(np.searchsorted(rt, t), 1, max(rt.size - 1, 1))
+            near = np.minimum(np.abs(t - rt[i - 1]), np.abs(rt[np.minimum(i, rt.size - 1)] - t))
+            inside = (t >= rt[0]) & (t <= rt[-1]) & (near <= 2.0 * step + 1e-9)
             if inside.sum() >= 2:
                 s = AxisSeries(bag, t[inside], x[inside], f[inside],
                                np.interp(t[inside], rt, rp[:, j]),
@@ -314,10 +321,10 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
                   progress: Progress | None = None) -> AxisResult:
     """Identify eq. (1) and eq. (2) for one axis from its series (one per bag)."""
     opts.validate()
-    vs, ds, pids, plats, plat_pass, sources = [], [], [], [], [], set()
+    vs, ds, pids, plats, plat_pass, plat_sign, sources = [], [], [], [], [], [], set()
     pass_base = 0
     dropped: dict[str, int] = {}
-    n_samples = 0
+    n_samples = stick_slip = 0
     for s in series:
         for k, c in s.dropped.items():
             dropped[k] = dropped.get(k, 0) + c
@@ -342,16 +349,26 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         valid = est.valid
         if opts.velocity_max:
             valid = valid & (np.abs(est.v) <= opts.velocity_max)
+        # plateaus may be slower than velocity_min (Sec. 3.3 goes down to 0.01 mm/s):
+        # steady, moving samples; with a reference "moving" is a non-zero r'
+        moving = (s.ref_v != 0) if s.ref_v is not None else (np.abs(est.v) > 5e-6)
+        steady = est.steady & moving
+        if opts.velocity_max:
+            steady &= np.abs(est.v) <= opts.velocity_max
         accel = est.ref_a if est.ref_a is not None else est.a
         tol = 1e-9 if est.ref_a is not None else 2e-4
-        pid = idf.passes(est.v, valid)
-        for q in idf.plateaus(est.v, est.d, accel, valid, period, accel_tol=tol):
+        pid = idf.passes(est.v, steady)             # one pass = one direction's stretch
+        for q in idf.plateaus(est.v, est.d, accel, steady, period, accel_tol=tol):
+            if not q.sliding:           # stuck or stick-slipping: not eq. (1)'s steady state
+                stick_slip += 1
+                continue
             plats.append(q)
             plat_pass.append(int(pid[q.start]) + pass_base)
+            plat_sign.append(q.velocity > 0)
         vs.append(est.v[valid])
         ds.append(est.d[valid])
         pids.append(pid[valid] + pass_base)
-        pass_base += int(pid.max()) + 1 if valid.any() else 0
+        pass_base += int(pid.max()) + 1 if steady.any() else 0
     if n_samples < 200:
         raise IdentificationError(f'axis {name}: too few joint_states samples ({n_samples}, '
                                   f'need 200 or more); record {EXPERIMENT_HINT}')
@@ -359,7 +376,10 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     d = np.concatenate(ds) if ds else np.zeros(0)
     pid = np.concatenate(pids) if pids else np.zeros(0, int)
     _side_check(name, v, 5)
-    fold = idf.folds_of(pid, opts.folds)
+    # passes dealt to folds per direction; a plateau is held out with its pass
+    fold_all = idf.folds_of(np.concatenate([pid, np.array(plat_pass, dtype=int)]), opts.folds,
+                            np.concatenate([v, np.where(plat_sign, 1.0, -1.0)]))
+    fold, plat_fold = fold_all[:pid.size], fold_all[pid.size:]
     edges, sel, bins, ranges = {}, {}, {}, {}
     for positive in (True, False):
         side = 'positive' if positive else 'negative'
@@ -383,9 +403,8 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     pv = np.array([p.velocity for p in plats])
     use_plateaus = (pv > 0).sum() >= 2 and (pv < 0).sum() >= 2
     plateau_fold = None
-    if use_plateaus:               # a plateau is held out with the pass it belongs to
-        ids, first = np.unique(pid, return_index=True)
-        plateau_fold = fold[first][np.searchsorted(ids, plat_pass)]
+    if use_plateaus:
+        plateau_fold = plat_fold
         pdv = np.array([p.friction for p in plats])
 
     def plateaus_by_fold(k):
@@ -399,7 +418,7 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     else:
         cv_x = np.concatenate([bins[True].v, bins[False].v])
         cv_y = np.concatenate([bins[True].d, bins[False].d])
-    has_folds = np.unique(fold[fold >= 0]).size >= 2
+    has_folds = all(np.unique(fold[(fold >= 0) & m]).size >= 2 for m in (v > 0, v < 0))
     cv_plain = _cv_conventional(v, d, fold, edges, plateaus_by_fold, False) if has_folds \
         else math.inf
     stribeck = opts.stribeck == 'on'
@@ -411,16 +430,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     cv_conv = cv_str if stribeck and math.isfinite(cv_str) else cv_plain
 
     # held-out RMS of eq. (2) on the same test bins, both directions
-    sse = cnt = 0.0
-    for positive in (True, False):
-        c = sel[positive].cv_rms[sel[positive].n]
-        if math.isfinite(c):
-            nb = bins[positive].size
-            sse += c * c * nb
-            cnt += nb
-    cv_gauss = math.sqrt(sse / cnt) if cnt and has_folds and opts.n_gaussians < 0 else math.inf
-    if opts.n_gaussians >= 0 and has_folds:
-        cv_gauss = _cv_gaussian_forced(v, d, fold, edges, sel)
+    cnt = sum(sel[p].cv_count[sel[p].n] for p in (True, False))
+    sse = sum(sel[p].cv_sse[sel[p].n] for p in (True, False))
+    cv_gauss = math.sqrt(sse / cnt) if cnt and has_folds else math.inf
     fit_conv = float(np.sqrt(np.mean(np.concatenate([
         (FrictionMap(['conventional'], [conv], [None])(b.v[:, None])[:, 0] - b.d) ** 2
         for b in bins.values()]))))
@@ -464,6 +476,7 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         'rms_fit_gaussian': finite(fit_gauss),
         'conventional_data': (f'{len(plats)} constant-velocity plateaus' if use_plateaus
                               else 'velocity bins (no constant-velocity plateaus)'),
+        'plateaus_stick_slip': int(stick_slip),
         'stribeck': bool(stribeck),
     }
     params = AxisParams(name, float(mass), AxisFriction(model, conv, gauss), {'fit': fit})
@@ -471,28 +484,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     return AxisResult(params, fit, v, d, bins, plats)
 
 
-def _cv_gaussian_forced(v, d, fold, edges, sel) -> float:
-    """Held-out RMS [N] of eq. (2) with the forced n, both directions."""
-    sse = cnt = 0.0
-    for positive in (True, False):
-        n = sel[positive].n
-        for k in np.unique(fold[fold >= 0]):
-            train = idf.bin_samples(v[fold != k], d[fold != k], edges[positive], positive)
-            test = idf.bin_samples(v[fold == k], d[fold == k], edges[positive], positive)
-            if not train.size or not test.size:
-                continue
-            fits = idf.fit_gaussian_sequence(train.v, train.d, positive, n, polish=False,
-                                             warm=sel[positive].sequence)
-            if len(fits) > n:
-                r = idf.branch_rms(fits[n][0], test.v, test.d)
-                sse += r * r * test.size
-                cnt += test.size
-    return math.sqrt(sse / cnt) if cnt else math.inf
-
-
 # --- output ----------------------------------------------------------------------------
 
-def plot_axis(result: AxisResult, path: Path, overwrite: bool = False) -> Path:
+def plot_axis(result: AxisResult, path: Path) -> Path:
     """Friction estimate vs velocity with both fitted models (Figs. 2 and 5), as PNG."""
     import matplotlib
     matplotlib.use('Agg')
@@ -531,24 +525,65 @@ def plot_axis(result: AxisResult, path: Path, overwrite: bool = False) -> Path:
     ax.legend(fontsize=8, loc='upper left')
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(f'.{path.name}.{os.getpid()}.tmp.png')
+    fig.savefig(path, format='png')
+    plt.close(fig)
+    return Path(path)
+
+
+def _stage(output_dir: Path, name: str) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f'.{name}.', suffix='.tmp', dir=output_dir)
+    os.close(fd)
+    return Path(tmp)
+
+
+def _commit(staged: Sequence[tuple[Path, Path]], overwrite: bool) -> None:
+    """Move every staged ``(temp, target)`` into place, all or none.
+
+    Without ``overwrite`` a target that exists stops the commit (hard links never
+    replace a file); with it, the old targets are kept as backups until every new file
+    is in place and are restored if any step fails.
+    """
+    done: list[Path] = []
+    backups: dict[Path, Path] = {}
     try:
-        fig.savefig(tmp)
-        plt.close(fig)
-        if overwrite:
-            os.replace(tmp, path)
-        else:
-            try:
-                os.link(tmp, path)
-            except FileExistsError:
-                raise FileExistsError(f'{path}: exists; refusing to overwrite '
-                                      '(pass overwrite to replace it)') from None
-            os.unlink(tmp)
+        for tmp, target in staged:
+            os.chmod(tmp, 0o666 & ~_umask())
+            if overwrite:
+                if target.exists():
+                    backup = target.with_name(f'.{target.name}.{os.getpid()}.bak')
+                    os.link(target, backup)
+                    backups[target] = backup
+                os.replace(tmp, target)
+            else:
+                try:
+                    os.link(tmp, target)
+                except FileExistsError:
+                    raise FileExistsError(f'{target}: exists; refusing to overwrite '
+                                          '(set overwrite)') from None
+            done.append(target)
+    except BaseException:
+        for target in done:             # undo: the old files back, the new ones gone
+            if target in backups:
+                os.replace(backups.pop(target), target)
+            else:
+                target.unlink(missing_ok=True)
+        raise
     finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+        for backup in backups.values():
+            backup.unlink(missing_ok=True)
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+    dir_fd = os.open(staged[0][1].parent if staged else '.', os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def output_paths(output_dir: Path, names: Sequence[str], plot: bool) -> list[Path]:
@@ -590,6 +625,13 @@ def run(bags: Sequence[str], output_dir: str | os.PathLike,
     opts.validate()
     if not bags:
         raise ConfigError('bag', 'is empty: give the path of a rosbag2 bag')
+    seen: dict[str, str] = {}
+    for b in bags:
+        key = os.path.realpath(b)
+        if key in seen:
+            raise ConfigError('bag', f'lists the same bag twice ({seen[key]} and {b}); its '
+                              'passes would be held out against themselves', list(bags))
+        seen[key] = b
     output_dir = Path(output_dir)
     if output_dir.exists() and not output_dir.is_dir():
         raise ConfigError('output_dir', 'exists and is not a folder', str(output_dir))
@@ -622,17 +664,27 @@ def run(bags: Sequence[str], output_dir: str | os.PathLike,
     header = (f'identified by feeddrive_ros identifier from {", ".join(map(str, bags))}\n'
               'fit: quality of this identification (velocities m/s, RMS N); not a node '
               'parameter')
-    written = []
-    try:
+    created = not output_dir.exists()
+    output_dir.mkdir(parents=True, exist_ok=True)
+    staged: list[tuple[Path, Path]] = []
+    try:                                # everything rendered first, then moved in at once
         for r in results:
-            written.append(write_text_atomic(output_dir / f'axis_{r.params.name}.yaml',
-                                             axis_document(r.params, header), overwrite))
+            tmp = _stage(output_dir, f'axis_{r.params.name}.yaml')
+            staged.append((tmp, output_dir / f'axis_{r.params.name}.yaml'))
+            with open(tmp, 'w') as fh:
+                fh.write(axis_document(r.params, header))
+                fh.flush()
+                os.fsync(fh.fileno())
             if plot:
-                written.append(plot_axis(r, output_dir / f'axis_{r.params.name}.png',
-                                         overwrite))
+                tmp = _stage(output_dir, f'axis_{r.params.name}.png')
+                staged.append((tmp, output_dir / f'axis_{r.params.name}.png'))
+                plot_axis(r, tmp)
+        _commit(staged, overwrite)
     except BaseException:
-        for p in written:               # all or nothing
-            p.unlink(missing_ok=True)
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+        if created and not any(output_dir.iterdir()):
+            output_dir.rmdir()
         raise
     if progress:
         for r in results:

@@ -260,3 +260,63 @@ def test_axes_selects_a_subset(tmp_path, two_on_one_bags):
     assert res.params.name == 'y' and [p.name for p in out.iterdir()] == ['axis_y.yaml']
     with pytest.raises(identify.IdentificationError, match=r'axis z: not in the joint_states'):
         identify.run([str(two_on_one_bags / 'sine')], tmp_path / 'o2', {'z': 1.0}, axes=['z'])
+
+
+def test_overwrite_failure_keeps_the_old_files(tmp_path, two_on_one_bags, monkeypatch):
+    out = tmp_path / 'out'
+    out.mkdir()
+    for n in ('x', 'y'):
+        (out / f'axis_{n}.yaml').write_text(f'old {n}')
+    real = identify.plot_axis
+
+    def fail_for_y(result, path):
+        if result.params.name == 'y':
+            raise OSError('disk full')
+        return real(result, path)
+    monkeypatch.setattr(identify, 'plot_axis', fail_for_y)
+    with pytest.raises(OSError, match='disk full'):
+        identify.run([str(two_on_one_bags / 'sine')], out, MASS, overwrite=True)
+    assert sorted(p.name for p in out.iterdir()) == ['axis_x.yaml', 'axis_y.yaml']
+    assert [(out / f'axis_{n}.yaml').read_text() for n in 'xy'] == ['old x', 'old y']
+
+
+def test_even_fold_count_holds_out_both_directions(tmp_path, two_on_one_bags):
+    _, fitted, _ = run(tmp_path, [two_on_one_bags / 'sine'], opts=identify.Options(folds=2),
+                       plot=False)
+    for f in fitted.values():
+        fit = f.extra['fit']
+        assert fit['selected_by'].startswith('held-out RMS'), fit['selected_by']
+        assert min(fit['cv_rms_positive']) > 0 and min(fit['cv_rms_negative']) > 0
+    assert [(f.extra['fit']['n_positive'], f.extra['fit']['n_negative'])
+            for f in (fitted['x'], fitted['y'])] == [(2, 1), (3, 2)]
+
+
+def test_same_bag_twice_is_refused(tmp_path, two_on_one_bags):
+    from feeddrive_ros.core.errors import ConfigError
+    b = str(two_on_one_bags / 'sine')
+    with pytest.raises(ConfigError, match='same bag twice'):
+        identify.run([b, b + '/'], tmp_path / 'out', MASS)
+
+
+def test_a_later_reference_replaces_the_rest_of_an_earlier_one():
+    """Re-planning, as the controller's ReferenceBuffer treats it: plan B from 5 s on
+    replaces plan A's points at and after 5 s, even off A's time grid."""
+    from feeddrive_ros.io.bags import typestore
+    ts = typestore()
+    T = ts.types
+    Pt, JT = T['trajectory_msgs/msg/JointTrajectoryPoint'], T['trajectory_msgs/msg/JointTrajectory']
+    D, Hd, Tm = (T['builtin_interfaces/msg/Duration'], T['std_msgs/msg/Header'],
+                 T['builtin_interfaces/msg/Time'])
+
+    def plan(t0_ns, n, p):
+        pts = [Pt(positions=np.array([p]), velocities=np.array([0.0]),
+                  accelerations=np.array([0.0]), effort=np.zeros(0),
+                  time_from_start=D(sec=(k * 5_000_000) // 10**9,
+                                    nanosec=(k * 5_000_000) % 10**9)) for k in range(n)]
+        msg = JT(header=Hd(stamp=Tm(sec=t0_ns // 10**9, nanosec=t0_ns % 10**9), frame_id=''),
+                 joint_names=['x'], points=pts)
+        return ts.serialize_cdr(msg, JT.__msgtype__)
+    t, p, _, _ = identify._reference_points([plan(0, 2001, 0.0), plan(5_002_500_000, 1001, 1.0)],
+                                            ['x'])
+    assert np.all(p[t < 5.0025, 0] == 0.0) and np.all(p[t >= 5.0025, 0] == 1.0)
+    assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(10.0025)

@@ -45,6 +45,8 @@ def _finite(key: str, value: Any) -> float:
 
 
 def _finite_tuple(key: str, value: Any) -> tuple[float, ...]:
+    if value is None:       # rcl's YAML parser drops an empty list: 0 terms
+        return ()
     if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
         raise ConfigError(key, 'must be a list of numbers', value)
     return tuple(_finite(f'{key}[{i}]', x) for i, x in enumerate(value))

@@ -33,6 +33,7 @@ Units: s, m, m/s, m/s^2, N, kg. Arrays are 1-D (one axis at a time) unless state
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +48,8 @@ ACCELERATION_SOURCES = ('reference_corrected', 'reference', 'position')
 N_TOLERANCE = 0.0025
 #: gaps of up to this many missing samples are bridged (linearly) for the filter
 MAX_FILL = 10
+#: a plateau whose velocity spread std(v) / |v| exceeds this is stick-slip, not sliding
+MAX_SPREAD = 0.25
 #: cost of a point outside the bounds (finite: Nelder-Mead compares costs by difference)
 _OUTSIDE = 1e30
 #: the Stribeck term of eq. (1) is kept when it lowers the held-out RMS by this fraction
@@ -100,7 +103,10 @@ class Estimate:
         Reference acceleration [m/s^2] (plateau detection), if there was a reference.
     valid : ndarray of bool
         Samples usable for fitting: inside a stretch (not its filter edges), moving
-        (``|v| >= v_min``) and finite.
+        (``|v| >= v_min``), not in a transient, finite.
+    steady : ndarray of bool
+        As ``valid`` but at any speed: what plateau detection may use (a slow
+        constant-velocity plateau of a sweep is steady sliding, not standstill).
     """
 
     v: np.ndarray
@@ -108,6 +114,7 @@ class Estimate:
     a: np.ndarray
     ref_a: np.ndarray | None
     valid: np.ndarray
+    steady: np.ndarray
 
 
 def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=None,
@@ -159,7 +166,7 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
     v_out, a_out, d_out = np.zeros(n), np.zeros(n), np.zeros(n)
     valid = np.zeros(n, dtype=bool)
     if n < 2:
-        return Estimate(v_out, d_out, a_out, None, valid)
+        return Estimate(v_out, d_out, a_out, None, valid, valid.copy())
     period = float(np.median(np.diff(t)))
     min_len = max(int(np.ceil(2 * edge / period)) + 16, 32)
     refs = [None if r is None else np.asarray(r, dtype=float) for r in (ref_p, ref_v, ref_a)]
@@ -196,7 +203,9 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
             v, a, d = (np.interp(ts, grid, y) for y in (v, a, d))
         v_out[seg], a_out[seg], d_out[seg] = v, a, d
         valid[seg] = (ts >= ts[0] + edge) & (ts <= ts[-1] - edge)
-    valid &= np.isfinite(d_out) & np.isfinite(v_out) & (np.abs(v_out) >= v_min)
+    inner = valid & np.isfinite(d_out) & np.isfinite(v_out)
+    valid = inner & (np.abs(v_out) >= v_min)
+    steady = inner
     if valid.any() and max_inertia_ratio > 0:
         level = float(np.median(np.abs(d_out[valid])))
         fast = np.abs(mass * a_out) > max_inertia_ratio * level
@@ -204,8 +213,9 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
         if fast.any() and w > 0:
             fast = np.convolve(fast.astype(float), np.ones(2 * w + 1), mode='same') > 0
         valid &= ~fast
-    return Estimate(v_out, d_out, a_out,
-                    np.asarray(ref_a, float) if have_ref else None, valid)
+        steady = inner & ~fast
+    return Estimate(v_out, d_out, a_out, np.asarray(ref_a, float) if have_ref else None,
+                    valid, steady)
 
 
 # --- passes, plateaus, bins -------------------------------------------------------------
@@ -222,12 +232,19 @@ def passes(v, valid) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Plateau:
-    """A constant-velocity stretch: sample range, velocity [m/s], mean friction [N]."""
+    """A constant-velocity stretch: sample range, mean velocity [m/s], mean friction [N]
+    and the spread std(v) / |mean v| (large when the axis stick-slips instead of sliding)."""
 
     start: int
     stop: int
     velocity: float
     friction: float
+    spread: float = 0.0
+
+    @property
+    def sliding(self) -> bool:
+        """Steady sliding: the velocity stays within :data:`MAX_SPREAD` of its mean."""
+        return self.spread <= MAX_SPREAD
 
 
 def plateaus(v, d, accel, valid, sample_period: float, accel_tol: float = 1e-9,
@@ -249,8 +266,9 @@ def plateaus(v, d, accel, valid, sample_period: float, accel_tol: float = 1e-9,
     for a, b in zip(edges[::2], edges[1::2]):
         a2 = a + skip
         if b - a2 >= need:
-            out.append(Plateau(int(a2), int(b), float(np.mean(v[a2:b])),
-                               float(np.mean(d[a2:b]))))
+            vm = float(np.mean(v[a2:b]))
+            out.append(Plateau(int(a2), int(b), vm, float(np.mean(d[a2:b])),
+                               float(np.std(v[a2:b]) / abs(vm)) if vm else math.inf))
     return out
 
 
@@ -392,24 +410,22 @@ class _Problem:
         return 1.0 if self.positive else -1.0
 
     def linear(self, b, c):
-        """eta0, eta1, a solved for centres ``b`` (signed) and widths ``c`` (eq. 2)."""
+        """Eq. (2)'s linear parameters for centres ``b`` (signed) and widths ``c``.
+
+        Returns ``(coef, mse)`` with ``coef = (|eta0|, eta1, |a_1|, ...)``, all >= 0: the
+        branch's sign is carried by the design matrix, so eta0 and every height take the
+        branch's sign (CONTRACT.md, Table 1) and eta1 >= 0; solved by non-negative least
+        squares.
+        """
         A = self.design(b, c)
-        G = A.T @ A
-        try:
-            coef = np.linalg.solve(G + np.eye(G.shape[0]) * (1e-12 * np.trace(G)), A.T @ self.f)
-        except np.linalg.LinAlgError:
-            coef = np.linalg.lstsq(A, self.f, rcond=None)[0]
-        if coef[0] < 0 or coef[1] < 0:          # eta0 carries the branch's sign, eta1 >= 0
-            lb = np.r_[0.0, 0.0, np.full(b.size, -np.inf)]
-            coef = optimize.lsq_linear(A, self.f, bounds=(lb, np.inf), method='bvls').x
-        r = A @ coef - self.f
-        return coef, float(r @ r) / r.size
+        coef, rnorm = optimize.nnls(A, self.f)
+        return coef, float(rnorm * rnorm) / self.f.size
 
     def design(self, b, c) -> np.ndarray:
         A = np.empty((self.v.size, 2 + b.size))
         A[:, 0] = self.sign()
         A[:, 1] = self.v
-        A[:, 2:] = np.exp(-(((self.v[:, None] - b) / c) ** 2))
+        A[:, 2:] = self.sign() * np.exp(-(((self.v[:, None] - b) / c) ** 2))
         return A
 
     def in_bounds(self, speed_b, c) -> bool:
@@ -448,7 +464,7 @@ def _to_branch(p: _Problem, speed_b, c) -> tuple[GaussianBranch, float]:
     speed_b, c = np.asarray(speed_b)[order], np.asarray(c)[order]
     coef, mse = p.linear(p.sign() * speed_b, c)
     return GaussianBranch(coulomb=float(p.sign() * coef[0]), viscous=float(coef[1]),
-                          height=tuple(float(a) for a in coef[2:]),
+                          height=tuple(float(p.sign() * a) for a in coef[2:]),
                           center=tuple(float(p.sign() * s) for s in speed_b),
                           width=tuple(float(w) for w in c)), mse
 
@@ -471,7 +487,8 @@ def _polish(p: _Problem, br: GaussianBranch, mse: float, max_iter: int
 
     def cost(x):
         lin, speed_b, c = unpack(x)
-        if not p.in_bounds(speed_b, c) or sgn * lin[0] < 0 or lin[1] < 0:
+        if (not p.in_bounds(speed_b, c) or sgn * lin[0] < 0 or lin[1] < 0
+                or np.any(sgn * lin[2:] < 0)):
             return _OUTSIDE
         r = _branch_force(p.v, lin[0], lin[1], lin[2:], sgn * speed_b, c) - p.f
         return float(r @ r) / r.size
@@ -518,7 +535,7 @@ def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int =
     * the n-1 solution plus a new term at each of the ``starts`` most prominent peaks
       of its residual (Sec. 3.4 starts from the peaks of the data);
     * n of the n + 2 most prominent peaks of the residual of the straight line (n = 0),
-      up to six such choices.
+      up to ``2 * starts`` such choices.
 
     With ``polish`` the best start is refined over all parameters together by
     Nelder-Mead, as the paper does. With ``warm`` (branches per n from a previous fit,
@@ -559,7 +576,8 @@ def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int =
             cands += [int(i) for i in np.linspace(0, p.v.size - 1, starts + 2)[1:-1]]
             for i in cands[:starts]:
                 x0s.append(p.scale(np.r_[pb, speed[i]], np.r_[pc, width0]))
-            for combo in itertools.islice(itertools.combinations(line_peaks[:n + 2], n), 6):
+            for combo in itertools.islice(itertools.combinations(line_peaks[:n + 2], n),
+                                            2 * starts):
                 x0s.append(p.scale(speed[list(combo)], np.full(n, width0)))
         best = None
         for x0 in x0s:
@@ -591,21 +609,39 @@ def fit_gaussian_branch(v, friction, n: int, positive: bool,
 
 # --- cross-validation -------------------------------------------------------------------
 
-def folds_of(pass_ids, k: int) -> np.ndarray:
-    """Fold per sample (-1 where ``pass_ids`` is -1): passes dealt round-robin."""
+def folds_of(pass_ids, k: int, v=None) -> np.ndarray:
+    """Fold per sample (-1 where ``pass_ids`` is -1): passes dealt round-robin.
+
+    With the velocities ``v`` the passes of each direction are dealt separately, so
+    both directions have passes in every fold (passes alternate in sign, and dealing
+    them together with an even ``k`` would put each direction in half the folds).
+    """
     pass_ids = np.asarray(pass_ids)
-    uniq = np.unique(pass_ids[pass_ids >= 0])
+    ok = pass_ids >= 0
+    uniq, first = np.unique(pass_ids[ok], return_index=True)
     rank = np.full(int(uniq.max()) + 1 if uniq.size else 0, -1)
-    rank[uniq] = np.arange(uniq.size) % k
-    return np.where(pass_ids >= 0, rank[np.maximum(pass_ids, 0)] if rank.size else -1, -1)
+    if v is None:
+        rank[uniq] = np.arange(uniq.size) % k
+    else:
+        side = np.asarray(v)[ok][first] > 0
+        for s in (True, False):
+            rank[uniq[side == s]] = np.arange(int(np.sum(side == s))) % k
+    return np.where(ok, rank[np.maximum(pass_ids, 0)] if rank.size else -1, -1)
 
 
 @dataclass
 class GaussianSelection:
-    """Cross-validated choice of n for one direction."""
+    """Cross-validated choice of n for one direction.
+
+    ``cv_sse[n]`` and ``cv_count[n]`` sum the squared held-out residuals [N^2] and the
+    held-out bins over the folds, so directions (and models) combine exactly:
+    ``cv_rms[n] = sqrt(cv_sse[n] / cv_count[n])``.
+    """
 
     n: int
-    cv_rms: list[float]           # held-out RMS [N] per n = 0..n_max (inf if not fitted)
+    cv_rms: list[float]           # held-out RMS [N] per n = 0..n_max (inf if not evaluated)
+    cv_sse: list[float]
+    cv_count: list[int]
     branch: GaussianBranch        # fit on all data with the chosen n
     fit_rms: float                # its RMS residual on all bins [N]
     sequence: list[GaussianBranch]
@@ -614,6 +650,9 @@ class GaussianSelection:
 def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
                      n_force: int | None = None, min_count: int = 3) -> GaussianSelection:
     """Fit eq. (2) on one direction and choose n by cross-validation.
+
+    For every fold the whole sequence n = 0..n_max is fitted on the other folds' bins
+    alone (no start taken from the held-out data) and scored on the fold's bins.
 
     Parameters
     ----------
@@ -626,35 +665,33 @@ def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
     edges : ndarray
         Bin edges of |v| [m/s].
     n_force : int, optional
-        Use this n instead of choosing.
+        Use this n instead of choosing (its held-out RMS is still evaluated).
     """
     v, d, fold = np.asarray(v, float), np.asarray(d, float), np.asarray(fold)
     side = v > 0 if positive else v < 0
     all_bins = bin_samples(v, d, edges, positive, min_count)
-    seq = fit_gaussian_sequence(all_bins.v, all_bins.d, positive,
-                                n_max if n_force is None else n_force)
-    branches = [b for b, _ in seq]
+    top = n_max if n_force is None else n_force
+    seq = fit_gaussian_sequence(all_bins.v, all_bins.d, positive, top)
+    if n_force is not None and len(seq) <= n_force:
+        raise ValueError(f'{all_bins.size} velocity bins cannot fit {n_force} Gaussians')
     ks = np.unique(fold[side & (fold >= 0)])
-    cv = [np.inf] * (n_max + 1)
-    if n_force is None and ks.size >= 2:
-        sse, cnt = np.zeros(n_max + 1), np.zeros(n_max + 1)
+    sse, cnt = np.zeros(top + 1), np.zeros(top + 1, dtype=int)
+    if ks.size >= 2:
         for k in ks:
             train = bin_samples(v[fold != k], d[fold != k], edges, positive, min_count)
             test = bin_samples(v[fold == k], d[fold == k], edges, positive, min_count)
             if train.size == 0 or test.size == 0:
                 continue
             fits = fit_gaussian_sequence(train.v, train.d, positive, len(seq) - 1,
-                                         polish=False, warm=branches)
+                                         starts=2, polish=False)
             for n, (br, _) in enumerate(fits):
                 r = branch_rms(br, test.v, test.d)
                 sse[n] += r * r * test.size
                 cnt[n] += test.size
-        ok = cnt == cnt.max()
-        cv = [float(np.sqrt(sse[n] / cnt[n])) if ok[n] and cnt[n] else np.inf
-              for n in range(n_max + 1)]
+    full = (cnt == cnt.max()) & (cnt > 0)        # n evaluated on every fold
+    cv = [float(np.sqrt(sse[n] / cnt[n])) if full[n] else np.inf for n in range(top + 1)]
+    cv += [np.inf] * (n_max - top)
     if n_force is not None:
-        if len(seq) <= n_force:
-            raise ValueError(f'{all_bins.size} velocity bins cannot fit {n_force} Gaussians')
         n = n_force
     elif np.isfinite(min(cv)):
         best = min(cv)
@@ -664,4 +701,6 @@ def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
     else:
         n = len(seq) - 1
     br, mse = seq[n]
-    return GaussianSelection(n, cv, br, float(np.sqrt(mse)), branches)
+    return GaussianSelection(n, cv, [float(x) for x in sse] + [0.0] * (n_max - top),
+                             [int(x) for x in cnt] + [0] * (n_max - top), br,
+                             float(np.sqrt(mse)), [b for b, _ in seq])

@@ -14,6 +14,10 @@ layouts of one byte length) are decoded one by one with ``rosbags``. A message t
 neither path can decode (truncated, garbage) does not raise: it is counted under
 ``dropped['undecodable']`` so one corrupt record does not cost a whole bag. The
 frame_id characters are skipped, not decoded or validated.
+
+``decode_joint_trajectories`` does the same for ``trajectory_msgs/msg/JointTrajectory``
+(streamed one-point references), and decodes a message with many points of one
+layout with strided views into that message (see ``_uniform_runs``).
 """
 
 from __future__ import annotations

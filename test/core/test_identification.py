@@ -152,7 +152,7 @@ def test_stribeck_term_is_recovered():
 def test_cross_validation_chooses_the_number_of_gaussians(n_true):
     """Noisy data from a branch with n_true Gaussians, in 12 passes: n is recovered."""
     rng = np.random.default_rng(n_true)
-    heights = (0.8, -0.5, 0.6)[:n_true]
+    heights = (0.8, 0.5, 0.6)[:n_true]
     centres = (0.002, 0.005, 0.008)[:n_true]
     widths = (0.0012, 0.0015, 0.0013)[:n_true]
 

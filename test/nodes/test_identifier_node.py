@@ -71,3 +71,24 @@ def test_identifier_errors_exit_nonzero_and_write_nothing(node_env, tmp_path):
     r = identifier(['-p', f'output_dir:={out}'], node_env)
     assert r.returncode == 2 and "'bag' must name a rosbag2 bag folder" in r.stderr, r.stderr
     assert not out.exists()
+
+
+def test_a_file_with_no_gaussians_starts_the_controller(node_env, tmp_path):
+    """n = 0 writes empty lists, which rcl's YAML parser drops: nodes still load it."""
+    import signal
+    import time
+    out = tmp_path / 'out'
+    r = identifier(['-p', f'bag:={BAGS / "constant_velocity_sweep"}', '-p', f'output_dir:={out}',
+                    '-p', 'n_gaussians:=0', '-p', 'plot:=false'], node_env)
+    assert r.returncode == 0, r.stderr
+    (a,) = load_axis_file(out / 'axis_x.yaml')
+    assert a.friction.gaussian.positive.n == 0
+    p = subprocess.Popen(node_command('controller') + [
+        '--ros-args', '-p', 'configuration:=E', '--params-file', str(out / 'axis_x.yaml'),
+        '--params-file', str(out / 'axis_y.yaml')], env=node_env, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
+    time.sleep(4.0)
+    alive = p.poll() is None
+    p.send_signal(signal.SIGINT)
+    text = p.communicate(timeout=20)[0]
+    assert alive and p.returncode == 0, text
