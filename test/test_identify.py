@@ -108,6 +108,7 @@ def test_two_gaussians_on_one_branch_from_sine_and_sweep(tmp_path, two_on_one_ba
 def test_sweep_alone_fits_both_models(tmp_path, two_on_one_bags):
     results, fitted, _ = run(tmp_path, [two_on_one_bags / 'sweep'])
     errors = relative_errors(fitted, TRUTH_TWO_ON_ONE)
+    print('sweep only', {k: f'{100 * e:.3f} %' for k, e in errors.items()})
     assert max(errors.values()) < 0.01, errors
 
 
@@ -129,6 +130,7 @@ def test_without_reference_positions_are_differentiated(tmp_path):
     _, fitted, _ = run(tmp_path, [tmp_path / 'sine'])
     assert fitted['x'].extra['fit']['acceleration_source'] == 'position'
     errors = relative_errors(fitted, truth)
+    print('no reference', {k: f'{100 * e:.3f} %' for k, e in errors.items()})
     assert max(errors.values()) < 0.01, errors
 
 
