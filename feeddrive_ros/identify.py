@@ -48,6 +48,8 @@ STRIBECK_CHOICES = ('auto', 'on', 'off')
 SOURCE_CHOICES = ('auto',) + idf.ACCELERATION_SOURCES
 
 Progress = Callable[[str], None]
+#: length [s] of the output-error windows around reversals for the LuGre fit
+LUGRE_WINDOW = 0.3
 
 
 class IdentificationError(RuntimeError):
@@ -84,6 +86,9 @@ class Options:
         ``auto`` (lower held-out RMS), ``conventional`` or ``gaussian``.
     stribeck : str
         ``auto`` (kept if it lowers the held-out RMS by 10 %), ``on`` or ``off``.
+    lugre : bool
+        Also fit LuGre bristle stiffness and damping around the eq. (2) curve at the
+        velocity reversals (written as ``<axis>.lugre``; configuration G uses them).
     """
 
     cutoff_hz: float = 10.0
@@ -98,6 +103,7 @@ class Options:
     max_inertia_ratio: float = 0.5
     model: str = 'auto'
     stribeck: str = 'auto'
+    lugre: bool = True
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first invalid setting."""
@@ -325,6 +331,8 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     pass_base = 0
     dropped: dict[str, int] = {}
     n_samples = stick_slip = 0
+    windows: list = []
+    window_period = 0.0
     for s in series:
         for k, c in s.dropped.items():
             dropped[k] = dropped.get(k, 0) + c
@@ -365,6 +373,14 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
             plats.append(q)
             plat_pass.append(int(pid[q.start]) + pass_base)
             plat_sign.append(q.velocity > 0)
+        length = int(round(LUGRE_WINDOW / period))
+        for k0 in idf.reversal_windows(est.v, s.t, opts.velocity_min, pre=LUGRE_WINDOW / 2,
+                                       post=LUGRE_WINDOW / 2):
+            if not est.steady[k0:k0 + length + 1].all():
+                continue                # a transient (a sweep's fast blend): not modelled
+            windows.append((float(s.position[k0]), float(est.v[k0]),
+                            s.effort[k0 + 1:k0 + 1 + length], s.position[k0 + 1:k0 + 1 + length]))
+            window_period = period
         vs.append(est.v[valid])
         ds.append(est.d[valid])
         pids.append(pid[valid] + pass_base)
@@ -479,7 +495,22 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         'plateaus_stick_slip': int(stick_slip),
         'stribeck': bool(stribeck),
     }
-    params = AxisParams(name, float(mass), AxisFriction(model, conv, gauss), {'fit': fit})
+    extra: dict = {'fit': fit}
+    if opts.lugre:
+        if progress:
+            progress(f'axis {name}: fitting LuGre bristles at {len(windows)} reversals')
+        try:
+            br = idf.fit_bristles(windows, mass, FrictionMap(['gaussian'], [None], [gauss]),
+                                  window_period)
+            extra['lugre'] = {'bristle_stiffness': br.sigma0, 'bristle_damping': br.sigma1}
+            fit['lugre_windows'] = br.windows
+            fit['lugre_rms_position'] = round(br.rms, 12)
+        except ValueError as exc:
+            fit['lugre_windows'] = len(windows)
+            fit['lugre_rms_position'] = -1.0
+            if progress:
+                progress(f'axis {name}: LuGre bristles not fitted ({exc})')
+    params = AxisParams(name, float(mass), AxisFriction(model, conv, gauss), extra)
     AxisParams.from_mapping(name, params.to_mapping())          # refuse invalid results
     return AxisResult(params, fit, v, d, bins, plats)
 

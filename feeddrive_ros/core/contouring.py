@@ -50,6 +50,11 @@ CONFIGURATIONS: dict[str, tuple[str, bool]] = {
     'E': ('conventional', True),
     'F': ('gaussian', True),
 }
+#: Beyond the paper: G = the LuGre + Gaussian feed-forward (the paper's future work:
+#: bristle dynamics around the identified eq. (2) curve) with the observer.
+EXTRA_CONFIGURATIONS: dict[str, tuple[str, bool]] = {'G': ('lugre', True)}
+ALL_CONFIGURATIONS = {**CONFIGURATIONS, **EXTRA_CONFIGURATIONS}
+FF_MODELS = ('conventional', 'gaussian', 'lugre')
 
 
 def rotation(theta) -> np.ndarray:
@@ -106,13 +111,13 @@ def local_errors(e_w, e_w_d, theta, theta_d):
     return e_l, e_l_d
 
 
-def contour_acceleration(r_dd, e_w, e_w_d, theta, theta_d, theta_dd, k_v, k_p):
+def contour_acceleration(r_dd, e_w, e_w_d, theta, theta_d, theta_dd, k_v, k_p, local=None):
     """The bracket of eq. (10): the commanded acceleration [m/s^2], shape (..., 2).
 
     ``k_v`` = (k_vt, k_vn) [s^-1] and ``k_p`` = (k_pt, k_pn) [s^-2] act on the
-    tangential and normal errors.
+    tangential and normal errors; ``local`` = :func:`local_errors` if already known.
     """
-    e_l, e_l_d = local_errors(e_w, e_w_d, theta, theta_d)
+    e_l, e_l_d = local if local is not None else local_errors(e_w, e_w_d, theta, theta_d)
     r = rotation(theta)
     th_d = np.asarray(theta_d)[..., None]
     th_dd = np.asarray(theta_dd)[..., None]
@@ -223,25 +228,48 @@ class ContouringController:
     Parameters
     ----------
     config : ControllerConfig
-    friction : FrictionMap
-        The model used for F_f (its per-axis model choice is overridden by
-        ``config.friction_compensation``; pass the map for that model).
+    friction : FrictionMap or mapping of str to FrictionMap or None
+        The model used for F_f: a map for ``config.friction_compensation`` (its
+        per-axis model choice is overridden by it), or, with ``variants``, a mapping
+        ``{'conventional': map, 'gaussian': map, 'lugre': LuGreFeedForward}`` of the
+        models the variants use (a LuGre feed-forward is stateful: one per batch).
     batch_shape : tuple of int
         Leading dimensions for many trials at once.
+    variants : Variants, optional
+        Per-trial feed-forward model and observer switch (configurations A-F side by
+        side in one batch); ``config.friction_compensation`` and
+        ``config.disturbance_observer`` are then ignored.
     """
 
-    def __init__(self, config: ControllerConfig, friction: FrictionMap | None,
-                 batch_shape: tuple[int, ...] = ()) -> None:
+    def __init__(self, config: ControllerConfig, friction, batch_shape: tuple[int, ...] = (),
+                 variants: 'Variants | None' = None) -> None:
         config.validate()
         self.config = config
         self.mass = np.asarray(config.mass, dtype=float)
         self.max_force = np.asarray(config.max_force, dtype=float)
-        self.friction = friction if config.friction_compensation != 'none' else None
-        if self.friction is not None and self.friction.n_axes != self.mass.size:
-            raise ValueError('friction map and mass have different axis counts')
+        if variants is None:
+            fc = config.friction_compensation
+            maps = {} if fc == 'none' else {fc: friction}
+            weights = {fc: 1.0} if fc != 'none' else {}
+            use_observer = 1.0 if config.disturbance_observer else None
+        else:
+            variants.check(batch_shape)
+            maps = {m: friction[m] for m in FF_MODELS if np.any(variants.compensation == m)}
+            weights = {m: (variants.compensation == m).astype(float)[..., None] for m in maps}
+            use_observer = (variants.observer.astype(float)[..., None]
+                            if variants.observer.any() else None)
+        for m, fmap in maps.items():
+            if fmap is None:
+                raise ValueError(f'friction compensation {m} needs its FrictionMap')
+            if fmap.n_axes != self.mass.size:
+                raise ValueError('friction map and mass have different axis counts')
+        #: (weight, map) of each feed-forward model: F_f = sum of weight * map(v)
+        self._ff = [(weights[m], maps[m]) for m in maps]
+        self.friction = maps[next(iter(maps))] if len(maps) == 1 else (maps or None)
+        self._w_observer = use_observer
         self.observer = (DisturbanceObserver(self.mass, config.k_ev, config.k_ed, config.period,
                                              batch_shape)
-                         if config.disturbance_observer else None)
+                         if use_observer is not None else None)
         self.theta = np.zeros(batch_shape)
         self.batch_shape = batch_shape
 
@@ -268,19 +296,61 @@ class ContouringController:
         if cfg.law == 'contouring':
             theta, theta_d, theta_dd = path_frame(r_d, r_dd, r_ddd, self.theta, cfg.v_min)
             self.theta = theta
+            local = local_errors(e_w, e_w_d, theta, theta_d)
             acc = contour_acceleration(r_dd, e_w, e_w_d, theta, theta_d, theta_dd,
-                                       cfg.k_v, cfg.k_p)
-            e_l, _ = local_errors(e_w, e_w_d, theta, theta_d)
+                                       cfg.k_v, cfg.k_p, local)
+            e_l = local[0]
         else:
             acc = pd_acceleration(r_dd, e_w, e_w_d, cfg.k_v, cfg.k_p)
             e_l = e_w
-        if self.friction is not None:
-            ff = self.friction(r_d if cfg.friction_velocity == 'reference' else q_d)
+        ff = np.zeros_like(acc)
+        if self._ff:
+            v_ff = r_d if cfg.friction_velocity == 'reference' else q_d
+            for w, fmap in self._ff:                      # F_f of eq. (10)
+                ff = ff + w * fmap(v_ff)
+        if self.observer is not None:
+            dist = self._w_observer * self.observer.d_hat
         else:
-            ff = np.zeros_like(acc)
-        dist = self.observer.d_hat if self.observer is not None else np.zeros_like(acc)
+            dist = np.zeros_like(acc)
         raw = self.mass * acc + dist + ff                 # eq. (10) / eq. (4)
         force = np.clip(raw, -self.max_force, self.max_force)
         if self.observer is not None:                     # eq. (11): f - F_f
             self.observer.update(force - ff, r_d if cfg.observer_velocity == 'reference' else q_d)
         return ControlOutput(force, ff, np.array(dist, copy=True), e_w, e_l, force != raw)
+
+
+@dataclass(frozen=True)
+class Variants:
+    """Per-trial configuration of a batch: feed-forward model and observer switch.
+
+    Attributes
+    ----------
+    compensation : ndarray of str, shape batch_shape
+        ``none``, ``conventional``, ``gaussian`` or ``lugre`` per trial.
+    observer : ndarray of bool, shape batch_shape
+        Whether D of eq. (10) comes from the observer, per trial.
+    """
+
+    compensation: np.ndarray
+    observer: np.ndarray
+
+    @classmethod
+    def of(cls, configurations, trials: int) -> 'Variants':
+        """Configurations (letters A-F) along axis 0, ``trials`` along axis 1."""
+        for c in configurations:
+            if c not in ALL_CONFIGURATIONS:
+                raise ConfigError('configuration', f'must be one of '
+                                  f'{", ".join(ALL_CONFIGURATIONS)}', c)
+        comp = np.array([[ALL_CONFIGURATIONS[c][0]] * trials for c in configurations])
+        obs = np.array([[ALL_CONFIGURATIONS[c][1]] * trials for c in configurations])
+        return cls(comp, obs)
+
+    def check(self, batch_shape) -> None:
+        for k in ('compensation', 'observer'):
+            if np.shape(getattr(self, k)) != tuple(batch_shape):
+                raise ValueError(f'variants.{k} has shape {np.shape(getattr(self, k))}, '
+                                 f'batch_shape is {tuple(batch_shape)}')
+        bad = set(np.unique(self.compensation)) - {'none', *FF_MODELS}
+        if bad:
+            raise ConfigError('friction_compensation',
+                              f'must be one of none, {", ".join(FF_MODELS)}', sorted(bad)[0])

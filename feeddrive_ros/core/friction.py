@@ -343,6 +343,8 @@ class FrictionMap:
 
         self._pos = stack([g.positive for g in gp])
         self._neg = stack([g.negative for g in gp])
+        self._only_g = bool(use_g.all())
+        self._inv_c_pos, self._inv_c_neg = 1.0 / self._pos[4], 1.0 / self._neg[4]
 
     @classmethod
     def for_axes(cls, model: str, axes) -> 'FrictionMap':
@@ -367,9 +369,36 @@ class FrictionMap:
             fc = _conventional(v, self._a0, self._a1, self._a2, self._v0, self._delta)
             out = np.where(self._use_c, fc, out)
         if self._any_g:
-            fg = np.where(v >= 0, self._branch(v, *self._pos), self._branch(v, *self._neg))
-            out = np.where(self._use_g, np.where(v == 0, 0.0, fg), out)
+            fg = self._gaussian(v)
+            out = fg if not self._any_c and self._use_g.all() else np.where(self._use_g, fg, out)
         return out
+
+    def _gaussian(self, v: np.ndarray) -> np.ndarray:
+        """Eq. (2), each element on the branch of its sign (0 at v = 0): the branch's
+        parameters are picked first, so one exponential serves both directions."""
+        pos = v >= 0
+        pm = pos[..., None]
+        (e0p, e1p, ap, bp, cp), (e0n, e1n, an, bn, cn) = self._pos, self._neg
+        fg = self._branch(v, np.where(pos, e0p, e0n), np.where(pos, e1p, e1n),
+                          np.where(pm, ap, an), np.where(pm, bp, bn), np.where(pm, cp, cn))
+        return np.where(v == 0, 0.0, fg)
+
+    def sliding(self, v) -> tuple[np.ndarray, np.ndarray]:
+        """``(F(v) - sigma2 v, sigma2)``: the map without its viscous term, and the
+        viscous coefficient sigma2 [N s/m] of the branch at ``v`` (the LuGre plant's
+        ``g(v) sgn(v)`` and ``sigma2``). Shapes of ``v`` broadcast against (n_axes,)."""
+        v = np.asarray(v, dtype=float)
+        if self._only_g:
+            pos = v >= 0
+            pm = pos[..., None]
+            (e0p, e1p, ap, bp, _), (e0n, e1n, an, bn, _) = self._pos, self._neg
+            u = (v[..., None] - np.where(pm, bp, bn)) * np.where(pm, self._inv_c_pos,
+                                                                 self._inv_c_neg)
+            g = np.where(pos, e0p, e0n) + np.add.reduce(np.where(pm, ap, an) * np.exp(-(u * u)),
+                                                        axis=-1)
+            return g, np.where(pos, e1p, e1n)
+        sigma2 = self.branch_viscous(v)
+        return self(v) - sigma2 * v, sigma2
 
     def branch_viscous(self, v) -> np.ndarray:
         """The viscous coefficient [N s/m] of the branch that applies at ``v``.

@@ -36,6 +36,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .friction import FrictionMap
+from .lugre import bristle_step
 
 
 @dataclass(frozen=True)
@@ -123,14 +124,20 @@ class SimulatedPlant:
         Start position [m]; the table starts at rest.
     batch_shape : tuple of int
         Leading dimensions (independent trials, each with its own noise).
+    seeds : array_like of int, shape batch_shape, optional
+        One noise seed per trial (instead of ``config.seed`` for the whole batch): trial
+        ``i`` then sees exactly the noise a one-trial plant with ``seed = seeds[i]``
+        sees, so a batch cell can be checked against a node run.
     """
 
     def __init__(self, mass, truth: FrictionMap, config: PlantConfig,
-                 initial_position=0.0, batch_shape: tuple[int, ...] = ()) -> None:
+                 initial_position=0.0, batch_shape: tuple[int, ...] = (),
+                 seeds=None) -> None:
         self._set_physics(mass, truth, config)
         n = self.mass.size
         shape = tuple(batch_shape) + (n,)
         self.rng = np.random.default_rng(config.seed)
+        self._noise = None if seeds is None else _SeededNoise(seeds, batch_shape, n)
         self.x = np.broadcast_to(np.asarray(initial_position, dtype=float), shape).copy()
         self.v = np.zeros(shape)
         self.z = np.zeros(shape)
@@ -180,8 +187,12 @@ class SimulatedPlant:
         c = self.config
         f = np.clip(np.asarray(force, dtype=float), -c.max_force, c.max_force)
         f = np.broadcast_to(f, self.x.shape)
-        noise = (self.rng.normal(0.0, c.force_noise_std, self.x.shape)
-                 if c.force_noise_std > 0 else 0.0)
+        if c.force_noise_std <= 0:
+            noise = 0.0
+        elif self._noise is not None:
+            noise = c.force_noise_std * self._noise.next()
+        else:
+            noise = self.rng.normal(0.0, c.force_noise_std, self.x.shape)
         h = c.period / c.substeps
         m = self.mass
         x, v, z = self.x, self.v, self.z
@@ -191,14 +202,9 @@ class SimulatedPlant:
             extra = noise + (c.ripple_amplitude * np.sin(k_ripple * x) if c.ripple_amplitude
                              else 0.0)
             if c.bristle_stiffness > 0:
-                sigma2 = self.truth.branch_viscous(v)
-                g = np.maximum(np.abs(self.truth(v) - sigma2 * v), 1e-9)
-                a = c.bristle_stiffness * np.abs(v) / g
-                ah = a * h
-                # exact z for v held over h: z' = v - a z
-                phi = np.where(ah > 1e-12, -np.expm1(-ah) / np.where(a > 0, a, 1.0), h)
-                z_new = z + (v - a * z) * phi
-                z_dot = (z_new - z) / h
+                g, sigma2 = self.truth.sliding(v)
+                z_new, z_dot = bristle_step(z, v, np.maximum(np.abs(g), 1e-9),
+                                            c.bristle_stiffness, h)
                 fr = c.bristle_stiffness * z_new + c.bristle_damping * z_dot + sigma2 * v
                 v = v + h * (f - fr - extra) / m
                 z = z_new
@@ -225,3 +231,34 @@ class SimulatedPlant:
         v_slide = v + h * (f_net - self.truth(v)) / m
         crossed = np.sign(v_slide) != np.sign(v)
         return np.where(stuck, v_start, np.where(crossed, 0.0, v_slide))
+
+
+class _SeededNoise:
+    """Standard normal draws per trial, each trial from its own seeded generator.
+
+    Drawn in blocks: ``Generator.normal`` yields the same stream whether asked for one
+    (n_axes,) sample at a time or a (block, n_axes) array, so trial ``i`` reproduces a
+    one-trial plant seeded ``seeds[i]``.
+    """
+
+    BLOCK = 1024
+
+    def __init__(self, seeds, batch_shape, n_axes: int) -> None:
+        seeds = np.asarray(seeds)
+        if seeds.shape != tuple(batch_shape):
+            raise ValueError(f'seeds has shape {seeds.shape}, batch_shape is '
+                             f'{tuple(batch_shape)}')
+        self.gens = [np.random.default_rng(int(s)) for s in seeds.ravel()]
+        self.shape = tuple(batch_shape) + (n_axes,)
+        self.n_axes = n_axes
+        self.k = self.BLOCK
+        self.buf = None
+
+    def next(self) -> np.ndarray:
+        if self.k == self.BLOCK:
+            self.buf = np.stack([g.normal(0.0, 1.0, (self.BLOCK, self.n_axes))
+                                 for g in self.gens], axis=1)     # (block, trials, n_axes)
+            self.k = 0
+        out = self.buf[self.k].reshape(self.shape)
+        self.k += 1
+        return out

@@ -1,0 +1,417 @@
+"""The paper end to end: identify on the simulated table, compensate, compare A-F (and G).
+
+    python -m feeddrive_ros.campaign --output reports/paper            # everything, ~1 min
+    python -m feeddrive_ros.campaign --output reports/paper --spot-check F:paper_circle_high:1
+
+1. **Identification experiments** on the simulated plant (default configuration, the
+   shipped Table 1 curves as its friction truth): the Sec. 3.4 sine and the Sec. 3.3
+   sweep, PD + observer, written as rosbag2 bags (:mod:`feeddrive_ros.simbag`).
+2. **Identification** of both bags by the identifier (:func:`feeddrive_ros.identify.run`):
+   per-axis YAML, plots; the LuGre bristles around eq. (2) are fitted at the reversals.
+3. **Campaign** with the *identified* files: configurations A-F (Sec. 4.2) and G (the
+   LuGre + Gaussian feed-forward with the observer, the paper's future work), both
+   circular tests (eqs. 12, 13), ``trials`` seeds each, as batches
+   (:func:`feeddrive_ros.core.batch.run_batch`), one process per speed.
+4. **Report**: ``report.md`` and ``results.csv`` (per trial), Tables 2 and 3 beside the
+   paper's, the paper's claims checked, contour-error plots of D, E, F, G at both speeds
+   (Figs. 7 and 8) and the friction maps used.
+
+``--spot-check CONF:PRESET:SEED`` also runs that cell through the real nodes over DDS
+(plant with the truth, controller with the identified files) and reports how far it is
+from the batch's trial with the same seed. Nothing here imports rclpy except the spot
+check (through :func:`feeddrive_ros.experiment.run_experiment`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .core.axis import AxisParams
+from .core.batch import BatchResult, run_batch
+from .core.contouring import ALL_CONFIGURATIONS
+from .core.errors import ConfigError
+from .core.friction import FrictionMap
+from .core.metrics import ContourMetrics
+from .io.axis_yaml import load_axis_file, write_text_atomic
+
+SPEEDS = {'paper_circle_low': '3 mm/s (eq. 12)', 'paper_circle_high': '9.5 mm/s (eq. 13)'}
+TABLE = {'paper_circle_low': 'Table 2', 'paper_circle_high': 'Table 3'}
+METRICS = ('max_error', 'max_glitch', 'rms', 'std')
+METRIC_NAMES = {'max_error': 'max contour error', 'max_glitch': 'max quadrant glitch',
+                'rms': 'RMS', 'std': 'std'}
+#: Tables 2 and 3 of the paper [um]: max, glitch, RMS, std (NOTES.md)
+PAPER = {
+    'paper_circle_low': {'A': (15.72, 15.72, 7.73, 11.21), 'B': (7.36, 7.36, 1.14, 1.56),
+                         'C': (3.54, 3.32, 0.85, 1.34), 'D': (13.81, 13.81, 2.98, 3.04),
+                         'E': (3.71, 3.71, 0.43, 0.58), 'F': (5.43, 5.43, 0.55, 0.73)},
+    'paper_circle_high': {'A': (12.74, 12.74, 6.88, 9.73), 'B': (5.38, 4.98, 2.23, 3.19),
+                          'C': (3.08, 2.99, 1.29, 1.81), 'D': (16.72, 16.72, 3.98, 3.38),
+                          'E': (3.82, 2.41, 1.01, 1.38), 'F': (1.56, 1.56, 0.49, 0.94)},
+}
+PLOTTED = ('D', 'E', 'F', 'G')
+
+
+def shipped_axes() -> list[AxisParams]:
+    """The shipped per-axis files (Table 1): the simulated plant's default truth."""
+    cfg = Path(__file__).resolve().parents[1] / 'config'
+    if not cfg.is_dir():
+        cfg = Path(sys.prefix) / 'share' / 'feeddrive_ros' / 'config'
+    return [a for n in ('x', 'y') for a in load_axis_file(cfg / f'axis_{n}.yaml')]
+
+
+def check_request(configurations: Sequence[str], trials: int) -> None:
+    """Refuse an unknown configuration or an empty trial count before any work."""
+    if not configurations:
+        raise ConfigError('configurations', 'is empty', '')
+    for c in configurations:
+        if c not in ALL_CONFIGURATIONS:
+            raise ConfigError('configurations', f'{c!r} is not one of '
+                              f'{", ".join(ALL_CONFIGURATIONS)}', ''.join(configurations))
+    if not (isinstance(trials, int) and trials >= 1):
+        raise ConfigError('trials', 'must be an integer >= 1', trials)
+
+
+# --- the campaign --------------------------------------------------------------------
+
+@dataclass
+class Cell:
+    """One (speed, configuration): its trials' metrics."""
+
+    preset: str
+    configuration: str
+    seeds: list[int]
+    metrics: list[ContourMetrics]
+
+    def values(self, key: str) -> np.ndarray:
+        return np.array([getattr(m, key) for m in self.metrics]) * 1e6     # um
+
+
+def _job(args) -> tuple[str, BatchResult]:
+    preset, configurations, seeds, ctrl_axes, truth_axes, cycles = args
+    return preset, run_batch(preset, configurations, seeds, ctrl_axes, truth_axes,
+                             cycles=cycles)
+
+
+def run_campaign(controller_axes, truth_axes, configurations: Sequence[str] = tuple('ABCDEF'),
+                 presets: Sequence[str] = tuple(SPEEDS), trials: int = 10, first_seed: int = 1,
+                 workers: int = 2, cycles: float | None = None, progress=print,
+                 on_result=None) -> dict[str, BatchResult]:
+    """All ``configurations`` x ``presets`` x ``trials`` on the simulated plant.
+
+    One batch per speed, in ``workers`` processes; ``on_result(preset, result)`` is
+    called as each speed finishes (an interrupted campaign keeps the speeds it finished).
+    """
+    check_request(configurations, trials)
+    seeds = list(range(first_seed, first_seed + trials))
+    jobs = [(p, list(configurations), seeds, list(controller_axes), list(truth_axes), cycles)
+            for p in presets]
+    out: dict[str, BatchResult] = {}
+    t0 = time.monotonic()
+    if workers <= 1 or len(jobs) == 1:
+        for j in jobs:
+            preset, res = _job(j)
+            out[preset] = res
+            progress(f'campaign: {preset} done ({time.monotonic() - t0:.1f} s)')
+            if on_result:
+                on_result(preset, res)
+        return out
+    # fork is cheap and safe unless this process runs rclpy threads (then spawn)
+    method = 'spawn' if 'rclpy' in sys.modules else 'fork'
+    with mp.get_context(method).Pool(min(workers, len(jobs))) as pool:
+        for preset, res in pool.imap_unordered(_job, jobs):
+            out[preset] = res
+            progress(f'campaign: {preset} done ({time.monotonic() - t0:.1f} s)')
+            if on_result:
+                on_result(preset, res)
+    return out
+
+
+def cells(results: dict[str, BatchResult]) -> list[Cell]:
+    out = []
+    for preset, r in results.items():
+        for c, row in zip(r.configurations, r.metrics):
+            out.append(Cell(preset, c, list(r.seeds), list(row)))
+    return out
+
+
+# --- report --------------------------------------------------------------------------
+
+def results_csv(cs: Sequence[Cell]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator='\n')
+    w.writerow(['preset', 'configuration', 'seed', 'max_error_um', 'max_glitch_um', 'rms_um',
+                'std_um'])
+    for c in cs:
+        for seed, m in zip(c.seeds, c.metrics):
+            w.writerow([c.preset, c.configuration, seed] +
+                       [f'{getattr(m, k) * 1e6:.4f}' for k in METRICS])
+    return buf.getvalue()
+
+
+def claims(cs: Sequence[Cell]) -> list[tuple[str, bool, str]]:
+    """The paper's claims and the beyond-paper target, checked on the means [um]."""
+    mean = {(c.preset, c.configuration): c.values('max_error').mean() for c in cs}
+    out = []
+
+    def have(*keys):
+        return all(k in mean for k in keys)
+    for p in SPEEDS:
+        if have((p, 'B'), (p, 'C')):
+            b, c = mean[(p, 'B')], mean[(p, 'C')]
+            out.append((f'C beats B at {SPEEDS[p]}', c < b, f'C {c:.3f} um vs B {b:.3f} um'))
+    hi = 'paper_circle_high'
+    if all((hi, k) in mean for k in 'ABCDEF'):
+        best = min('ABCDEF', key=lambda k: mean[(hi, k)])
+        out.append(('F is best of A-F at 9.5 mm/s', best == 'F',
+                    f'best is {best} ({mean[(hi, best)]:.3f} um); F {mean[(hi, "F")]:.3f} um'))
+        gain = 1 - mean[(hi, 'F')] / mean[(hi, 'E')]
+        out.append(("F's max contour error at 9.5 mm/s at least 58 % below E's", gain >= 0.58,
+                    f'{100 * gain:.1f} % below (F {mean[(hi, "F")]:.3f}, E '
+                    f'{mean[(hi, "E")]:.3f} um)'))
+    for p in SPEEDS:
+        if all((p, k) in mean for k in 'ABCDEFG'):
+            g = mean[(p, 'G')]
+            others = min(mean[(p, k)] for k in 'ABCDEF')
+            ef = min(mean[(p, 'E')], mean[(p, 'F')])
+            out.append((f'G beats every A-F at {SPEEDS[p]}, by >= 20 % over the better of E, F',
+                        g < others and g <= 0.8 * ef,
+                        f'G {g:.3f} um; best of A-F {others:.3f} um; {100 * (1 - g / ef):.1f} % '
+                        f'below the better of E and F ({ef:.3f} um)'))
+    return out
+
+
+def report_markdown(cs: Sequence[Cell], info: dict) -> str:
+    lines = ['# The paper end to end, on the simulated table', '',
+             f'Generated by `python -m feeddrive_ros.campaign` on {info["date"]}: '
+             f'{info["trials"]} trials per cell (seeds {info["seeds"]}), identification from '
+             f'`{info["identified"]}`, {info["wall"]:.1f} s for the campaign.', '',
+             'Each cell: mean ± standard deviation over the trials [um]; the paper\'s value '
+             '(mean of ten trials on the real table) beside it. G is beyond the paper: the '
+             'LuGre + Gaussian feed-forward (bristle dynamics, fitted at the reversals, around '
+             'the identified eq. (2) curve) with the observer.', '']
+    for p in SPEEDS:
+        rows = [c for c in cs if c.preset == p]
+        if not rows:
+            continue
+        lines += [f'## {TABLE[p]}: circle at {SPEEDS[p]}', '',
+                  '| config | ' + ' | '.join(f'{METRIC_NAMES[k]} | paper' for k in METRICS)
+                  + ' |', '|---|' + '---|---|' * len(METRICS)]
+        for c in rows:
+            cols = []
+            for i, k in enumerate(METRICS):
+                v = c.values(k)
+                paper = PAPER[p].get(c.configuration)
+                cols.append(f'{v.mean():.3f} ± {v.std():.3f}')
+                cols.append(f'{paper[i]:.2f}' if paper else '-')
+            lines.append(f'| {c.configuration} | ' + ' | '.join(cols) + ' |')
+        lines.append('')
+    lines += ['## Claims', '', '| claim | holds | measured |', '|---|---|---|']
+    for text, ok, detail in claims(cs):
+        lines.append(f'| {text} | {"yes" if ok else "**no**"} | {detail} |')
+    lines += ['', '## Plots', '']
+    for p in SPEEDS:
+        lines.append(f'- `contour_error_{p}.png`: contour error around the circle, '
+                     f'{", ".join(PLOTTED)} (first trial), {SPEEDS[p]}')
+    lines += ['- `friction_maps.png`: the identified eq. (1) and eq. (2) curves the controller '
+              'used, and the plant\'s truth', '',
+              '## Identified parameters', '']
+    for a in info['axes']:
+        lug = (a.extra or {}).get('lugre', {})
+        fit = (a.extra or {}).get('fit', {})
+        lines.append(f'- axis {a.name}: model {a.friction.model}; eq. (1) a0 = '
+                     f'{a.friction.conventional.coulomb:.4f} N, a2 = '
+                     f'{a.friction.conventional.viscous:.2f} N s/m; eq. (2) n = '
+                     f'{a.friction.gaussian.positive.n}/{a.friction.gaussian.negative.n}; '
+                     f'held-out RMS eq. (1) {fit.get("rms_heldout_conventional", -1):.4f} N, '
+                     f'eq. (2) {fit.get("rms_heldout_gaussian", -1):.4f} N; LuGre sigma0 = '
+                     f'{lug.get("bristle_stiffness", float("nan")):.3g} N/m, sigma1 = '
+                     f'{lug.get("bristle_damping", float("nan")):.3g} N s/m')
+    if info.get('spot'):
+        lines += ['', '## Spot check through the nodes', '', info['spot']]
+    return '\n'.join(lines) + '\n'
+
+
+def plot_contours(results: dict[str, BatchResult], out: Path) -> list[Path]:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from .core.batch import evaluate  # noqa: F401 (same metric as the tables)
+    from .core.metrics import contour_error
+    paths = []
+    for p, r in results.items():
+        fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+        ref = r.reference
+        sel = (r.t >= ref.t[0] - 1e-9) & (r.t <= ref.t[-1] + 1e-9)
+        idx = np.clip(np.round((r.t[sel] - ref.t[0]) / (ref.t[1] - ref.t[0])).astype(int), 0,
+                      len(ref) - 1)
+        centre = 0.5 * (ref.p.max(axis=0) + ref.p.min(axis=0))
+        ang = np.degrees(np.unwrap(np.arctan2(ref.p[idx, 1] - centre[1],
+                                              ref.p[idx, 0] - centre[0])))
+        ang -= ang[0]
+        for c in PLOTTED:
+            if c not in r.configurations:
+                continue
+            k = r.configurations.index(c)
+            e = contour_error(r.position[sel, k, 0], ref.p, idx, window=5) * 1e6
+            ax.plot(ang, e, lw=0.9, label=f'{c} (max {e.max():.2f} um)')
+        for q in range(0, int(ang.max()) + 1, 90):
+            ax.axvline(q, color='0.85', lw=0.6)
+        ax.set_xlabel('angle along the circle [deg] (axis reversals every 90 deg)')
+        ax.set_ylabel('contour error [um]')
+        ax.set_title(f'contour error, circle at {SPEEDS[p]}, seed {r.seeds[0]}')
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        path = out / f'contour_error_{p}.png'
+        fig.savefig(path)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def plot_friction_maps(identified, truth, path: Path) -> Path:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axs = plt.subplots(1, len(identified), figsize=(10, 4), dpi=110)
+    v = np.concatenate([np.linspace(-0.0095, -1e-6, 300), np.linspace(1e-6, 0.0095, 300)])
+    for ax, a, t in zip(np.atleast_1d(axs), identified, truth):
+        for label, m, style in (('truth (plant)', FrictionMap.for_axes('gaussian', [t]), 'k-'),
+                                ('identified eq. (2)', FrictionMap.for_axes('gaussian', [a]),
+                                 'r--'),
+                                ('identified eq. (1)', FrictionMap.for_axes('conventional', [a]),
+                                 'C1-')):
+            f = m(v[:, None])[:, 0]
+            for side in (v < 0, v > 0):
+                ax.plot(v[side] * 1e3, f[side], style, lw=1.2,
+                        label=label if side[0] else None)
+        ax.set_title(f'axis {a.name}')
+        ax.set_xlabel('velocity [mm/s]')
+        ax.set_ylabel('friction [N]')
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# --- the pipeline --------------------------------------------------------------------
+
+def identify_on_plant(out: Path, truth, progress=print) -> list[AxisParams]:
+    """Sec. 3.3 and 3.4 on the simulated plant, recorded, then the identifier."""
+    from . import identify, simbag
+    bags = out / 'bags'
+    bags.mkdir(parents=True, exist_ok=True)
+    for name, preset in (('identification_sine', 'paper_sine'),
+                         ('constant_velocity_sweep', 'paper_sweep')):
+        if not (bags / name).exists():
+            progress(f'identification experiment {preset} -> {bags / name}')
+            simbag.record(bags / name, preset, truth)
+    ident = out / 'identified'
+    res = identify.run([str(bags / 'identification_sine'), str(bags / 'constant_velocity_sweep')],
+                       ident, {a.name: a.mass for a in truth}, overwrite=True,
+                       progress=progress)
+    return [r.params for r in res]
+
+
+def spot_check(spec: str, results: dict[str, BatchResult], identified_dir: Path) -> str:
+    """One cell through the real nodes over DDS against the batch's same-seed trial."""
+    from .experiment import run_experiment
+    conf, preset, seed = spec.split(':')
+    seed = int(seed)
+    r = results[preset]
+    if conf not in r.configurations or seed not in r.seeds:
+        raise ConfigError('spot-check', f'{spec}: not a cell of this campaign', spec)
+    batch = r.metrics[r.configurations.index(conf)][r.seeds.index(seed)]
+    files = [a for n in ('x', 'y') for a in ('--params-file',
+                                             str(identified_dir / f'axis_{n}.yaml'))]
+    node = run_experiment(conf, preset, seed=seed, output_root=None, quiet=True,
+                          extra={'controller': files}).metrics
+    rows = ['| metric | batch | nodes over DDS | difference |', '|---|---|---|---|']
+    for k in METRICS:
+        a, b = getattr(batch, k) * 1e6, getattr(node, k) * 1e6
+        rows.append(f'| {METRIC_NAMES[k]} | {a:.4f} um | {b:.4f} um | {abs(a - b):.2e} um |')
+    return f'Cell {conf}, {preset}, seed {seed}:\n\n' + '\n'.join(rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--output', default='reports/paper', help='report folder')
+    ap.add_argument('--trials', type=int, default=10)
+    ap.add_argument('--configurations', default='ABCDEFG')
+    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--cycles', type=float, default=None, help='shorter circles (tests)')
+    ap.add_argument('--params-dir', default=None,
+                    help='use axis_x.yaml / axis_y.yaml from here instead of identifying')
+    ap.add_argument('--spot-check', default=None, metavar='CONF:PRESET:SEED')
+    ap.add_argument('--overwrite', action='store_true', help='replace an existing report')
+    a = ap.parse_args(argv)
+    out = Path(a.output)
+    try:
+        check_request(list(a.configurations), a.trials)
+        if a.spot_check:
+            parts = a.spot_check.split(':')
+            if len(parts) != 3 or parts[1] not in SPEEDS or not parts[2].isdigit():
+                raise ConfigError('spot-check', 'must be CONF:PRESET:SEED with PRESET one of '
+                                  f'{", ".join(SPEEDS)}', a.spot_check)
+        if (out / 'report.md').exists() and not a.overwrite:
+            raise FileExistsError(f'{out / "report.md"}: exists; pass --overwrite')
+        truth = shipped_axes()
+        if a.params_dir:
+            ctrl = [x for n in ('x', 'y')
+                    for x in load_axis_file(Path(a.params_dir) / f'axis_{n}.yaml')]
+            ident_dir = Path(a.params_dir)
+        else:
+            ctrl = identify_on_plant(out, truth)
+            ident_dir = out / 'identified'
+        if 'G' in a.configurations:
+            from .core.lugre import bristle_parameters
+            bristle_parameters(ctrl)                 # G needs them: fail before the work
+    except (ConfigError, FileExistsError, ValueError, OSError) as exc:
+        print(f'campaign: {exc}', file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    done: dict[str, BatchResult] = {}
+
+    def keep(preset, res):                          # partial results survive an interrupt
+        done[preset] = res
+        write_text_atomic(out / 'results.csv', results_csv(cells(done)), overwrite=True)
+
+    t0 = time.monotonic()
+    interrupted = False
+    try:
+        run_campaign(ctrl, truth, list(a.configurations), trials=a.trials, workers=a.workers,
+                     cycles=a.cycles, on_result=keep)
+    except KeyboardInterrupt:
+        interrupted = True
+        print(f'campaign: interrupted; keeping {len(done)} finished speed(s)', file=sys.stderr)
+    wall = time.monotonic() - t0
+    info = {'date': time.strftime('%Y-%m-%d'), 'trials': a.trials,
+            'seeds': f'1-{a.trials}', 'identified': str(ident_dir), 'wall': wall,
+            'axes': ctrl}
+    cs = cells(done)
+    if done and not interrupted and a.spot_check:
+        info['spot'] = spot_check(a.spot_check, done, ident_dir)
+    if done:
+        plot_contours(done, out)
+        plot_friction_maps(ctrl, truth, out / 'friction_maps.png')
+        write_text_atomic(out / 'report.md', report_markdown(cs, info), overwrite=True)
+        print((out / 'report.md').read_text())
+    return 130 if interrupted else 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,123 @@
+"""Many closed-loop trials at once: configurations x seeds in one batch (no ROS).
+
+The same objects as the nodes, with a leading batch shape: one
+:class:`~feeddrive_ros.core.plant.SimulatedPlant` whose trial ``(c, i)`` is seeded
+``seeds[i]`` (exactly the noise of a one-trial plant with that seed, as the ``plant``
+node's ``sim.seed``), one :class:`~feeddrive_ros.core.contouring.ContouringController`
+whose :class:`~feeddrive_ros.core.contouring.Variants` give each row its
+configuration, and the timeline of :func:`feeddrive_ros.experiment.run_experiment`
+(the table rests at the reference's start until ``start_time``). The metrics are
+:func:`evaluate` of each trial, the function the node experiment uses too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from .contouring import ALL_CONFIGURATIONS, ContouringController, ControllerConfig, Variants
+from .friction import FrictionMap
+from .lugre import LuGreFeedForward, bristle_parameters
+from .metrics import ContourMetrics, contour_error, summarize
+from .plant import PlantConfig, SimulatedPlant
+from .trajectory import PRESETS, Reference, ReferenceBuffer, generate, spec_with
+
+#: the node experiment's defaults (feeddrive_ros.experiment.run_experiment)
+START_TIME = 0.5
+TAIL = 0.2
+
+
+def evaluate(t, q, ref: Reference, glitch_window: float = 0.5,
+             window: int = 50) -> ContourMetrics:
+    """Tables 2-3 metrics of one run: samples ``(t, q)`` within the reference's span.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times [s] on the reference's time grid.
+    q : array_like, shape (N, 2)
+        Measured positions [m].
+    ref : Reference
+        The reference (its points are the polyline of the contour error).
+    """
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    t0, t1 = float(ref.t[0]), float(ref.t[-1])
+    sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    ts, qs = t[sel], q[sel]
+    idx = np.clip(np.round((ts - t0) / (ref.t[1] - ref.t[0])).astype(int), 0, len(ref) - 1)
+    e_c = contour_error(qs, ref.p, idx, window=window)
+    return summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window)
+
+
+@dataclass
+class BatchResult:
+    """Metrics per (configuration, trial) and the runs' contour errors for plots."""
+
+    configurations: tuple[str, ...]
+    seeds: tuple[int, ...]
+    metrics: list[list[ContourMetrics]]     # [configuration][trial]
+    t: np.ndarray                           # (N,) sample times [s]
+    position: np.ndarray                    # (N, C, T, 2) measured positions [m]
+    reference: Reference
+
+
+def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
+              controller_axes, truth_axes, plant: PlantConfig = PlantConfig(),
+              controller: ControllerConfig | None = None, cycles: float | None = None,
+              start_time: float = START_TIME, tail: float = TAIL,
+              truth_model: str = 'gaussian', glitch_window: float = 0.5,
+              friction_maps: dict | None = None) -> BatchResult:
+    """Run ``configurations`` x ``seeds`` trials of ``preset`` on the simulated plant.
+
+    Parameters
+    ----------
+    controller_axes : sequence of AxisParams
+        What the controller knows: nominal masses and both friction models (the
+        identified files, or Table 1).
+    truth_axes : sequence of AxisParams
+        The plant: masses and the friction truth (``truth_model`` of it).
+    controller : ControllerConfig, optional
+        Gains etc. (default: the paper's); its masses are replaced by
+        ``controller_axes``' and its period by the plant's.
+    friction_maps : dict, optional
+        ``{'conventional': map, 'gaussian': map}`` overriding the maps built from
+        ``controller_axes`` (for feed-forward models beyond eqs. (1)-(2)).
+    """
+    spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
+    ref = generate(spec, start_time)
+    mass = tuple(a.mass for a in controller_axes)
+    cfg = controller or ControllerConfig()
+    cfg = replace(cfg, mass=mass, period=plant.period)
+    shape = (len(configurations), len(seeds))
+    maps = friction_maps or {m: FrictionMap.for_axes(m, controller_axes)
+                             for m in ('conventional', 'gaussian')}
+    if 'lugre' not in maps and any(ALL_CONFIGURATIONS[c][0] == 'lugre' for c in configurations):
+        s0, s1 = bristle_parameters(controller_axes)
+        maps = {**maps, 'lugre': LuGreFeedForward(FrictionMap.for_axes('gaussian',
+                                                                       controller_axes),
+                                                  s0, s1, plant.period, batch_shape=shape)}
+    ctl = ContouringController(cfg, maps, batch_shape=shape,
+                               variants=Variants.of(configurations, len(seeds)))
+    sim = SimulatedPlant([a.mass for a in truth_axes], FrictionMap.for_axes(truth_model,
+                                                                             truth_axes),
+                         plant, initial_position=ref.p[0], batch_shape=shape,
+                         seeds=np.broadcast_to(np.asarray(seeds), shape))
+    buf = ReferenceBuffer(ref.p.shape[1])
+    buf.insert(ref)
+    steps = int(round((start_time + spec.duration + tail) / plant.period)) + 1
+    t = np.empty(steps)
+    pos = np.empty((steps,) + shape + (ref.p.shape[1],))
+    for k in range(steps):
+        meas = sim.measure()
+        s = buf.sample(meas.t)
+        out = ctl.step(s.p, s.v, s.a, s.j, meas.position, meas.velocity)
+        t[k] = meas.t
+        pos[k] = meas.position
+        sim.step(out.force)
+    metrics = [[evaluate(t, pos[:, c, i], ref, glitch_window, window=5)
+                for i in range(shape[1])] for c in range(shape[0])]
+    return BatchResult(tuple(configurations), tuple(int(s) for s in seeds), metrics, t, pos,
+                       ref)
