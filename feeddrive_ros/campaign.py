@@ -327,7 +327,8 @@ def identify_on_plant(out: Path, truth, progress=print) -> list[AxisParams]:
     return [r.params for r in res]
 
 
-def spot_check(spec: str, results: dict[str, BatchResult], identified_dir: Path) -> str:
+def spot_check(spec: str, results: dict[str, BatchResult], identified_dir: Path,
+               cycles: float | None = None, domain_id: int | None = None) -> str:
     """One cell through the real nodes over DDS against the batch's same-seed trial."""
     from .experiment import run_experiment
     conf, preset, seed = spec.split(':')
@@ -338,8 +339,8 @@ def spot_check(spec: str, results: dict[str, BatchResult], identified_dir: Path)
     batch = r.metrics[r.configurations.index(conf)][r.seeds.index(seed)]
     files = [a for n in ('x', 'y') for a in ('--params-file',
                                              str(identified_dir / f'axis_{n}.yaml'))]
-    node = run_experiment(conf, preset, seed=seed, output_root=None, quiet=True,
-                          extra={'controller': files}).metrics
+    node = run_experiment(conf, preset, seed=seed, output_root=None, quiet=True, cycles=cycles,
+                          domain_id=domain_id, extra={'controller': files}).metrics
     rows = ['| metric | batch | nodes over DDS | difference |', '|---|---|---|---|']
     for k in METRICS:
         a, b = getattr(batch, k) * 1e6, getattr(node, k) * 1e6
@@ -404,7 +405,7 @@ def main(argv=None) -> int:
             'axes': ctrl}
     cs = cells(done)
     if done and not interrupted and a.spot_check:
-        info['spot'] = spot_check(a.spot_check, done, ident_dir)
+        info['spot'] = spot_check(a.spot_check, done, ident_dir, a.cycles)
     if done:
         plot_contours(done, out)
         plot_friction_maps(ctrl, truth, out / 'friction_maps.png')
