@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.contouring import CONFIGURATIONS
+from .core.contouring import ALL_CONFIGURATIONS
 from .core.metrics import ContourMetrics, contour_error, summarize
 from .core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
 from .io.axis_yaml import write_text_atomic
@@ -226,8 +226,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     """
     from .nodes._common import config_dir, domain_env
 
-    if configuration and configuration not in CONFIGURATIONS:
-        raise ValueError(f"configuration must be one of A-F or '' (got {configuration!r})")
+    if configuration and configuration not in ALL_CONFIGURATIONS:
+        raise ValueError(f"configuration must be one of A-G or '' (got {configuration!r})")
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
     log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
@@ -416,7 +416,7 @@ def _plot(path: Path, t, q, ref, e_c, configuration, preset, metrics) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--configuration', default='F', choices=sorted(CONFIGURATIONS))
+    ap.add_argument('--configuration', default='F', choices=sorted(ALL_CONFIGURATIONS))
     ap.add_argument('--preset', default='paper_circle_high', choices=sorted(PRESETS))
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--cycles', type=float, default=None,

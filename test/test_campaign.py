@@ -151,14 +151,17 @@ def test_campaign_report_and_an_interrupted_run(tmp_path, monkeypatch):
     assert '## Table' in (out2 / 'report.md').read_text()
 
 
-def test_spot_check_through_the_nodes_agrees_with_the_batch(tmp_path, domain_id):
+@pytest.mark.parametrize('conf', ['E', 'G'])
+def test_spot_check_through_the_nodes_agrees_with_the_batch(tmp_path, domain_id, conf):
     """The same cell through plant, controller and trajectory processes over DDS gives
-    the batch's numbers exactly (same code, same seed, same timeline)."""
+    the batch's numbers exactly (same code, same seed, same timeline); G runs in the
+    controller node from <axis>.lugre of the per-axis files."""
     from feeddrive_ros.io.axis_yaml import save_axis_file
-    for a in AXES:
+    axes = with_lugre(AXES, 1.8e6, 1.2e4)
+    for a in axes:
         save_axis_file(tmp_path / f'axis_{a.name}.yaml', a)
-    res = {'paper_circle_high': run_batch('paper_circle_high', ['E'], [4], AXES, AXES,
+    res = {'paper_circle_high': run_batch('paper_circle_high', [conf], [4], axes, AXES,
                                           cycles=0.3)}
-    text = campaign.spot_check('E:paper_circle_high:4', res, tmp_path, cycles=0.3,
+    text = campaign.spot_check(f'{conf}:paper_circle_high:4', res, tmp_path, cycles=0.3,
                                domain_id=domain_id)
     assert text.count('| 0.00e+00 um |') == 4, text

@@ -197,8 +197,9 @@ class ControllerConfig:
             if getattr(self, k) not in VELOCITY_SOURCES:
                 raise ConfigError(k, f'must be one of {", ".join(VELOCITY_SOURCES)}',
                                   getattr(self, k))
-        if self.friction_compensation not in ('none', 'conventional', 'gaussian'):
-            raise ConfigError('friction_compensation', 'must be none, conventional or gaussian',
+        if self.friction_compensation not in ('none', *FF_MODELS):
+            raise ConfigError('friction_compensation',
+                              f'must be one of none, {", ".join(FF_MODELS)}',
                               self.friction_compensation)
         for k in ('k_ev', 'k_ed', 'period'):
             v = getattr(self, k)

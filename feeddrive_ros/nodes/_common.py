@@ -141,7 +141,7 @@ class AxisParameters:
                 params = next(a for a in load_axis_file(shipped) if a.name == axis)
                 self.sources[axis] = str(shipped)
             for key, value in flatten(params.to_mapping(), axis).items():
-                if key.startswith(f'{axis}.mass') or key.startswith(f'{axis}.friction.'):
+                if key.startswith((f'{axis}.mass', f'{axis}.friction.', f'{axis}.lugre.')):
                     node.declare_parameter(key, value, descriptor(
                         f'per-axis parameter (from {self.sources[axis]})', dynamic=True))
                     self.names.append(key)

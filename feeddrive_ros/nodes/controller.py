@@ -28,9 +28,10 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from ..core.contouring import CONFIGURATIONS, ContouringController, ControllerConfig
+from ..core.contouring import ALL_CONFIGURATIONS, ContouringController, ControllerConfig
 from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
+from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import contour_error
 from ..core.trajectory import ReferenceBuffer
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
@@ -38,7 +39,7 @@ from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisP
                       descriptor, run_node, sec_to_stamp, status, validating)
 from ._msgs import joint_state, msg_to_reference
 
-COMPENSATIONS = ('none', 'conventional', 'gaussian')
+COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre')
 
 
 class ControllerNode(FeeddriveNode):
@@ -51,10 +52,12 @@ class ControllerNode(FeeddriveNode):
                                                      read_only=True))
         self.axes = list(self.get_parameter('axes').value)
         self.declare_parameter('configuration', '', d(
-            "paper configuration A-F (Sec. 4.2); '' = use friction_compensation and "
-            'disturbance_observer'))
+            "paper configuration A-F (Sec. 4.2), or G (LuGre + Gaussian feed-forward with the "
+            "observer, beyond the paper; needs <axis>.lugre.*); '' = use "
+            'friction_compensation and disturbance_observer'))
         self.declare_parameter('friction_compensation', 'gaussian',
-                               d('feed-forward model F_f: none | conventional | gaussian'))
+                               d('feed-forward model F_f: none | conventional | gaussian | '
+                                 'lugre (bristles around eq. (2), <axis>.lugre.*)'))
         self.declare_parameter('disturbance_observer', True, d('use the observer of eq. (11)'))
         self.declare_parameter('law', 'contouring', d('contouring (eq. 10) | pd (eq. 4 per axis)'))
         self.declare_parameter('k_v', [40.0, 60.0], d('velocity gains (tangential, normal) [1/s]'))
@@ -110,8 +113,8 @@ class ControllerNode(FeeddriveNode):
     def _build(self, changes: dict) -> ContouringController:
         """A controller from the current parameters with ``changes``; ConfigError if invalid."""
         conf = self._p('configuration', changes)
-        if conf and conf not in CONFIGURATIONS:
-            raise ConfigError('configuration', 'must be one of A-F or empty', conf)
+        if conf and conf not in ALL_CONFIGURATIONS:
+            raise ConfigError('configuration', 'must be one of A-G or empty', conf)
         if conf and ({'friction_compensation', 'disturbance_observer'} & set(changes)) and \
                 'configuration' not in changes:
             raise ConfigError('friction_compensation', f"is set by configuration '{conf}'; set "
@@ -119,12 +122,13 @@ class ControllerNode(FeeddriveNode):
                               changes.get('friction_compensation',
                                           changes.get('disturbance_observer')))
         if conf:
-            fc, dob = CONFIGURATIONS[conf]
+            fc, dob = ALL_CONFIGURATIONS[conf]
         else:
             fc = self._p('friction_compensation', changes)
             dob = self._p('disturbance_observer', changes)
         if fc not in COMPENSATIONS:
-            raise ConfigError('friction_compensation', 'must be none, conventional or gaussian', fc)
+            raise ConfigError('friction_compensation',
+                              f'must be one of {", ".join(COMPENSATIONS)}', fc)
         axes = self.axis_params.build({k: v for k, v in changes.items() if k.split('.')[0]
                                        in self.axes})
         max_force = float(self._p('max_force', changes))
@@ -138,7 +142,11 @@ class ControllerNode(FeeddriveNode):
             friction_velocity=self._p('friction_velocity', changes),
             period=float(self._p('period', changes)), max_force=(max_force,) * len(axes),
             v_min=float(self._p('v_min', changes)))
-        fmap = None if fc == 'none' else FrictionMap.for_axes(fc, axes)
+        if fc == 'lugre':
+            s0, s1 = bristle_parameters(axes)
+            fmap = LuGreFeedForward(FrictionMap.for_axes('gaussian', axes), s0, s1, cfg.period)
+        else:
+            fmap = None if fc == 'none' else FrictionMap.for_axes(fc, axes)
         return ContouringController(cfg, fmap)
 
     def _apply(self, params) -> None:
@@ -147,6 +155,9 @@ class ControllerNode(FeeddriveNode):
         if old.observer is not None and new.observer is not None:
             new.observer.state[...] = old.observer.state     # keep the disturbance estimate
         new.theta = old.theta
+        if isinstance(old.friction, LuGreFeedForward) and isinstance(new.friction,
+                                                                     LuGreFeedForward):
+            new.friction.z = old.friction.z           # keep the bristle state
         self.ctrl = new
         self.contour_window = self._p('contour_window')
         if any(p.name == 'period' for p in params):
