@@ -143,7 +143,12 @@ class ControllerNode(FeeddriveNode):
             period=float(self._p('period', changes)), max_force=(max_force,) * len(axes),
             v_min=float(self._p('v_min', changes)))
         if fc == 'lugre':
-            s0, s1 = bristle_parameters(axes)
+            try:
+                s0, s1 = bristle_parameters(axes)
+            except ConfigError as exc:
+                key = 'configuration' if conf else 'friction_compensation'
+                raise ConfigError(key, f'needs the LuGre bristle parameters: {exc}',
+                                  conf or fc) from None
             fmap = LuGreFeedForward(FrictionMap.for_axes('gaussian', axes), s0, s1, cfg.period)
         else:
             fmap = None if fc == 'none' else FrictionMap.for_axes(fc, axes)

@@ -179,7 +179,7 @@ def test_default_gains_are_the_papers():
                                      ({'law': 'pid'}, 'law'), ({'max_force': (1.0, 0.0)},
                                                                'max_force'),
                                      ({'observer_velocity': 'x'}, 'observer_velocity'),
-                                     ({'friction_compensation': 'lugre'},
+                                     ({'friction_compensation': 'magic'},
                                       'friction_compensation'),
                                      ({'k_ed': 0.0}, 'observer.k_ed'),
                                      ({'period': -1.0}, 'period')])

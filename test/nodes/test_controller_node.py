@@ -171,8 +171,11 @@ def test_stale_feedback_gives_zero_force_and_error(ros_context):
     ('k_p', [1600.0], ['k_p', '2 entries']),
     ('observer.k_ev', 0.0, ['observer.k_ev']),              # below the descriptor range
     ('period', 'fast', ['period']),                          # wrong type
-    ('configuration', 'G', ['configuration', "'G'"]),
-    ('friction_compensation', 'lugre', ['friction_compensation']),
+    ('configuration', 'H', ['configuration', "'H'"]),
+    ('friction_compensation', 'magic', ['friction_compensation', 'magic']),
+    # G is known but needs <axis>.lugre, which the shipped files do not have
+    ('configuration', 'G', ['configuration', "'G'", 'x.lugre', 'is missing']),
+    ('friction_compensation', 'lugre', ['friction_compensation', "'lugre'", 'x.lugre']),
     ('x.friction.gaussian.positive.width', [0.003, -0.001, 0.002],
      ['x.friction.gaussian.positive.width[1]', '-0.001']),
     ('y.friction.gaussian.negative.height', [-0.3, -0.2],
