@@ -34,7 +34,7 @@ import numpy as np
 from .core import identification as idf
 from .core.axis import AxisParams
 from .core.errors import ConfigError
-from .core.friction import AxisFriction, ConventionalParams, FrictionMap, GaussianParams
+from .core.friction import AxisFriction, FrictionMap, GaussianParams
 from .io.axis_yaml import axis_document
 
 #: what to record when a bag lacks something

@@ -97,8 +97,20 @@ def test_bristle_fit_recovers_the_plant_bristles():
     assert_allclose(fit.sigma1, 8e3, rtol=0.25)
 
 
+def test_friction_drift_scales_the_whole_curve():
+    v = np.linspace(-0.009, 0.009, 101)[:, None] * np.ones(2)
+    for model in ('gaussian', 'conventional'):
+        base = FrictionMap.for_axes(model, AXES)(v)
+        assert_allclose(FrictionMap.for_axes(model, campaign.scaled_friction(AXES, 0.9))(v),
+                        0.9 * base, rtol=1e-12)
+    with pytest.raises(ConfigError, match='friction-drift'):
+        campaign.scaled_friction(AXES, 0.0)
+
+
 def test_campaign_bad_requests_stop_before_work(tmp_path, capsys):
     for args, words in ((['--configurations', 'ABQ'], ["'Q'", 'configurations']),
+                        (['--spot-check', 'F:paper_circle_high:1', '--friction-drift', '0.9'],
+                         ['spot-check', 'friction-drift']),
                         (['--trials', '0'], ['trials', '>= 1']),
                         (['--spot-check', 'F:paper_square:1'], ['spot-check'])):
         assert campaign.main(['--output', str(tmp_path / 'r'), *args]) == 2
