@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from .core.contouring import ALL_CONFIGURATIONS
-from .core.metrics import ContourMetrics, contour_error, summarize
+from .core.batch import contour_samples
+from .core.metrics import ContourMetrics, summarize
 from .core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
 from .io.axis_yaml import write_text_atomic
 
@@ -327,9 +328,8 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
     if np.any(np.diff(steps) != 1):
         raise RuntimeError(f'joint_states lost over DDS: {int(np.sum(np.diff(steps) - 1))} '
                            'samples missing')
-    ts, qs = t[sel], q[sel]
-    idx = np.array([buf.sample(x).index for x in ts])
-    e_c = contour_error(qs, ref.p, idx)
+    qs = q[sel]
+    ts, e_c, idx = contour_samples(t, q, ref)                 # the batch engine's metric
     metrics = summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window)
     # the controller's own contour_error topic, for the same samples
     err_t = np.asarray(rec.err_t)

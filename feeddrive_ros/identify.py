@@ -331,8 +331,7 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     pass_base = 0
     dropped: dict[str, int] = {}
     n_samples = stick_slip = 0
-    windows: list = []
-    window_period = 0.0
+    windows: dict[float, list] = {}             # reversal windows by sample period
     for s in series:
         for k, c in s.dropped.items():
             dropped[k] = dropped.get(k, 0) + c
@@ -378,9 +377,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
                                        post=LUGRE_WINDOW / 2):
             if not est.steady[k0:k0 + length + 1].all():
                 continue                # a transient (a sweep's fast blend): not modelled
-            windows.append((float(s.position[k0]), float(est.v[k0]),
-                            s.effort[k0 + 1:k0 + 1 + length], s.position[k0 + 1:k0 + 1 + length]))
-            window_period = period
+            windows.setdefault(round(period, 9), []).append(
+                (float(s.position[k0]), float(est.v[k0]), s.effort[k0 + 1:k0 + 1 + length],
+                 s.position[k0 + 1:k0 + 1 + length]))
         vs.append(est.v[valid])
         ds.append(est.d[valid])
         pids.append(pid[valid] + pass_base)
@@ -497,16 +496,19 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
     }
     extra: dict = {'fit': fit}
     if opts.lugre:
+        # bags of different rates: the period with the most windows
+        window_period, wins = max(windows.items(), key=lambda kv: len(kv[1]),
+                                  default=(0.0, []))
         if progress:
-            progress(f'axis {name}: fitting LuGre bristles at {len(windows)} reversals')
+            progress(f'axis {name}: fitting LuGre bristles at {len(wins)} reversals')
         try:
-            br = idf.fit_bristles(windows, mass, FrictionMap(['gaussian'], [None], [gauss]),
+            br = idf.fit_bristles(wins, mass, FrictionMap(['gaussian'], [None], [gauss]),
                                   window_period)
             extra['lugre'] = {'bristle_stiffness': br.sigma0, 'bristle_damping': br.sigma1}
             fit['lugre_windows'] = br.windows
             fit['lugre_rms_position'] = round(br.rms, 12)
         except ValueError as exc:
-            fit['lugre_windows'] = len(windows)
+            fit['lugre_windows'] = len(wins)
             fit['lugre_rms_position'] = -1.0
             if progress:
                 progress(f'axis {name}: LuGre bristles not fitted ({exc})')

@@ -177,3 +177,41 @@ def test_spot_check_through_the_nodes_agrees_with_the_batch(tmp_path, domain_id,
     text = campaign.spot_check(f'{conf}:paper_circle_high:4', res, tmp_path, cycles=0.3,
                                domain_id=domain_id)
     assert text.count('| 0.00e+00 um |') == 4, text
+
+
+def test_worker_errors_and_bad_cells_are_reported_not_hung(tmp_path, capsys):
+    """A ConfigError crosses the process boundary (picklable); bad lengths, worker counts
+    and spot-check cells outside the campaign stop before any work."""
+    import pickle
+    e = pickle.loads(pickle.dumps(ConfigError('cycles', 'must be > 0', 0.0)))
+    assert str(e) == str(ConfigError('cycles', 'must be > 0', 0.0))
+    for args, words in ((['--cycles', '0'], ['cycles', '> 0']),
+                        (['--cycles', 'nan'], ['cycles']),
+                        (['--workers', '0'], ['workers']),
+                        (['--configurations', 'EF', '--spot-check', 'G:paper_circle_high:1'],
+                         ['spot-check', 'not a cell']),
+                        (['--trials', '2', '--spot-check', 'F:paper_circle_high:5'],
+                         ['spot-check', 'seeds 1-2'])):
+        assert campaign.main(['--output', str(tmp_path / 'r'), *args]) == 2
+        err = capsys.readouterr().err
+        assert all(w in err for w in words), err
+    out = tmp_path / 'old'
+    out.mkdir()
+    (out / 'results.csv').write_text('keep')
+    assert campaign.main(['--output', str(out)]) == 2
+    assert 'results.csv' in capsys.readouterr().err and (out / 'results.csv').read_text() == 'keep'
+
+
+def test_lugre_feed_forward_at_rest_and_implausible_bristles():
+    static = FrictionMap.for_axes('gaussian', AXES)
+    ff = LuGreFeedForward(static, [2e6, 2e6], [1.5e4, 1.5e4], 0.005)
+    for _ in range(100):
+        ff(np.array([0.003, -0.003]))
+    assert_array_equal(ff(np.zeros(2)), [0.0, 0.0])       # no push at a resting reference
+    assert np.all(ff.z != 0)                               # the bristle state is kept
+    ff.reset()
+    assert_array_equal(ff.z, [0.0, 0.0])
+    with pytest.raises(ConfigError, match=r'x\.lugre\.bristle_damping.*damping ratio'):
+        bristle_parameters(with_lugre(AXES, 1e4, 1e6))
+    with pytest.raises(ConfigError, match=r'x\.lugre\.bristle_stiffness'):
+        bristle_parameters(with_lugre(AXES, True, 1.0))

@@ -29,9 +29,14 @@ START_TIME = 0.5
 TAIL = 0.2
 
 
-def evaluate(t, q, ref: Reference, glitch_window: float = 0.5,
-             window: int = 50) -> ContourMetrics:
-    """Tables 2-3 metrics of one run: samples ``(t, q)`` within the reference's span.
+#: reference segments searched on each side of a sample's own for the contour error:
+#: 10 samples = 50 ms of path (0.15 mm at 3 mm/s), far more tangential lag than any
+#: configuration here shows (a wider window costs the campaign about 0.1 s per sample)
+EVAL_WINDOW = 10
+
+
+def contour_samples(t, q, ref: Reference, window: int = EVAL_WINDOW):
+    """The samples of a run within the reference's span and their contour errors.
 
     Parameters
     ----------
@@ -41,6 +46,11 @@ def evaluate(t, q, ref: Reference, glitch_window: float = 0.5,
         Measured positions [m].
     ref : Reference
         The reference (its points are the polyline of the contour error).
+
+    Returns
+    -------
+    ts, e_c, idx : ndarray
+        Times [s], contour errors [m] and reference indices of the samples used.
     """
     t = np.asarray(t, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -48,7 +58,13 @@ def evaluate(t, q, ref: Reference, glitch_window: float = 0.5,
     sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     ts, qs = t[sel], q[sel]
     idx = np.clip(np.round((ts - t0) / (ref.t[1] - ref.t[0])).astype(int), 0, len(ref) - 1)
-    e_c = contour_error(qs, ref.p, idx, window=window)
+    return ts, contour_error(qs, ref.p, idx, window=window), idx
+
+
+def evaluate(t, q, ref: Reference, glitch_window: float = 0.5,
+             window: int = EVAL_WINDOW) -> ContourMetrics:
+    """Tables 2-3 metrics of one run (the node experiment and the batch both use this)."""
+    ts, e_c, idx = contour_samples(t, q, ref, window)
     return summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window)
 
 
@@ -117,7 +133,7 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
         t[k] = meas.t
         pos[k] = meas.position
         sim.step(out.force)
-    metrics = [[evaluate(t, pos[:, c, i], ref, glitch_window, window=5)
+    metrics = [[evaluate(t, pos[:, c, i], ref, glitch_window)
                 for i in range(shape[1])] for c in range(shape[0])]
     return BatchResult(tuple(configurations), tuple(int(s) for s in seeds), metrics, t, pos,
                        ref)

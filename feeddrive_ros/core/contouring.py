@@ -255,7 +255,12 @@ class ContouringController:
             use_observer = 1.0 if config.disturbance_observer else None
         else:
             variants.check(batch_shape)
-            maps = {m: friction[m] for m in FF_MODELS if np.any(variants.compensation == m)}
+            need = [m for m in FF_MODELS if np.any(variants.compensation == m)]
+            missing = [m for m in need if not friction or m not in friction]
+            if missing:
+                raise ValueError(f'variants use friction compensation {missing[0]} but no '
+                                 f'map for it was given (maps: {sorted(friction or {})})')
+            maps = {m: friction[m] for m in need}
             weights = {m: (variants.compensation == m).astype(float)[..., None] for m in maps}
             use_observer = (variants.observer.astype(float)[..., None]
                             if variants.observer.any() else None)
@@ -278,6 +283,9 @@ class ContouringController:
         """Clear the observer and the path-frame memory."""
         if self.observer is not None:
             self.observer.reset(velocity, 0.0)
+        for _, fmap in self._ff:
+            if hasattr(fmap, 'reset'):          # a dynamic (LuGre) feed-forward
+                fmap.reset()
         self.theta = np.zeros(self.batch_shape)
 
     def step(self, r, r_d, r_dd, r_ddd, q, q_d) -> ControlOutput:

@@ -36,6 +36,10 @@ class ConfigError(ValueError):
         got = '' if value is ConfigError._MISSING else f' (got {value!r})'
         super().__init__(f"{where}'{key}' {reason}{got}")
 
+    def __reduce__(self):
+        # rebuildable in another process (a campaign worker raising it)
+        return (type(self), (self.key, self.reason, self.value, self.source))
+
     def with_source(self, source: str) -> 'ConfigError':
         """Return a copy of this error that names ``source``."""
         return ConfigError(self.key, self.reason, self.value, source)

@@ -396,7 +396,7 @@ class FrictionMap:
                                                                  self._inv_c_neg)
             g = np.where(pos, e0p, e0n) + np.add.reduce(np.where(pm, ap, an) * np.exp(-(u * u)),
                                                         axis=-1)
-            return g, np.where(pos, e1p, e1n)
+            return np.where(v == 0, 0.0, g), np.where(pos, e1p, e1n)   # F(0) = 0
         sigma2 = self.branch_viscous(v)
         return self(v) - sigma2 * v, sigma2
 

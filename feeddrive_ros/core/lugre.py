@@ -82,13 +82,20 @@ class LuGreFeedForward:
     def __call__(self, v) -> np.ndarray:
         """Advance one period with ``v`` [m/s] held (exactly: the bristle ODE is linear
         for a constant v) and return ``sigma0 z + sigma1 z' + sigma2 v`` [N], with z' the
-        rate at the end of the period."""
+        rate at the end of the period; 0 where ``v == 0`` (a resting reference)."""
         v = np.broadcast_to(np.asarray(v, dtype=float), self.z.shape)
         g, sigma2 = self.static.sliding(v)
         g = np.maximum(np.abs(g), 1e-9)
         self.z, _ = bristle_step(self.z, v, g, self.sigma0, self.period)
         z_dot = v - self.sigma0 * np.abs(v) * self.z / g
-        return self.sigma0 * self.z + self.sigma1 * z_dot + sigma2 * v
+        f = self.sigma0 * self.z + self.sigma1 * z_dot + sigma2 * v
+        # as the static models: no push where the reference is at rest (the bristle state
+        # is kept, so a move that resumes starts from it)
+        return np.where(v == 0, 0.0, f)
+
+
+#: bristle damping ratios above this are refused (the plant's default is 0.7)
+MAX_DAMPING_RATIO = 10.0
 
 
 def bristle_parameters(axes) -> tuple[np.ndarray, np.ndarray]:
@@ -110,9 +117,14 @@ def bristle_parameters(axes) -> tuple[np.ndarray, np.ndarray]:
                               'bristle_damping)')
         for key, out, lo in (('bristle_stiffness', s0, 0.0), ('bristle_damping', s1, -1.0)):
             v = sec.get(key)
-            if not isinstance(v, (int, float)) or not np.isfinite(v) or not v > lo or (
-                    key == 'bristle_stiffness' and v == 0):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) \
+                    or not v > lo or (key == 'bristle_stiffness' and v == 0):
                 raise ConfigError(f'{a.name}.lugre.{key}', 'must be a number > 0' if lo == 0
                                   else 'must be a number >= 0', v)
             out.append(float(v))
+        zeta = s1[-1] / (2.0 * np.sqrt(s0[-1] * a.mass))
+        if zeta > MAX_DAMPING_RATIO:
+            raise ConfigError(f'{a.name}.lugre.bristle_damping', f'gives a pre-sliding damping '
+                              f'ratio of {zeta:.3g} (sigma1 / (2 sqrt(sigma0 m))); above '
+                              f'{MAX_DAMPING_RATIO:g} it is not a plausible bristle model', s1[-1])
     return np.array(s0), np.array(s1)
