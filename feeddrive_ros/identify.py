@@ -50,6 +50,8 @@ SOURCE_CHOICES = ('auto',) + idf.ACCELERATION_SOURCES
 Progress = Callable[[str], None]
 #: length [s] of the output-error windows around reversals for the LuGre fit
 LUGRE_WINDOW = 0.3
+#: at most this many reversal windows enter the LuGre fit (evenly spread over the bags)
+LUGRE_MAX_WINDOWS = 64
 
 
 class IdentificationError(RuntimeError):
@@ -499,6 +501,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         # bags of different rates: the period with the most windows
         window_period, wins = max(windows.items(), key=lambda kv: len(kv[1]),
                                   default=(0.0, []))
+        if len(wins) > LUGRE_MAX_WINDOWS:       # a long bag: an even spread is plenty
+            keep = np.linspace(0, len(wins) - 1, LUGRE_MAX_WINDOWS).round().astype(int)
+            wins = [wins[i] for i in keep]
         if progress:
             progress(f'axis {name}: fitting LuGre bristles at {len(wins)} reversals')
         try:
