@@ -19,13 +19,15 @@ The controller uses the shipped Table 1 files here (the identification step is t
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / 'benchmarks'))
+
+from _results import save  # noqa: E402
 
 from feeddrive_ros.campaign import SPEEDS, run_campaign, shipped_axes  # noqa: E402
 from feeddrive_ros.core.batch import START_TIME, TAIL, evaluate  # noqa: E402
@@ -36,7 +38,6 @@ from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant  # noqa: E402
 from feeddrive_ros.core.simulation import run_closed_loop  # noqa: E402
 from feeddrive_ros.core.trajectory import PRESETS, generate  # noqa: E402
 
-RESULTS = ROOT / 'benchmarks' / 'results'
 
 
 def one_trial(preset, conf, seed, axes):
@@ -92,10 +93,7 @@ def main(argv=None) -> int:
           f'| one trial at a time ({n_base} trials run, {base_measured:.1f} s; scaled to '
           f'{len(confs) * len(SPEEDS) * a.trials}) | {base:.1f} s | {base / wall:.1f}x |')
     print(f'baseline metrics equal to the campaign\'s: {same}')
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    out = RESULTS / f'campaign_speed_{time.strftime("%Y%m%d_%H%M%S")}.json'
-    out.write_text(json.dumps(res, indent=2))
-    print(f'wrote {out}')
+    save('campaign_speed', res)
     return 0
 
 

@@ -24,8 +24,6 @@ Results are printed and written to ``benchmarks/results/identifier_speed_<time>.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import shutil
 import sys
 import tempfile
@@ -37,11 +35,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'test'))
+sys.path.insert(0, str(ROOT / 'benchmarks'))
 
+from _results import RESULTS, save  # noqa: E402
 from feeddrive_ros import identify, simbag  # noqa: E402
-from feeddrive_ros.io.bags import BagWriter, typestore  # noqa: E402
-
-RESULTS = ROOT / 'benchmarks' / 'results'
+from feeddrive_ros.core.simulation import RunLog  # noqa: E402
+from feeddrive_ros.io.bags import typestore  # noqa: E402
 
 
 def truth():
@@ -55,35 +54,16 @@ def make_bag(path: Path, hours: float) -> dict:
     period = float(log.t[1] - log.t[0])
     tile = log.t.size - 1                          # the last sample is the next tile's first
     tiles = int(np.ceil(hours * 3600.0 / (tile * period)))
-    ts = typestore()
-    T = ts.types
-    Time, Header, Duration = (T['builtin_interfaces/msg/Time'], T['std_msgs/msg/Header'],
-                              T['builtin_interfaces/msg/Duration'])
-    JS, JT = T['sensor_msgs/msg/JointState'], T['trajectory_msgs/msg/JointTrajectory']
-    Point = T['trajectory_msgs/msg/JointTrajectoryPoint']
+    n = tiles * tile
+    rows = np.arange(n) % tile
+    long = RunLog(**{k: getattr(log, k)[rows] for k in RunLog.__dataclass_fields__ if k != 't'},
+                  t=np.arange(n) * period)
     tmp = path.with_name(path.name + '.partial')
     if tmp.exists():
         shutil.rmtree(tmp)
-    w = BagWriter(tmp)
-    cj = w.add_topic('/joint_states', JS.__msgtype__)
-    cr = w.add_topic('/reference', JT.__msgtype__)
-    n = tiles * tile
-    zero = Duration(sec=0, nanosec=0)
-    for k in range(n):
-        i = k % tile
-        ns = int(round(k * period * 1e9))
-        stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
-        hdr = Header(stamp=stamp, frame_id='')
-        w.write(cj, ns, ts.serialize_cdr(JS(header=hdr, name=['x', 'y'],
-                                            position=log.position[i], velocity=log.velocity[i],
-                                            effort=log.effort[i]), JS.__msgtype__))
-        pt = Point(positions=log.ref_p[i], velocities=log.ref_v[i], accelerations=log.ref_a[i],
-                   effort=np.zeros(0), time_from_start=zero)
-        w.write(cr, ns, ts.serialize_cdr(JT(header=hdr, joint_names=['x', 'y'], points=[pt]),
-                                         JT.__msgtype__))
-        if k % 100000 == 0:
-            print(f'  writing bag: {k} of {n} samples', flush=True)
-    w.close()
+    simbag.write_bag(tmp, long, ['x', 'y'], reference='stream',
+                     progress=lambda k, m: print(f'  writing bag: {k} of {m} samples',
+                                                 flush=True))
     tmp.rename(path)
     return {'samples': n, 'seconds': n * period, 'build_s': time.perf_counter() - t0}
 
@@ -104,11 +84,21 @@ def baseline(path: Path) -> tuple[float, int]:
 def identifier(path: Path) -> tuple[float, list]:
     out = Path(tempfile.mkdtemp(prefix='ident_'))
     t0 = time.perf_counter()
-    results = identify.run([str(path)], out, {'x': 57.65, 'y': 58.93},
-                           progress=lambda s: print('  ' + s, flush=True))
+    marks = {}
+
+    def progress(text):
+        print('  ' + text, flush=True)
+        now = time.perf_counter() - t0
+        if text.startswith('read ') and 'samples' in text:
+            marks['read_s'] = now
+        elif 'fitting LuGre' in text:
+            marks.setdefault('lugre_start_s', now)
+        elif text.startswith('axis ') and 'model ' in text:
+            marks.setdefault('written_s', now)
+    results = identify.run([str(path)], out, {'x': 57.65, 'y': 58.93}, progress=progress)
     dt = time.perf_counter() - t0
     shutil.rmtree(out)
-    return dt, results
+    return dt, results, marks
 
 
 def main(argv=None) -> int:
@@ -122,23 +112,23 @@ def main(argv=None) -> int:
     if not bag.exists():
         print(f'building {bag} ({a.hours:g} h)', flush=True)
         info = make_bag(bag, a.hours)
-    base = min(baseline(bag)[0] for _ in range(a.repeat))
-    _, count = baseline(bag)
+    base_runs = [baseline(bag) for _ in range(a.repeat)]
+    base, count = min(t for t, _ in base_runs), base_runs[0][1]
     runs = [identifier(bag) for _ in range(a.repeat)]
     ident = min(r[0] for r in runs)
     fit = runs[0][1]
+    marks = min(runs, key=lambda r: r[0])[2]
     from test_identify import relative_errors
     errors = relative_errors({r.params.name: r.params for r in fit}, truth())
     res = {'hours': a.hours, 'messages': count, 'baseline_s': base, 'identifier_s': ident,
-           'ratio': ident / base, 'bag': info,
+           'ratio': ident / base, 'bag': info, 'phases_s': marks,
            'accuracy_percent': {f'{k[0]} {k[1]}': 100 * v for k, v in errors.items()}}
     print(f'\n| figure | time | ratio |\n|---|---|---|\n'
           f'| rosbags read + deserialize, {count} messages | {base:.2f} s | 1 |\n'
           f'| identifier (read, decode, fit, write) | {ident:.2f} s | {ident / base:.2f}x |')
+    print('phases [s from start]:', {k: round(v, 2) for k, v in marks.items()})
     print('accuracy vs truth:', {k: f'{v:.3f} %' for k, v in res['accuracy_percent'].items()})
-    out = RESULTS / f'identifier_speed_{time.strftime("%Y%m%d_%H%M%S")}.json'
-    out.write_text(json.dumps(res, indent=2))
-    print(f'wrote {out}')
+    save('identifier_speed', res)
     return 0
 
 

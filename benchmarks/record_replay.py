@@ -21,7 +21,6 @@ in a domain of its own. Results are printed as a table and written to
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import shutil
@@ -37,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
+from _results import save  # noqa: E402
 from feeddrive_ros.experiment import node_command  # noqa: E402
 from feeddrive_ros.io.bags import bag_topics  # noqa: E402
 
@@ -261,14 +261,8 @@ def main(argv=None) -> int:
           f' s ({rec["bare_msgs_per_s"]:.0f}/s) | {rec["ratio"]:.2f}x |')
     print(f'| player, {play["messages"]} messages | {play["player_s"]:.3f} s | bare rosbags '
           f'reader {play["bare_reader_s"]:.3f} s | {play["ratio"]:.2f}x |')
-    out = ROOT / 'benchmarks' / 'results'
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f'record_replay_{time.strftime("%Y%m%d-%H%M%S")}.json'
-    from feeddrive_ros.io.axis_yaml import write_text_atomic
-    write_text_atomic(path, json.dumps({'loss': loss, 'synthetic_1khz': synthetic,
-                                        'recorder': rec, 'player': play},
-                                       indent=2) + '\n')
-    print(f'\nwritten {path}')
+    save('record_replay', {'loss': loss, 'synthetic_1khz': synthetic, 'recorder': rec,
+                           'player': play})
     return 0
 
 

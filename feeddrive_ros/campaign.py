@@ -65,10 +65,8 @@ PLOTTED = ('D', 'E', 'F', 'G')
 
 def shipped_axes() -> list[AxisParams]:
     """The shipped per-axis files (Table 1): the simulated plant's default truth."""
-    cfg = Path(__file__).resolve().parents[1] / 'config'
-    if not cfg.is_dir():
-        cfg = Path(sys.prefix) / 'share' / 'feeddrive_ros' / 'config'
-    return [a for n in ('x', 'y') for a in load_axis_file(cfg / f'axis_{n}.yaml')]
+    from .io.axis_yaml import config_dir
+    return [a for n in ('x', 'y') for a in load_axis_file(config_dir() / f'axis_{n}.yaml')]
 
 
 def scaled_friction(axes, k: float) -> list[AxisParams]:
@@ -289,24 +287,21 @@ def plot_contours(results: dict[str, BatchResult], out: Path) -> list[Path]:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from .core.metrics import contour_error
+    from .core.batch import contour_samples
     paths = []
     for p, r in results.items():
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
         ref = r.reference
-        sel = (r.t >= ref.t[0] - 1e-9) & (r.t <= ref.t[-1] + 1e-9)
-        idx = np.clip(np.round((r.t[sel] - ref.t[0]) / (ref.t[1] - ref.t[0])).astype(int), 0,
-                      len(ref) - 1)
         centre = 0.5 * (ref.p.max(axis=0) + ref.p.min(axis=0))
-        ang = np.degrees(np.unwrap(np.arctan2(ref.p[idx, 1] - centre[1],
-                                              ref.p[idx, 0] - centre[0])))
-        ang -= ang[0]
+        ang = np.zeros(1)
         for c in PLOTTED:
             if c not in r.configurations:
                 continue
-            k = r.configurations.index(c)
-            e = contour_error(r.position[sel, k, 0], ref.p, idx) * 1e6
-            ax.plot(ang, e, lw=0.9, label=f'{c} (max {e.max():.2f} um)')
+            _, e, idx = contour_samples(r.t, r.position[:, r.configurations.index(c), 0], ref)
+            ang = np.degrees(np.unwrap(np.arctan2(ref.p[idx, 1] - centre[1],
+                                                  ref.p[idx, 0] - centre[0])))
+            ang -= ang[0]
+            ax.plot(ang, e * 1e6, lw=0.9, label=f'{c} (max {e.max() * 1e6:.2f} um)')
         for q in range(0, int(ang.max()) + 1, 90):
             ax.axvline(q, color='0.85', lw=0.6)
         ax.set_xlabel('angle along the circle [deg] (axis reversals every 90 deg)')

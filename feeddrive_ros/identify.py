@@ -402,11 +402,10 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         side = 'positive' if positive else 'negative'
         speed = np.abs(v[v > 0] if positive else v[v < 0])
         edges[positive] = idf.bin_edges(float(speed.min()), float(speed.max()), opts.bins)
-        bins[positive] = idf.bin_samples(v, d, edges[positive], positive)
         ranges[side] = [float(speed.min()), float(speed.max())]
         if progress:
-            progress(f'axis {name}: fitting eq. (2), {side} direction '
-                     f'({bins[positive].size} velocity bins)')
+            progress(f'axis {name}: fitting eq. (2), {side} direction ({opts.bins} velocity '
+                     'bins)')
         try:
             sel[positive] = idf.select_gaussians(
                 v, d, fold, edges[positive], positive, n_max=opts.max_gaussians,
@@ -414,6 +413,7 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         except ValueError as exc:
             raise IdentificationError(f'axis {name}, {side} direction: {exc}; record a run '
                                       f'that covers more speeds: {EXPERIMENT_HINT}') from None
+        bins[positive] = sel[positive].bins
     gauss = GaussianParams(sel[True].branch, sel[False].branch)
 
     # eq. (1): plateaus of a sweep when there are some in both directions, else bins

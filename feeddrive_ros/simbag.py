@@ -5,7 +5,8 @@ plant, reference, the PD + observer controller of Sec. 3.4), without DDS: a bag 
 80 s sine experiment takes seconds instead of a minute. The bag holds what the recorder
 would store: ``/joint_states`` (stamp t_k, position, velocity, effort = the force held
 over the period that ended at t_k) and ``/reference`` (one JointTrajectory with every
-point, as the trajectory node sends it in batch mode), stamped in simulated time.
+point, as the trajectory node sends it in batch mode, or one point per message as in
+its stream mode), stamped in simulated time.
 
 Used by the identifier's tests (truths that differ from Table 1) and the campaign.
 """
@@ -54,46 +55,63 @@ def simulate(spec: TrajectorySpec | str, truth: Sequence[AxisParams],
     return run_closed_loop(ref, ctl, sim)
 
 
+REFERENCE_MODES = ('batch', 'stream', 'none')
+
+
 def write_bag(path: str | os.PathLike, log: RunLog, names: Sequence[str],
-              storage: str = 'mcap', reference: bool = True) -> None:
-    """Write ``log`` as a rosbag2 bag (``/joint_states`` and, optionally, ``/reference``)."""
+              storage: str = 'mcap', reference: str = 'batch', progress=None) -> None:
+    """Write ``log`` as a rosbag2 bag: ``/joint_states`` and ``/reference``.
+
+    ``reference`` is ``batch`` (one JointTrajectory with every point, as the trajectory
+    node's batch mode sends it), ``stream`` (one point per message at each stamp, its
+    stream mode) or ``none``. ``progress(k, n)`` is called every 100 000 samples.
+    """
+    if reference not in REFERENCE_MODES:
+        raise ValueError(f'reference must be one of {", ".join(REFERENCE_MODES)} '
+                         f'(got {reference!r})')
     ts = typestore()
     T = ts.types
     Time, Header = T['builtin_interfaces/msg/Time'], T['std_msgs/msg/Header']
-    JointState = T['sensor_msgs/msg/JointState']
+    Duration = T['builtin_interfaces/msg/Duration']
+    JointState, JT = T['sensor_msgs/msg/JointState'], T['trajectory_msgs/msg/JointTrajectory']
+    Point = T['trajectory_msgs/msg/JointTrajectoryPoint']
+    names = list(names)
+    ns = np.round(np.asarray(log.t) * 1e9).astype(np.int64)
+
+    def stamp(k):
+        return Time(sec=int(ns[k] // 10**9), nanosec=int(ns[k] % 10**9))
+
+    def point(k, after):
+        return Point(positions=log.ref_p[k], velocities=log.ref_v[k],
+                     accelerations=log.ref_a[k], effort=np.zeros(0),
+                     time_from_start=Duration(sec=int(after // 10**9),
+                                              nanosec=int(after % 10**9)))
     writer = BagWriter(path, storage=storage)
     try:
-        js = writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
-        names = list(names)
-        ns = np.round(np.asarray(log.t) * 1e9).astype(np.int64)
-        if reference:
-            Duration = T['builtin_interfaces/msg/Duration']
-            Point = T['trajectory_msgs/msg/JointTrajectoryPoint']
-            JT = T['trajectory_msgs/msg/JointTrajectory']
-            pts = [Point(positions=log.ref_p[k], velocities=log.ref_v[k],
-                         accelerations=log.ref_a[k], effort=np.zeros(0),
-                         time_from_start=Duration(sec=int(ns[k] // 10**9),
-                                                  nanosec=int(ns[k] % 10**9)))
-                   for k in range(ns.size)]
+        js = writer.add_topic('/joint_states', JointState.__msgtype__)
+        ref = writer.add_topic('/reference', JT.__msgtype__) if reference != 'none' else None
+        if reference == 'batch':
             msg = JT(header=Header(stamp=Time(sec=0, nanosec=0), frame_id=''),
-                     joint_names=names, points=pts)
-            conn = writer.add_topic('/reference', 'trajectory_msgs/msg/JointTrajectory')
-            writer.write(conn, int(ns[0]), ts.serialize_cdr(msg, JT.__msgtype__))
+                     joint_names=names, points=[point(k, ns[k]) for k in range(ns.size)])
+            writer.write(ref, int(ns[0]), ts.serialize_cdr(msg, JT.__msgtype__))
         for k in range(ns.size):
-            msg = JointState(header=Header(stamp=Time(sec=int(ns[k] // 10**9),
-                                                      nanosec=int(ns[k] % 10**9)),
-                                           frame_id=''),
-                             name=names, position=np.asarray(log.position[k], float),
+            hdr = Header(stamp=stamp(k), frame_id='')
+            msg = JointState(header=hdr, name=names, position=np.asarray(log.position[k], float),
                              velocity=np.asarray(log.velocity[k], float),
                              effort=np.asarray(log.effort[k], float))
             writer.write(js, int(ns[k]), ts.serialize_cdr(msg, JointState.__msgtype__))
+            if reference == 'stream':
+                msg = JT(header=hdr, joint_names=names, points=[point(k, 0)])
+                writer.write(ref, int(ns[k]), ts.serialize_cdr(msg, JT.__msgtype__))
+            if progress is not None and k % 100000 == 0:
+                progress(k, ns.size)
     finally:
         writer.close()
 
 
 def record(path: str | os.PathLike, spec: TrajectorySpec | str, truth: Sequence[AxisParams],
            plant: PlantConfig = PlantConfig(), storage: str = 'mcap',
-           reference: bool = True) -> RunLog:
+           reference: str = 'batch') -> RunLog:
     """:func:`simulate` and :func:`write_bag` in one call; returns the log."""
     log = simulate(spec, truth, plant)
     write_bag(path, log, [a.name for a in truth], storage, reference)

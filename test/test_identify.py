@@ -126,7 +126,7 @@ def test_without_reference_positions_are_differentiated(tmp_path):
     truth = [axis('x', GaussianBranch(0.9, 120.0, (0.7,), (0.003,), (0.0018,)),
                   GaussianBranch(-0.7, 95.0, (-0.5, -0.9), (-0.002, -0.0065), (0.0012, 0.002))),
              TRUTH_TWO_ON_ONE[1]]
-    simbag.record(tmp_path / 'sine', 'paper_sine', truth, reference=False)
+    simbag.record(tmp_path / 'sine', 'paper_sine', truth, reference='none')
     _, fitted, _ = run(tmp_path, [tmp_path / 'sine'])
     assert fitted['x'].extra['fit']['acceleration_source'] == 'position'
     errors = relative_errors(fitted, truth)

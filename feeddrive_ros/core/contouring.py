@@ -251,8 +251,8 @@ class ContouringController:
         if variants is None:
             fc = config.friction_compensation
             maps = {} if fc == 'none' else {fc: friction}
-            weights = {fc: 1.0} if fc != 'none' else {}
-            use_observer = 1.0 if config.disturbance_observer else None
+            weights = {fc: None} if fc != 'none' else {}      # None: the whole batch
+            use_observer = True if config.disturbance_observer else None
         else:
             variants.check(batch_shape)
             need = [m for m in FF_MODELS if np.any(variants.compensation == m)]
@@ -269,7 +269,8 @@ class ContouringController:
                 raise ValueError(f'friction compensation {m} needs its FrictionMap')
             if fmap.n_axes != self.mass.size:
                 raise ValueError('friction map and mass have different axis counts')
-        #: (weight, map) of each feed-forward model: F_f = sum of weight * map(v)
+        #: (weight, map) of each feed-forward model: F_f = sum of weight * map(v); a weight
+        #: of None applies the map to every trial (no multiplication in the node's step)
         self._ff = [(weights[m], maps[m]) for m in maps]
         self.friction = maps[next(iter(maps))] if len(maps) == 1 else (maps or None)
         self._w_observer = use_observer
@@ -312,15 +313,20 @@ class ContouringController:
         else:
             acc = pd_acceleration(r_dd, e_w, e_w_d, cfg.k_v, cfg.k_p)
             e_l = e_w
-        ff = np.zeros_like(acc)
+        ff = None
         if self._ff:
             v_ff = r_d if cfg.friction_velocity == 'reference' else q_d
             for w, fmap in self._ff:                      # F_f of eq. (10)
-                ff = ff + w * fmap(v_ff)
-        if self.observer is not None:
-            dist = self._w_observer * self.observer.d_hat
-        else:
+                term = fmap(v_ff) if w is None else w * fmap(v_ff)
+                ff = term if ff is None else ff + term
+        if ff is None:
+            ff = np.zeros_like(acc)
+        if self.observer is None:
             dist = np.zeros_like(acc)
+        elif self._w_observer is True:
+            dist = self.observer.d_hat
+        else:
+            dist = self._w_observer * self.observer.d_hat
         raw = self.mass * acc + dist + ff                 # eq. (10) / eq. (4)
         force = np.clip(raw, -self.max_force, self.max_force)
         if self.observer is not None:                     # eq. (11): f - F_f

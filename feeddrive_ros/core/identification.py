@@ -379,9 +379,7 @@ def _branch_force(v, eta0, eta1, a, b, c):
 
 def branch_rms(branch: GaussianBranch, v, friction) -> float:
     """RMS residual [N] of a fitted branch on data (v, friction)."""
-    v = np.asarray(v, dtype=float)
-    f = _branch_force(v, branch.coulomb, branch.viscous, np.array(branch.height),
-                      np.array(branch.center), np.array(branch.width))
+    f = _branch_eval(branch, np.asarray(v, dtype=float))
     return float(np.sqrt(np.mean((f - np.asarray(friction, dtype=float)) ** 2)))
 
 
@@ -645,6 +643,7 @@ class GaussianSelection:
     branch: GaussianBranch        # fit on all data with the chosen n
     fit_rms: float                # its RMS residual on all bins [N]
     sequence: list[GaussianBranch]
+    bins: Bins                    # all of this direction's data, binned
 
 
 def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
@@ -703,7 +702,7 @@ def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
     br, mse = seq[n]
     return GaussianSelection(n, cv, [float(x) for x in sse] + [0.0] * (n_max - top),
                              [int(x) for x in cnt] + [0] * (n_max - top), br,
-                             float(np.sqrt(mse)), [b for b, _ in seq])
+                             float(np.sqrt(mse)), [b for b, _ in seq], all_bins)
 
 
 # --- LuGre bristles (beyond the paper: its named future work) ----------------------------

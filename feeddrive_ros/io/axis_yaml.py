@@ -17,6 +17,7 @@ unless asked to.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any, Mapping
@@ -25,6 +26,24 @@ import yaml
 
 from ..core.axis import AxisParams
 from ..core.errors import ConfigError
+
+
+PACKAGE = 'feeddrive_ros'
+
+
+def config_dir() -> Path:
+    """Folder of the shipped ``axis_*.yaml``: the installed share folder, else the source."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = Path(get_package_share_directory(PACKAGE)) / 'config'
+        if share.is_dir():
+            return share
+    except Exception:  # noqa: BLE001 - not installed through ament: fall back
+        pass
+    for base in (Path(__file__).resolve().parents[2], Path(sys.prefix) / 'share' / PACKAGE):
+        if (base / 'config').is_dir():
+            return base / 'config'
+    return Path(__file__).resolve().parents[2] / 'config'
 
 
 def _node_sections(doc: Any, source: str) -> list[Mapping[str, Any]]:

@@ -162,6 +162,43 @@ def _column_map(msg_names, counts, target) -> list[int] | str:
     return perm
 
 
+def _layout_groups(raws, walk, key_of, failed: list[int], leftover: list[int]):
+    """Groups of messages that share one byte layout: ``(walked, block, rows)``.
+
+    Messages are grouped by byte length; within a length the first message is walked
+    (``walk(row)``; ValueError: it goes to ``failed``; None: the walker declines the
+    rest of this length, which goes to ``leftover``), and every message whose layout
+    bytes (``key_of(walked)``) equal its own forms a group (a uint8 block, one row per
+    message, and their input indices). After ``_MAX_LAYOUTS`` layouts of one length the
+    remaining messages go to ``leftover``.
+    """
+    n_in = len(raws)
+    lengths = np.fromiter(map(len, raws), np.int64, n_in)
+    order = np.argsort(lengths, kind='stable')
+    bounds = np.flatnonzero(np.diff(lengths[order])) + 1
+    for idx in np.split(order, bounds) if n_in else []:
+        joined = b''.join([raws[i] for i in idx.tolist()])
+        block = np.frombuffer(joined, np.uint8).reshape(len(idx), int(lengths[idx[0]]))
+        layouts = 0
+        while len(idx) and layouts < _MAX_LAYOUTS:
+            try:
+                walked = walk(block[0])
+            except ValueError:
+                failed.append(int(idx[0]))
+                block, idx = block[1:], idx[1:]
+                continue
+            if walked is None:
+                break
+            layouts += 1
+            same = _same_layout(block, key_of(walked))
+            if same.all():
+                sub, out, block, idx = block, idx, block[:0], idx[:0]
+            else:
+                sub, out, block, idx = block[same], idx[same], block[~same], idx[~same]
+            yield walked, sub, out
+        leftover.extend(idx.tolist())
+
+
 def decode_joint_states(raws: Sequence[bytes],
                         names: Sequence[str] | None = None) -> JointStateBatch:
     """Decode raw CDR ``sensor_msgs/msg/JointState`` messages into arrays.
@@ -208,39 +245,19 @@ def decode_joint_states(raws: Sequence[bytes],
         dropped[reason] = dropped.get(reason, 0) + count
 
     slow_rows: list[int] = []
-    lengths = np.fromiter(map(len, raws), np.int64, n_in)
-    order = np.argsort(lengths, kind='stable')
-    bounds = np.flatnonzero(np.diff(lengths[order])) + 1
-    for idx in np.split(order, bounds) if n_in else []:
-        joined = b''.join([raws[i] for i in idx.tolist()])
-        block = np.frombuffer(joined, np.uint8).reshape(len(idx), int(lengths[idx[0]]))
-        layouts = 0
-        while len(idx) and layouts < _MAX_LAYOUTS:
-            try:
-                lay = _walk(block[0])
-            except ValueError:
-                slow_rows.append(int(idx[0]))
-                block, idx = block[1:], idx[1:]
-                continue
-            layouts += 1
-            same = _same_layout(block, lay.key)
-            if same.all():
-                sub, out, block, idx = block, idx, block[:0], idx[:0]
-            else:
-                sub, out, block, idx = block[same], idx[same], block[~same], idx[~same]
-            perm = _column_map(lay.names, [c for _, c in lay.fields], target)
-            if isinstance(perm, str):
-                drop(perm, len(out))
-                continue
-            sec = np.ascontiguousarray(sub[:, 4:8]).view('<i4')[:, 0]
-            nsec = np.ascontiguousarray(sub[:, 8:12]).view('<u4')[:, 0]
-            stamp[out] = sec.astype(np.int64) * 1_000_000_000 + nsec
-            for f, (start, count) in zip(_FIELDS, lay.fields):
-                if count:
-                    doubles = np.ascontiguousarray(sub[:, start:start + 8 * count]).view('<f8')
-                    values[f][out] = doubles[:, perm]
-            ok[out] = True
-        slow_rows.extend(idx.tolist())
+    for lay, sub, out in _layout_groups(raws, _walk, lambda lay: lay.key, slow_rows, slow_rows):
+        perm = _column_map(lay.names, [c for _, c in lay.fields], target)
+        if isinstance(perm, str):
+            drop(perm, len(out))
+            continue
+        sec = np.ascontiguousarray(sub[:, 4:8]).view('<i4')[:, 0]
+        nsec = np.ascontiguousarray(sub[:, 8:12]).view('<u4')[:, 0]
+        stamp[out] = sec.astype(np.int64) * 1_000_000_000 + nsec
+        for f, (start, count) in zip(_FIELDS, lay.fields):
+            if count:
+                doubles = np.ascontiguousarray(sub[:, start:start + 8 * count]).view('<f8')
+                values[f][out] = doubles[:, perm]
+        ok[out] = True
 
     for i in slow_rows:
         msg = slow(i)
@@ -509,48 +526,33 @@ def decode_joint_trajectories(raws: Sequence[bytes],
         emit(i, good, np.array(time_ns, np.int64),
              [np.array(v, np.float64).reshape(len(good), k) for v in values])
 
+    def walk_all(row):
+        cur, msg_names, n = _walk_head(row)
+        if n > _MAX_GROUP_POINTS:
+            return None                     # the rest of this length one by one
+        pts = [_read_point(cur) for _ in range(n)]
+        cur.end()
+        return cur, msg_names, pts
+
     slow_rows: list[int] = []
     alone_rows: list[int] = []
-    lengths = np.fromiter(map(len, raws), np.int64, n_in)
-    order = np.argsort(lengths, kind='stable')
-    bounds = np.flatnonzero(np.diff(lengths[order])) + 1
-    for idx in np.split(order, bounds) if n_in else []:
-        joined = b''.join([raws[i] for i in idx.tolist()])
-        block = np.frombuffer(joined, np.uint8).reshape(len(idx), int(lengths[idx[0]]))
-        layouts = 0
-        while len(idx) and layouts < _MAX_LAYOUTS:
-            try:
-                cur, msg_names, n = _walk_head(block[0])
-                if n > _MAX_GROUP_POINTS:
-                    break                   # the rest of this length one by one
-                pts = [_read_point(cur) for _ in range(n)]
-                cur.end()
-            except ValueError:
-                slow_rows.append(int(idx[0]))
-                block, idx = block[1:], idx[1:]
+    for (cur, msg_names, pts), sub, out in _layout_groups(
+            raws, walk_all, lambda w: np.array(w[0].key, np.intp), slow_rows, alone_rows):
+        perm = _pick(msg_names, target)
+        if perm is None:
+            drop('names differ', len(out))
+            continue
+        m, t0 = len(msg_names), stamp_ns(sub)
+        for j, (counts, starts, tfs) in enumerate(pts):
+            if counts[:3] != (m,) * 3:
+                drop('field length', len(out))
                 continue
-            layouts += 1
-            same = _same_layout(block, np.array(cur.key, np.intp))
-            if same.all():
-                sub, out, block, idx = block, idx, block[:0], idx[:0]
-            else:
-                sub, out, block, idx = block[same], idx[same], block[~same], idx[~same]
-            perm = _pick(msg_names, target)
-            if perm is None:
-                drop('names differ', len(out))
-                continue
-            m, t0 = len(msg_names), stamp_ns(sub)
-            for j, (counts, starts, tfs) in enumerate(pts):
-                if counts[:3] != (m,) * 3:
-                    drop('field length', len(out))
-                    continue
-                words = np.ascontiguousarray(sub[:, tfs:tfs + 8])
-                time_ns = t0 + duration_ns(words[:, :4].view('<i4')[:, 0],
-                                           words[:, 4:].view('<u4')[:, 0])
-                values = [np.ascontiguousarray(sub[:, s:s + 8 * m]).view('<f8')[:, perm]
-                          for s in starts[:3]]
-                emit(out, j, time_ns, values)
-        alone_rows.extend(idx.tolist())
+            words = np.ascontiguousarray(sub[:, tfs:tfs + 8])
+            time_ns = t0 + duration_ns(words[:, :4].view('<i4')[:, 0],
+                                       words[:, 4:].view('<u4')[:, 0])
+            values = [np.ascontiguousarray(sub[:, s:s + 8 * m]).view('<f8')[:, perm]
+                      for s in starts[:3]]
+            emit(out, j, time_ns, values)
 
     for i in alone_rows:
         if not one_message(i):

@@ -24,6 +24,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..core.axis import AxisParams
 from ..core.errors import ConfigError
+from ..io.axis_yaml import config_dir  # noqa: F401 (the nodes' import of it)
 
 PACKAGE = 'feeddrive_ros'
 
@@ -41,21 +42,6 @@ DIAG_QOS = QoSProfile(depth=10)
 #: The exceptions a bad start-up configuration raises.
 STARTUP_ERRORS = (ConfigError, ParameterException, InvalidParameterTypeException,
                   InvalidParameterValueException, ValueError)
-
-
-def config_dir() -> Path:
-    """Folder of the shipped ``axis_*.yaml``: the installed share folder, else the source."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        share = Path(get_package_share_directory(PACKAGE)) / 'config'
-        if share.is_dir():
-            return share
-    except Exception:  # noqa: BLE001 - not installed through ament: fall back
-        pass
-    for base in (Path(__file__).resolve().parents[2], Path(sys.prefix) / 'share' / PACKAGE):
-        if (base / 'config').is_dir():
-            return base / 'config'
-    return Path(__file__).resolve().parents[2] / 'config'
 
 
 def params_files_from_args(args: Sequence[str] | None) -> list[str]:
