@@ -13,7 +13,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
-        (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml'))),
+        (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml') + glob('config/*.eds'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -29,6 +29,7 @@ setup(
             f'player = {PACKAGE}.nodes.player:main',
             f'plant = {PACKAGE}.nodes.plant:main',
             f'identifier = {PACKAGE}.nodes.identifier:main',
+            f'drive_sim = {PACKAGE}.drive_sim:main',
         ],
     },
 )

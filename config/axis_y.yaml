@@ -26,3 +26,9 @@
             height: [-0.37134, -0.2361, -0.35497]
             center: [-0.00196, -0.0058, -0.00931]
             width: [0.00299, 0.00122, 0.00047]
+      drive:                   # CiA 402 servo drive (plant backend cia402); not from the paper
+        node_id: 2
+        counts_per_metre: 40000000.0   # 0.025 um per encoder increment (Sec. 3.1)
+        rated_torque: 1.27             # N m, a 400 W servo motor (0x6076 = 1270 mN m)
+        newtons_per_permille: 0.79796  # N per 1/1000 rated torque: 1.27e-3 N m x 2 pi / 10 mm lead
+        following_error_limit: 0.001   # m: quick stop beyond 1 mm from the reference

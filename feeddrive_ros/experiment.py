@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 
 import signal
@@ -54,6 +55,10 @@ def pick_domain_id() -> int:
     return int(env) if env.isdigit() else 1 + os.getpid() % 100
 
 
+class _SetupError(Exception):
+    """The run could not start (reported with the nodes' output)."""
+
+
 @dataclass
 class Recording:
     """Messages received by the monitor, as arrays."""
@@ -66,6 +71,8 @@ class Recording:
     err: list = field(default_factory=list)
     reference: ReferenceBuffer | None = None
     recorder: dict = field(default_factory=dict)      # the recorder's latest status values
+    plant: dict = field(default_factory=dict)         # the plant's latest status values
+    controller: dict = field(default_factory=dict)    # the controller's latest status
 
 
 @dataclass
@@ -81,6 +88,9 @@ class ExperimentResult:
     exit_codes: dict
     output_dir: Path | None
     joint_states: dict = field(default_factory=dict)   # every sample: t, position, velocity, effort
+    plant_status: dict = field(default_factory=dict)   # the plant's last diagnostics values
+    controller_status: dict = field(default_factory=dict)
+    outputs: dict = field(default_factory=dict)        # each node's console output
 
 
 class Monitor:
@@ -137,6 +147,11 @@ class Monitor:
             for s in m.status:
                 if s.name.startswith('recorder'):
                     rec.recorder = {kv.key: kv.value for kv in s.values}
+                elif s.name.startswith('plant'):
+                    rec.plant = {kv.key: kv.value for kv in s.values}
+                elif s.name.startswith('controller'):
+                    rec.controller = {'message': s.message,
+                                      **{kv.key: kv.value for kv in s.values}}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
 
     def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
@@ -202,7 +217,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                    output_root: Path | None = Path('runs'), timeout: float | None = None,
                    quiet: bool = False, glitch_window: float = 0.5,
                    cycles: float | None = None, record: str | None = None,
-                   record_args: tuple[str, ...] = ()) -> ExperimentResult:
+                   record_args: tuple[str, ...] = (), backend: str = 'sim'
+                   ) -> ExperimentResult:
     """Run one experiment over DDS and return its metrics.
 
     Parameters
@@ -224,6 +240,12 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     record : str, optional
         Also run the ``recorder`` node into this bag directory (sim-time stamps); the
         plant then waits for it too, so the bag holds the run from its first sample.
+    backend : str
+        ``sim``: the plant simulates in lockstep (it owns ``/clock``). ``cia402``: the plant
+        drives simulated CiA 402 drives over CANopen frames (python-can virtual bus, in the
+        plant's process) at the rate in wall-clock time: SYNC, PDOs, the drive state
+        machine and the safety checks all run; ``start_time`` is then the lead [s] from
+        when the nodes are up to the start of the reference.
     """
     from .nodes._common import config_dir, domain_env
 
@@ -231,6 +253,11 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         raise ValueError(f"configuration must be one of A-G or '' (got {configuration!r})")
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
+    if backend not in ('sim', 'cia402'):
+        raise ValueError(f"backend must be sim or cia402 (got {backend!r})")
+    if backend == 'cia402' and record:
+        raise ValueError('record is for the lockstep (sim) backend')
+    wall_clock = backend == 'cia402'
     log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
     spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
     ref = generate(spec, start_time)
@@ -256,10 +283,28 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                        'use_sim_time:=true'] + (['-p', f'cycles:={float(cycles)!r}']
                                                 if cycles is not None else []),
     }
+    if wall_clock:
+        args['plant'] = ['-p', 'backend:=cia402', '-p', 'mode:=wallclock', '-p',
+                         'can.simulate_drives:=true', '-p', f'can.channel:=feeddrive{domain_id}',
+                         '-p', 'diagnostics_period:=0.2',
+                         # the controller is a Python process on a shared 2-core VM that
+                         # pauses for up to ~150 ms: 10 periods (50 ms) is too tight here
+                         '-p', 'command_timeout_periods:=40',
+                         '-p', f'initial_position:=[{x0}]', '-p', f'sim.seed:={seed}', *pf]
+        # wall-clock feedback age: this VM pauses for up to ~150 ms now and then (README)
+        args['controller'] = ['-p', f"configuration:='{configuration}'", '-p',
+                              'feedback_timeout_periods:=60', '-p', 'diagnostics_period:=0.2',
+                              *pf]
+        args['trajectory'] = ['-p', f'preset:={preset}'] + (
+            ['-p', f'cycles:={float(cycles)!r}'] if cycles is not None else [])
     timeout = timeout or 120.0 + 5.0 * end_time
     log(f'experiment: configuration {configuration}, {preset}, seed {seed}, '
-        f'ROS_DOMAIN_ID={domain_id}; {end_time:.2f} s simulated in lockstep')
+        f'ROS_DOMAIN_ID={domain_id}; ' + (f'{end_time:.2f} s simulated in lockstep' if not
+                                          wall_clock else f'{spec.duration + start_time:.2f} s '
+                                          'in wall-clock time over CANopen (cia402 backend, '
+                                          'simulated drives)'))
     procs: dict[str, subprocess.Popen] = {}
+    setup_error = ''
     rec = Recording()
     t_wall = time.monotonic()
     names = (('recorder',) if record else ()) + NODES
@@ -277,12 +322,49 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
             launch('recorder')
         launch('plant')
         launch('controller')
+        if wall_clock:
+            # real time runs from the start. The reference begins on the plant's sample grid
+            # (as in the lockstep run: samples fall on reference points), start_time but at
+            # least 8 s from now (DDS discovery of a latched topic can take seconds here);
+            # the loop must be closed before that
+            deadline = time.monotonic() + 60.0
+            while not rec.t:
+                if time.monotonic() > deadline or any(p.poll() is not None
+                                                      for p in procs.values()):
+                    break
+                monitor.executor.spin_once(timeout_sec=0.05)
+            if not rec.t:
+                raise _SetupError('the plant published no joint_states within 60 s')
+            period = spec.sample_period                 # = the plant's period (200 Hz)
+            t_start = rec.t[0] + period * math.ceil(
+                (time.time() + max(start_time, 8.0) - rec.t[0]) / period)
+            args['trajectory'] += ['-p', f'start_time:={t_start!r}']
+            end_time = t_start + spec.duration + tail
+            launch('trajectory')
         # the reference (and so the motion) starts only once this monitor is matched
         monitor.wait_for_publishers(('joint_states', 'contour_error'), procs, 60.0)
-        launch('trajectory')
+        if wall_clock:
+            # the plant has matched the controller's joint_commands and the controller has
+            # the reference, or the run stops here with a clear error
+            def closed():
+                return int(rec.plant.get('joint_commands_publishers', '0')) >= 1 and \
+                    not rec.controller.get('message', 'waiting').startswith('waiting')
+            while not closed():
+                if time.time() > t_start - 0.2 or any(p.poll() is not None
+                                                      for p in procs.values()):
+                    raise _SetupError(
+                        'the loop was not closed before the motion started (plant: '
+                        f'joint_commands publishers {rec.plant.get("joint_commands_publishers")}'
+                        f', controller: {rec.controller.get("message")}); give a longer '
+                        'start_time lead')
+                monitor.executor.spin_once(timeout_sec=0.05)
+        else:
+            launch('trajectory')
         monitor.run(end_time, procs, timeout, log)
         if record:
             monitor.wait_for_recorder(monitor.node.resolve_topic_name('reference'))
+    except _SetupError as exc:
+        setup_error = str(exc)
     finally:
         if monitor is not None:
             monitor.close()
@@ -302,12 +384,19 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     wall = time.monotonic() - t_wall
     codes = {n: p.returncode for n, p in procs.items()}
     failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    if setup_error:
+        detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in procs)
+        raise RuntimeError(f'experiment failed: {setup_error}\n{detail}')
     if failed or not rec.t:
         detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in names)
         raise RuntimeError(f'experiment failed: exit codes {codes}, '
                            f'{len(rec.t)} joint_states received\n{detail}')
-    return _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
-                     glitch_window)
+    result = _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
+                       glitch_window)
+    result.plant_status = dict(rec.plant)
+    result.controller_status = dict(rec.controller)
+    result.outputs = outputs
+    return result
 
 
 def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
@@ -326,8 +415,11 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
     sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     steps = np.round((t - t[0]) / (ref.t[1] - ref.t[0])).astype(int)
     if np.any(np.diff(steps) != 1):
+        bad = np.flatnonzero(np.diff(steps) != 1)
         raise RuntimeError(f'joint_states lost over DDS: {int(np.sum(np.diff(steps) - 1))} '
-                           'samples missing')
+                           f'samples missing; steps {int(bad.size)} times not consecutive, '
+                           f'first after step {int(steps[bad[0]])}: '
+                           f'{steps[bad[0]:bad[0] + 3].tolist()}')
     qs = q[sel]
     ts, e_c, idx = contour_samples(t, q, ref)                 # the batch engine's metric
     metrics = summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window)
@@ -425,11 +517,23 @@ def main(argv=None) -> int:
     ap.add_argument('--output', default='runs', help="parent folder of the run folder; '' = none")
     ap.add_argument('--params-file', action='append', default=None,
                     help='per-axis parameter file (repeat; default: the shipped config)')
+    ap.add_argument('--backend', default='sim', choices=('sim', 'cia402'),
+                    help='sim: lockstep simulation; cia402: simulated CiA 402 drives over '
+                    'CANopen frames (virtual bus), wall-clock time')
+    ap.add_argument('--plant-arg', action='append', default=[],
+                    help='extra plant --ros-args item (repeat), e.g. '
+                    '--plant-arg=-p --plant-arg=can.rpdo_transmission:=1')
     a = ap.parse_args(argv)
     try:
-        run_experiment(a.configuration, a.preset, a.seed, domain_id=a.domain_id,
-                       params_files=tuple(a.params_file) if a.params_file else None,
-                       output_root=Path(a.output) if a.output else None, cycles=a.cycles)
+        r = run_experiment(a.configuration, a.preset, a.seed, domain_id=a.domain_id,
+                           params_files=tuple(a.params_file) if a.params_file else None,
+                           output_root=Path(a.output) if a.output else None, cycles=a.cycles,
+                           backend=a.backend, extra={'plant': a.plant_arg})
+        if a.backend == 'cia402':
+            st = r.plant_status
+            print(f'  CANopen: {st.get("syncs")} SYNC cycles, {st.get("cycles_complete")} '
+                  f'complete, {st.get("late_syncs")} sent over T/2 late (worst '
+                  f'{st.get("worst_late_ms")} ms), fault: {st.get("fault")}')
     except (RuntimeError, TimeoutError, ValueError) as exc:
         print(f'experiment: {exc}', file=sys.stderr)
         return 1

@@ -15,7 +15,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('trajectory', 'controller', 'plant', 'recorder', 'player', 'identifier')
+EXECUTABLES = ('trajectory', 'controller', 'plant', 'recorder', 'player', 'identifier',
+               'drive_sim')
 
 
 @pytest.fixture(scope='module')
@@ -95,7 +96,8 @@ def test_package_xml_declares_every_runtime_import():
               'rcl_interfaces': 'rcl_interfaces', 'ament_index_python': 'ament_index_python',
               'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
               'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags',
-              'mcap': 'python3-mcap'}
+              'mcap': 'python3-mcap', 'can': 'python3-can', 'canopen': 'python3-canopen',
+              'std_srvs': 'std_srvs', 'lifecycle_msgs': 'lifecycle_msgs'}
     imported = set()
     for path in (REPO / 'feeddrive_ros').rglob('*.py'):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -112,7 +114,8 @@ def test_package_xml_declares_every_runtime_import():
 
 def test_core_never_imports_rclpy():
     core = REPO / 'feeddrive_ros' / 'core'
-    for path in core.rglob('*.py'):
+    drives = REPO / 'feeddrive_ros' / 'drives'
+    for path in [*core.rglob('*.py'), *drives.rglob('*.py')]:
         for node in ast.walk(ast.parse(path.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
                      [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
@@ -122,6 +125,7 @@ def test_core_never_imports_rclpy():
             'for m in pkgutil.iter_modules(c.__path__):\n'
             '    importlib.import_module(f"{c.__name__}.{m.name}")\n'
             'import feeddrive_ros.io.axis_yaml\n'
+            'import feeddrive_ros.drives.master, feeddrive_ros.drives.simulated\n'
             'print(sorted(k for k in sys.modules if k.startswith("rclpy")))')
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, cwd=REPO)
     assert r.returncode == 0, r.stderr

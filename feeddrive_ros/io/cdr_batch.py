@@ -113,9 +113,9 @@ class _Cursor:
             names.append(bytes(self.raw[start:start + n - 1]).decode())
         return tuple(names)
 
-    def end(self) -> None:
-        if 4 + self.pos + 3 < len(self.raw):    # up to 3 padding bytes allowed, like rosbags
-            raise ValueError('trailing bytes')
+    def end(self, trailing: bool = False) -> None:
+        if 4 + self.pos + 3 < len(self.raw) and not trailing:   # up to 3 padding bytes
+            raise ValueError('trailing bytes')                      # allowed, like rosbags
 
 
 def _walk(raw) -> _Layout:
@@ -369,7 +369,15 @@ def _point_shape(phase: int, counts) -> tuple[list[int], list[int], int, int]:
     return cnt, dat, pos - phase, pos + 8 - phase
 
 
-def _uniform_runs(cur: _Cursor, n: int, base: np.ndarray):
+def _tail_ok(base: np.ndarray, end: int, trailing: bool) -> bool:
+    """Up to 3 padding bytes after ``end``, like rosbags; with ``trailing`` any bytes
+    (the buffer rclpy's serialize_message returns can be longer than the message, with
+    uninitialised memory after it)."""
+    tail = len(base) - end
+    return 0 <= tail <= 3 or (trailing and tail > 0)
+
+
+def _uniform_runs(cur: _Cursor, n: int, base: np.ndarray, trailing: bool = False):
     """Strided runs of the ``n`` points of one message if all have the first point's
     field lengths, else None; leaves ``cur`` after the first point.
 
@@ -395,7 +403,7 @@ def _uniform_runs(cur: _Cursor, n: int, base: np.ndarray):
         return None
     runs = [(f, st, c, 4 + p, b, sh) for f, st, c, p, b, sh in runs if c > 0]
     end = max(p + (c - 1) * b + sh[3] for _, _, c, p, b, sh in runs)
-    if not 0 <= len(base) - end <= 3:
+    if not _tail_ok(base, end, trailing):
         return None
     for _, _, c, p, b, sh in runs:
         for off, count in zip(sh[0], counts):
@@ -410,8 +418,8 @@ def _strided(base, p, c, b, off, dtype, width=None) -> np.ndarray:
     return np.ndarray(shape, dtype, base, p + off, strides)
 
 
-def decode_joint_trajectories(raws: Sequence[bytes],
-                              names: Sequence[str]) -> TrajectoryPoints:
+def decode_joint_trajectories(raws: Sequence[bytes], names: Sequence[str],
+                              trailing: bool = False) -> TrajectoryPoints:
     """Decode raw CDR ``trajectory_msgs/msg/JointTrajectory`` messages into arrays.
 
     Messages of one byte length and layout (typically streamed one-point references)
@@ -427,6 +435,10 @@ def decode_joint_trajectories(raws: Sequence[bytes],
         Serialized messages, each with its 4-byte CDR encapsulation header.
     names : sequence of str
         Joint names fixing the columns, selected from each message's joint_names.
+    trailing : bool
+        Ignore bytes after a message's end (a buffer from ``serialize_message`` or a raw
+        subscription may be longer than its message); bag records are exact and keep the
+        default, which refuses more than 3 padding bytes as rosbags does.
 
     Returns
     -------
@@ -460,13 +472,13 @@ def decode_joint_trajectories(raws: Sequence[bytes],
         try:
             cur, msg_names, n = _walk_head(raws[i], keyed=False)
             base = np.frombuffer(cur.raw, np.uint8)
-            uniform = _uniform_runs(cur, n, base) if n else ((0,) * 4, [])
+            uniform = _uniform_runs(cur, n, base, trailing) if n else ((0,) * 4, [])
             if uniform is None:                   # mixed layouts: walk point by point
                 cur.pos = _walk_head(raws[i], keyed=False)[0].pos
                 pts = [_read_point(cur) for _ in range(n)]
-                cur.end()
+                cur.end(trailing)
             elif not n:
-                cur.end()
+                cur.end(trailing)
         except ValueError:
             return False
         perm = _pick(msg_names, target)

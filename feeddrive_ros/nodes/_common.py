@@ -19,6 +19,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -127,7 +128,8 @@ class AxisParameters:
                 params = next(a for a in load_axis_file(shipped) if a.name == axis)
                 self.sources[axis] = str(shipped)
             for key, value in flatten(params.to_mapping(), axis).items():
-                if key.startswith((f'{axis}.mass', f'{axis}.friction.', f'{axis}.lugre.')):
+                if key.startswith((f'{axis}.mass', f'{axis}.friction.', f'{axis}.lugre.',
+                                   f'{axis}.drive.')):
                     node.declare_parameter(key, value, descriptor(
                         f'per-axis parameter (from {self.sources[axis]})', dynamic=True))
                     self.names.append(key)
@@ -284,8 +286,10 @@ class _CountingPublisher:
         return getattr(self._pub, name)
 
 
-class FeeddriveNode(Node):
-    """A Node whose refused parameter updates always name the parameter and value.
+class _Feeddrive:
+    """What :class:`FeeddriveNode` and :class:`FeeddriveLifecycleNode` add to rclpy's nodes.
+
+    Refused parameter updates always name the parameter and value.
 
     rclpy's own type and range checks answer e.g. "Wrong parameter type, expected
     'Type.DOUBLE' got 'Type.STRING'" without saying which parameter; this class
@@ -332,6 +336,14 @@ class FeeddriveNode(Node):
 
     def set_parameters_atomically(self, parameter_list):
         return self._named(parameter_list, super().set_parameters_atomically(parameter_list))
+
+
+class FeeddriveNode(_Feeddrive, Node):
+    """A plain node with the :class:`_Feeddrive` behaviour."""
+
+
+class FeeddriveLifecycleNode(_Feeddrive, LifecycleNode):
+    """A managed (lifecycle) node with the :class:`_Feeddrive` behaviour."""
 
 
 def validating(check: Callable[[dict[str, Any]], None]):

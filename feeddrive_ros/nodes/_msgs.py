@@ -74,3 +74,31 @@ def joint_state(stamp_sec: float, axes: Sequence[str], position=None, velocity=N
     if effort is not None:
         msg.effort = [float(x) for x in effort]
     return msg
+
+
+def raw_to_reference(raw: bytes, axes: Sequence[str], topic: str = 'reference') -> Reference:
+    """:func:`msg_to_reference` for a serialized (CDR) JointTrajectory, decoded in numpy
+    batches: a 12 000-point trajectory takes milliseconds instead of the half second
+    rclpy's per-point Python objects need (which would hold the GIL from a real-time
+    thread). ValueError names topic and field."""
+    from ..io.cdr_batch import decode_joint_trajectories
+    pts = decode_joint_trajectories([raw], axes, trailing=True)
+    if pts.dropped:
+        reason = ', '.join(f'{k} ({v})' for k, v in sorted(pts.dropped.items()))
+        raise ValueError(f'{topic}: message not usable: {reason} (expected the axes '
+                         f'{list(axes)})')
+    n = pts.time.size
+    if n == 0:
+        raise ValueError(f'{topic}.points is empty')
+    for name, arr in (('positions', pts.positions), ('velocities', pts.velocities),
+                      ('accelerations', pts.accelerations)):
+        bad = ~np.all(np.isfinite(arr), axis=1)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f'{topic}.points[{k}].{name} is {arr[k].tolist()}')
+    t = pts.time_ns * 1e-9                      # as msg_to_reference rounds it
+    if n > 1 and np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        raise ValueError(f'{topic}.points[{k}].time_from_start is not increasing')
+    return Reference(t, pts.positions.copy(), pts.velocities.copy(),
+                     pts.accelerations.copy())

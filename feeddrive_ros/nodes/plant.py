@@ -1,4 +1,15 @@
-"""``plant`` node: the XY table, here as the built-in simulation backend.
+"""``plant`` node: the XY table, simulated (``backend:=sim``) or CiA 402 servo drives over
+CANopen (``backend:=cia402``). A managed (lifecycle) node.
+
+Lifecycle
+---------
+``configure`` builds the simulation, or opens the CAN bus and configures the drives
+(NMT, SDO, PDO mapping, CST mode, SYNC); ``activate`` starts the loop (simulation) or
+enables operation (drives); ``deactivate`` stops it / switches the drives off (torque
+off); ``cleanup`` releases the bus. With ``autostart`` (default) the node configures and
+activates itself at start-up and exits non-zero if that fails; with ``autostart:=false``
+a lifecycle manager (``ros2 lifecycle set /plant configure``) drives it. The service
+``~/reset`` (std_srvs/Trigger) acknowledges a latched drive fault and re-enables.
 
 Publishes ``joint_states`` (encoder position [m], numerical velocity [m/s],
 effort = force applied over the period that ended at the stamp [N]) and takes
@@ -25,24 +36,61 @@ Modes
 
 from __future__ import annotations
 
+import collections
+import dataclasses
+import threading
 import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
-from ._common import (DIAG_QOS, ERROR, OK, STATE_QOS, WARN, AxisParameters, DropCounter,
-                      FeeddriveNode, LoopStats, axis_order, check_values, descriptor, run_node,
-                      status, validating)
-from ._msgs import joint_state
+from ..core.trajectory import ReferenceBuffer
+from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
+                      DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order, check_values,
+                      descriptor, run_node, status, validating)
+from ._msgs import joint_state, raw_to_reference
 
 MODES = ('lockstep', 'wallclock')
+BACKENDS = ('sim', 'cia402')
+#: can.* parameters of the cia402 backend: (default, description, lo, hi)
+CAN_HELP = {
+    'interface': ('virtual', 'python-can interface: socketcan, pcan, kvaser, virtual, '
+                  'udp_multicast (only in a private network namespace)...', None, None),
+    'channel': ('feeddrive', 'python-can channel (can0, PCAN_USBBUS1, a virtual bus name...)',
+                None, None),
+    'bitrate': (1000000, 'CAN bitrate [bit/s]', 10000, 1000000),
+    'eds': ('', 'EDS of the drives; empty = the shipped config/feeddrive_cia402.eds', None,
+            None),
+    'rpdo_transmission': (255, 'RPDO transmission type: 255 asynchronous (torque applied on '
+                          'reception), 1 synchronous (applied at the next SYNC)', 1, 255),
+    'heartbeat_period': (0.1, 'drive heartbeat producer time 0x1017 [s]', 0.001, 65.0),
+    'heartbeat_timeout': (0.5, 'no heartbeat for this long [s]: fault heartbeat_lost',
+                          0.001, 60.0),
+    'pdo_timeout_cycles': (10, 'SYNC cycles without a drive\'s TPDOs: fault pdo_timeout', 1,
+                           1000),
+    'stall_timeout': (0.5, 'a SYNC this late [s] (a stalled process): fault sync_lost',
+                      0.001, 60.0),
+    'max_force': (500.0, 'drive force limit [N], written as max torque 0x6072', 1e-3, 1e6),
+    'sdo_timeout': (0.3, 'SDO answer timeout [s]', 0.01, 10.0),
+    'boot_timeout': (2.0, 'wait this long for the boot-up messages [s]', 0.01, 60.0),
+    'enable_timeout': (1.0, 'wait this long for operation enabled [s]', 0.01, 60.0),
+    'sync_wait_for_command': (-1.0, 'a SYNC may wait this long [s] past its deadline for the '
+                              'command answering the previous sample; 0 = strictly periodic '
+                              '(real drives); < 0 = automatic: one period with simulated '
+                              'drives, else 0', -1.0, 10.0),
+    'simulate_drives': (False, 'start simulated CiA 402 drives (physics: sim.*) on the same '
+                        'bus in this process, for tests and the demo', None, None),
+}
 #: sim.* parameters that may change while running (the others are read-only).
 LIVE_SIM = ('encoder_resolution', 'bristle_stiffness', 'bristle_damping', 'ripple_amplitude',
             'ripple_period', 'force_noise_std', 'mass_scale', 'max_force')
@@ -60,16 +108,22 @@ SIM_HELP = {
 }
 
 
-class PlantNode(FeeddriveNode):
-    """Thin ROS wrapper around :class:`~feeddrive_ros.core.plant.SimulatedPlant`."""
+class PlantNode(FeeddriveLifecycleNode):
+    """Thin ROS wrapper around :class:`~feeddrive_ros.core.plant.SimulatedPlant` or
+    :class:`~feeddrive_ros.drives.master.Cia402Backend`."""
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('plant', **kwargs)
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
         self.axes = list(self.get_parameter('axes').value)
-        self.declare_parameter('backend', 'sim', d('plant backend: sim', read_only=True))
-        self.declare_parameter('mode', 'lockstep', d('lockstep | wallclock', read_only=True))
+        self.declare_parameter('backend', 'sim', d('plant backend: sim | cia402',
+                                                   read_only=True))
+        self.declare_parameter('autostart', True, d(
+            'configure and activate at start-up (false: wait for lifecycle transitions)',
+            read_only=True))
+        self.declare_parameter('mode', 'lockstep', d('lockstep | wallclock (cia402: wallclock)',
+                                                     read_only=True))
         self.declare_parameter('rate', 200.0, d('sample rate [Hz] (period = 1/rate)', 1.0, 1e5,
                                                 read_only=True))
         self.declare_parameter('initial_position', [0.0] * len(self.axes),
@@ -80,8 +134,8 @@ class PlantNode(FeeddriveNode):
         self.declare_parameter('truth_model', 'gaussian', d(
             'base friction curve of the simulated axes: none | conventional | gaussian'))
         self.declare_parameter('command_timeout_periods', 10, d(
-            'wallclock: commands older than this many periods are replaced by zero', 1, 100000,
-            integer=True))
+            'wallclock: commands older than this many periods are replaced by zero (sim) or '
+            'stop the drives until reset (cia402)', 1, 100000, integer=True))
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
@@ -95,25 +149,70 @@ class PlantNode(FeeddriveNode):
             self.declare_parameter(f'sim.{name}', value, d(
                 text, lo, hi, integer=isinstance(value, int),
                 read_only=name not in LIVE_SIM))
+        for name, (value, text, lo, hi) in CAN_HELP.items():
+            self.declare_parameter(f'can.{name}', value, d(
+                text, lo, hi, integer=isinstance(value, int) and not isinstance(value, bool),
+                read_only=True))
         self.axis_params = AxisParameters(self, self.axes, params_files)
 
-        if self._p('backend') != 'sim':
-            raise ConfigError('backend', 'must be sim (the only backend so far)',
-                              self._p('backend'))
+        self.backend = self._p('backend')
+        if self.backend not in BACKENDS:
+            raise ConfigError('backend', 'must be sim or cia402', self.backend)
         self.mode = self._p('mode')
         if self.mode not in MODES:
             raise ConfigError('mode', 'must be lockstep or wallclock', self.mode)
+        if self.backend == 'cia402' and self.mode != 'wallclock':
+            raise ConfigError('mode', 'must be wallclock for the cia402 backend (the drives '
+                              'run on real time; SYNC comes at the rate)', self.mode)
         x0 = list(self._p('initial_position'))
         if len(x0) != len(self.axes) or not np.all(np.isfinite(x0)):
             raise ConfigError('initial_position', f'must have {len(self.axes)} finite entries', x0)
+        self.x0 = x0
         self.period_ns = int(round(1e9 / self._p('rate')))
-        mass, truth, cfg = self._build({})
-        self.plant = SimulatedPlant(mass, truth, cfg, initial_position=x0)
+        self.plant: SimulatedPlant | None = None
+        self.drive = None                       # Cia402Backend
+        self.drive_sim = None                   # SimulatedDrives (simulate_drives)
+        self._build({})                         # a bad start-up configuration stops here
         self.add_on_set_parameters_callback(validating(self._build))
         self.add_post_set_parameters_callback(self._apply)
 
         self.drops = DropCounter(self)
         self.exit_code = 0
+        self.config_error: Exception | None = None
+        self.active = False
+        self.loop_timers: list = []
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.ref_lock = threading.Lock()
+        self.ref_buffer = ReferenceBuffer(len(self.axes))
+        self.published = 0
+        self.commands_received = 0
+        self._reset_loop()
+
+        self.pub_state = self.create_publisher(JointState, 'joint_states', STATE_QOS)
+        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
+                          if self.mode == 'lockstep' else None)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
+        self.sub_command = self.create_subscription(JointState, 'joint_commands',
+                                                    self._on_command, STATE_QOS)
+        if self.backend == 'cia402':
+            self.create_subscription(JointTrajectory, 'reference', self._on_reference,
+                                     REFERENCE_QOS, raw=True)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.feedback_queue: collections.deque = collections.deque()
+        self.feedback_guard = self.create_guard_condition(self._publish_feedback)
+        self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=self.steady)
+        self.get_logger().info(f'plant: backend={self.backend} mode={self.mode} '
+                               f'rate={self._p("rate")} Hz')
+        if self._p('autostart'):
+            for step, want in ((self.trigger_configure, 'configure'),
+                               (self.trigger_activate, 'activate')):
+                if step() != TransitionCallbackReturn.SUCCESS:
+                    err = self.config_error or ConfigError('backend', f'{want} failed',
+                                                           self.backend)
+                    self._release()
+                    raise err
+
+    def _reset_loop(self) -> None:
         self.done = False
         self.first_step_wall: float | None = None
         self.subscribers_ready = False
@@ -123,26 +222,9 @@ class PlantNode(FeeddriveNode):
         self.overruns = 0
         self.in_timeout = False
         self.loop = LoopStats()
-        # lockstep time starts at 0; wall-clock stamps start at the node's start time
         self.t0_ns = 0 if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
         self.mono_t0 = time.monotonic()
         self.last_publish = time.monotonic()
-
-        self.pub_state = self.create_publisher(JointState, 'joint_states', STATE_QOS)
-        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
-                          if self.mode == 'lockstep' else None)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
-        self.create_subscription(JointState, 'joint_commands', self._on_command, STATE_QOS)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.mode == 'lockstep':
-            self.create_timer(self._p('lockstep_resend'), self._resend, clock=steady)
-        else:
-            self.create_timer(self.period_ns * 1e-9, self._tick, clock=steady)
-        self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=steady)
-        self.get_logger().info(f'plant ready: mode={self.mode} rate={self._p("rate")} Hz '
-                               f'seed={cfg.seed} truth={self._p("truth_model")}')
-        if self.mode == 'lockstep':
-            self._publish()
 
     # --- parameters -> core ---------------------------------------------------------
     def _build(self, changes: dict):
@@ -155,13 +237,155 @@ class PlantNode(FeeddriveNode):
         cfg = PlantConfig(period=self.period_ns * 1e-9,
                           **{k: self._p(f'sim.{k}', changes) for k in SIM_HELP})
         cfg.validate()
-        return [a.mass for a in axes], truth, cfg
+        if self._p('backend') == 'cia402':
+            from ..core.cia402 import DriveScaling
+            scalings = [DriveScaling.from_axis(a) for a in axes]
+            for key, value in changes.items():
+                if self.drive is not None and '.drive.' in key:
+                    raise ConfigError(key, 'cannot change while the drives are configured '
+                                      '(deactivate and cleanup first)', value)
+        else:
+            scalings = None
+        return [a.mass for a in axes], truth, cfg, scalings
 
     def _apply(self, params) -> None:
-        mass, truth, cfg = self._build({})
-        self.plant.reconfigure(mass, truth, cfg)
+        mass, truth, cfg, _ = self._build({})
+        if self.plant is not None:
+            self.plant.reconfigure(mass, truth, cfg)
+        if self.drive_sim is not None:
+            with self.drive_sim.lock:
+                self.drive_sim.plant.reconfigure(mass, truth, cfg)
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
+
+    # --- lifecycle ------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        try:
+            mass, truth, cfg, scalings = self._build({})
+            if self.backend == 'sim':
+                self.plant = SimulatedPlant(mass, truth, cfg, initial_position=self.x0)
+            else:
+                self._configure_drives(mass, truth, cfg, scalings)
+        except Exception as exc:  # noqa: BLE001 - reported, the node stays unconfigured
+            if not isinstance(exc, (ConfigError, ValueError)):
+                exc = ConfigError('backend', f'configure failed: {type(exc).__name__}: {exc}',
+                                  self.backend)
+            self.config_error = exc
+            self.get_logger().error(f'configure failed: {exc}')
+            self._release()
+            return TransitionCallbackReturn.FAILURE
+        self.config_error = None
+        self.get_logger().info(f'configured ({self.backend})')
+        return TransitionCallbackReturn.SUCCESS
+
+    def _configure_drives(self, mass, truth, cfg, scalings) -> None:
+        from ..core.safety import SafetyLimits
+        from ..drives.master import BusConfig, Cia402Backend, load_eds, open_network
+        from ..drives.simulated import SimulatedDrives, default_eds
+        bus = BusConfig(self._p('can.interface'), self._p('can.channel'), self._p('can.bitrate'))
+        eds = self._p('can.eds') or str(default_eds())
+        load_eds(eds, scalings[0].node_id)          # a missing or malformed EDS stops here
+        if self._p('can.simulate_drives'):
+            if bus.interface not in ('virtual', 'udp_multicast'):
+                raise ConfigError('can.simulate_drives', 'needs can.interface virtual or '
+                                  'udp_multicast (never simulated drives on a real bus)',
+                                  bus.interface)
+            net = open_network(bus)
+            # the drives' own limit is the max torque 0x6072 the master writes
+            sim_cfg = dataclasses.replace(cfg, max_force=1e9)
+            self.drive_sim = SimulatedDrives(net, scalings, mass, truth, sim_cfg,
+                                             initial_position=self.x0, eds=eds)
+            self.drive_sim.boot()
+        limits = SafetyLimits(
+            period=self.period_ns * 1e-9, pdo_timeout_cycles=self._p('can.pdo_timeout_cycles'),
+            heartbeat_timeout=self._p('can.heartbeat_timeout'),
+            command_timeout_periods=self._p('command_timeout_periods'),
+            following_error_limit=[s.following_error_limit for s in scalings],
+            stall_timeout=self._p('can.stall_timeout'))
+        wait = self._p('can.sync_wait_for_command')
+        if wait < 0:
+            wait = self.period_ns * 1e-9 if self._p('can.simulate_drives') else 0.0
+        net = open_network(bus)
+        self.drive = Cia402Backend(
+            net, scalings, eds, limits, [self._p('can.max_force')] * len(self.axes),
+            rpdo_transmission=self._p('can.rpdo_transmission'),
+            heartbeat_period=self._p('can.heartbeat_period'),
+            sdo_timeout=self._p('can.sdo_timeout'), boot_timeout=self._p('can.boot_timeout'),
+            enable_timeout=self._p('can.enable_timeout'), on_feedback=self._on_feedback,
+            reference=self._reference_at, on_fault=self._on_fault,
+            sync_wait_for_command=wait)
+        self.drive.configure()
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self._reset_loop()
+        if self.backend == 'cia402':
+            try:
+                self.drive.enable()
+            except ConfigError as exc:
+                self.config_error = exc
+                self.get_logger().error(f'activate failed: {exc}')
+                self.drive.disable()
+                return TransitionCallbackReturn.FAILURE
+            self.t0_ns = self.drive.t0_ns
+            self.enabled_cycle = self.drive.cycle
+        elif self.mode == 'lockstep':
+            self.loop_timers.append(self.create_timer(self._p('lockstep_resend'), self._resend,
+                                                      clock=self.steady))
+        else:
+            self.loop_timers.append(self.create_timer(self.period_ns * 1e-9, self._tick,
+                                                      clock=self.steady))
+        self.active = True
+        self.get_logger().info(f'active: seed={self._p("sim.seed")} '
+                               f'truth={self._p("truth_model")}')
+        if self.backend == 'sim' and self.mode == 'lockstep':
+            self._publish()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        for t in self.loop_timers:
+            self.destroy_timer(t)
+        self.loop_timers = []
+        if self.drive is not None:
+            self.drive.disable()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        if self.active:
+            self.on_deactivate(state)
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _release(self) -> None:
+        self.plant = None
+        if self.drive is not None:
+            self.drive.cleanup()
+            self.drive = None
+        if self.drive_sim is not None:
+            self.drive_sim.network.disconnect()
+            self.drive_sim = None
+
+    def destroy_node(self):
+        if self.active or self.drive is not None:
+            self.active = False
+            if self.drive is not None:
+                self.drive.disable()
+            self._release()
+        return super().destroy_node()
+
+    def _on_reset(self, request, response):
+        if self.drive is None:
+            response.success, response.message = True, 'no drive fault latched (backend ' \
+                f'{self.backend})'
+            return response
+        response.message = 'reset: ' + self.drive.reset()
+        response.success = True
+        self.get_logger().warning(response.message)
+        return response
 
     @property
     def should_exit(self) -> bool:
@@ -169,7 +393,55 @@ class PlantNode(FeeddriveNode):
         delivered by ``destroy_node``, which waits for the subscribers' acknowledgements)."""
         return self.done and self._p('exit_when_done')
 
-    # --- loop -----------------------------------------------------------------------
+    # --- cia402 backend -------------------------------------------------------------
+    def _on_reference(self, raw: bytes) -> None:
+        try:
+            ref = raw_to_reference(raw, self.axes)
+            with self.ref_lock:
+                self.ref_buffer.insert(ref)
+        except ValueError as exc:
+            self.drops.drop('bad_reference', str(exc))
+
+    def _reference_at(self, stamp_ns: int):
+        """Reference positions at a stamp for the following-error check (None outside the
+        trajectory)."""
+        with self.ref_lock:
+            if self.ref_buffer.empty:
+                return None
+            s = self.ref_buffer.sample(stamp_ns * 1e-9)
+        return s.p if s.active else None
+
+    def _on_feedback(self, fb) -> None:
+        """A complete cycle from the drives (bus thread): hand it to the executor thread,
+        which publishes it (rclpy entities are used from that thread only)."""
+        self.feedback_queue.append(fb)
+        self.feedback_guard.trigger()
+
+    def _publish_feedback(self) -> None:
+        while self.feedback_queue:
+            self._publish_cycle(self.feedback_queue.popleft())
+
+    def _publish_cycle(self, fb) -> None:
+        if not self.active or self.done:
+            return
+        stamp = Time(sec=fb.stamp_ns // 1_000_000_000, nanosec=fb.stamp_ns % 1_000_000_000)
+        msg = joint_state(0.0, self.axes, fb.position, fb.velocity, fb.effort)
+        msg.header.stamp = stamp
+        self.pub_state.publish(msg)
+        self.published += 1
+        now = time.monotonic()
+        self.loop.sample(now, 0.0)
+        duration = self._p('duration')
+        if duration > 0 and (fb.cycle - self.enabled_cycle) * self.period_ns * 1e-9 >= duration:
+            self.done = True
+            self.get_logger().info(f'duration reached after {fb.cycle - self.enabled_cycle} '
+                                   'cycles')
+
+    def _on_fault(self, fault) -> None:
+        self.get_logger().error(f'drive fault: {fault}; quick stop, zero torque; call '
+                                f'~/reset to re-enable')
+
+    # --- sim backend loop -----------------------------------------------------------
     def _stamp(self) -> Time:
         """t_k = k T (lockstep) or start time + k T (wall clock): stamps and physics agree."""
         ns = self.t0_ns + self.plant.steps * self.period_ns
@@ -197,6 +469,13 @@ class PlantNode(FeeddriveNode):
             self.drops.drop('invalid_joint_commands', str(exc))
             return
         force = np.array([effort[i] for i in order])
+        if not self.active:
+            return
+        if self.drive is not None:
+            stamp = msg.header.stamp
+            self.commands_received += 1
+            self.drive.command(force, stamp.sec * 1_000_000_000 + stamp.nanosec)
+            return
         if self.mode == 'wallclock':
             self.command, self.command_rx = force, time.monotonic()
             return
@@ -229,13 +508,14 @@ class PlantNode(FeeddriveNode):
         return self.subscribers_ready
 
     def _resend(self) -> None:
-        if not self.done and time.monotonic() - self.last_publish > self._p('lockstep_resend'):
+        if self.plant is not None and not self.done and \
+                time.monotonic() - self.last_publish > self._p("lockstep_resend"):
             self._publish()
 
     def _tick(self) -> None:
         """Wall clock: advance the physics to the current time (one period per tick; after
         a late tick, every period that passed, with the held command), then publish."""
-        if self.done:
+        if self.done or self.plant is None:
             return
         now = time.monotonic()
         if not self.subscribers_ready:
@@ -268,16 +548,39 @@ class PlantNode(FeeddriveNode):
             self._finish()
 
     def _diagnostics(self) -> None:
-        if self.in_timeout:
+        state = self._state_machine.current_state[1]
+        values = [('backend', self.backend), ('lifecycle', state), ('mode', self.mode),
+                  ('joint_commands_publishers', self.sub_command.get_publisher_count())]
+        if self.drive is not None:
+            fault = self.drive.fault
+            if fault is not None:
+                level, text = ERROR, f'drive fault latched: {fault}; call ~/reset'
+            elif self.active and any(s.name != 'OPERATION_ENABLED' for s in self.drive.states):
+                level, text = WARN, 'drives not all in operation enabled'
+            elif self.drops.total:
+                level, text = WARN, f'{self.drops.total} messages dropped'
+            else:
+                level, text = OK, 'operation enabled' if self.active else state
+            values += [('published', self.published),
+                       ('commands_received', self.commands_received)] + self.drive.values()
+            values += self.loop.values() + self.drops.values()
+            self.pub_diag.publish(status(self, 'cia402', level, text, values))
+            return
+        if self.config_error is not None:
+            level, text = ERROR, f'configure failed: {self.config_error}'
+        elif self.plant is None:
+            level, text = OK, state
+        elif self.in_timeout:
             level, text = ERROR, 'joint_commands stale: zero force applied'
         elif self.drops.total:
             level, text = WARN, f'{self.drops.total} messages dropped'
         elif self.done:
             level, text = OK, 'duration reached'
         else:
-            level, text = OK, 'running'
-        values = [('mode', self.mode), ('t', f'{self.plant.t:.6f}'), ('steps', self.plant.steps),
-                  ('command_timeouts', self.timeouts), ('overruns', self.overruns)]
+            level, text = OK, 'running' if self.active else state
+        if self.plant is not None:
+            values += [('t', f'{self.plant.t:.6f}'), ('steps', self.plant.steps),
+                       ('command_timeouts', self.timeouts), ('overruns', self.overruns)]
         values += self.loop.values() + self.drops.values()
         self.pub_diag.publish(status(self, 'simulation', level, text, values))
 

@@ -191,7 +191,9 @@ def test_save_round_trip_keeps_extra_sections(tmp_path):
     doc = _doc()
     _axis(doc)['fit'] = {'rms_residual': 0.012, 'samples': 4000}
     (a,) = load_axis_file(_write(tmp_path, doc, 'in.yaml'))
-    assert a.extra == {'fit': {'rms_residual': 0.012, 'samples': 4000}}
+    # the fit section added here and the shipped file's drive section
+    assert a.extra == {'fit': {'rms_residual': 0.012, 'samples': 4000},
+                       'drive': _axis(doc)['drive']}
     (b,) = load_axis_file(save_axis_file(tmp_path / 'out.yaml', a))
     assert b == a
 

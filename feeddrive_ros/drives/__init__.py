@@ -1,0 +1,6 @@
+"""CANopen CiA 402 drives: the master backend of the ``plant`` node and simulated drives.
+
+These modules use ``python-canopen`` / ``python-can`` but never rclpy; the CiA 402 state
+machine, scaling and safety logic they run are the pure functions of
+:mod:`feeddrive_ros.core.cia402` and :mod:`feeddrive_ros.core.safety`.
+"""

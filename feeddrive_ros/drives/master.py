@@ -1,0 +1,756 @@
+"""CANopen master for CiA 402 servo drives in cyclic synchronous torque mode (CST).
+
+:class:`Cia402Backend` is what the ``plant`` node's ``cia402`` backend runs: it opens
+the bus, configures every drive over SDO, maps the PDOs, starts the drives with NMT,
+produces SYNC at the control period from its own thread (absolute deadlines), steps the
+CiA 402 state machine through the controlword, turns each cycle's TPDOs into SI
+feedback and each force command into a target torque, and supervises the drives with
+:class:`~feeddrive_ros.core.safety.SafetyMonitor`.
+
+PDO layout written to every drive (SDO, at configure)::
+
+    RPDO1  0x200+id  controlword 0x6040 (16), target torque 0x6071 (16)   type rpdo_transmission
+    TPDO1  0x180+id  statusword 0x6041 (16), position actual 0x6064 (32),
+                     torque actual 0x6077 (16)                             type 1 (every SYNC)
+    TPDO2  0x280+id  velocity actual 0x606C (32)                           type 1
+
+Cycle k (one SYNC, from the backend's thread): supervision of cycle k-1 (TPDOs
+received, heartbeats, age of the newest command) -> one RPDO per drive (controlword,
+target torque: 0 unless enabled and no fault) -> SYNC. The drives answer with TPDOs;
+when every drive's TPDOs of cycle k are in, the statusword and following error are
+checked and ``on_feedback`` gets the sample (stamp t0 + k T). With asynchronous RPDOs
+(type 254/255, the default) :meth:`Cia402Backend.command` also sends the RPDO at once,
+so the torque answering sample k acts from the moment it arrives.
+
+On a fault the backend sends quick stop with zero torque at once and in every cycle
+after, and re-enables only after :meth:`Cia402Backend.reset`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import canopen
+import numpy as np
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from ..core import cia402 as c4
+from ..core.cia402 import Command, DriveScaling, State
+from ..core.errors import ConfigError
+from ..core.safety import Fault, SafetyLimits, SafetyMonitor
+
+log = logging.getLogger(__name__)
+
+#: behind by at most this many periods, a catching-up SYNC waits (up to 2 T) for the
+#: controller's answer, so each cycle of the backlog still gets its own command (the round
+#: trip is ~3 ms against T = 5 ms, so the backlog shrinks); further behind it waits only
+#: for the drives
+CATCH_UP_WAIT = 40.0
+#: cycles a drive may keep reporting FAULT after a reset before it counts as a new fault
+RESET_CYCLES = 20
+#: SYNCs a drive may lag behind before its oldest unanswered one counts as lost
+MAX_PENDING = 8
+#: interfaces that carry CAN frames over IP: only inside a namespace with nothing but lo
+IP_INTERFACES = ('udp_multicast',)
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """python-can bus: ``interface`` (socketcan, pcan, kvaser, virtual, udp_multicast...),
+    ``channel`` (``can0``...), ``bitrate`` [bit/s]."""
+
+    interface: str = 'virtual'
+    channel: str = 'feeddrive'
+    bitrate: int = 1_000_000
+
+
+def check_ip_transport(interface: str, links: Sequence[str] | None = None) -> None:
+    """Refuse CAN-over-IP unless this process is in a network namespace whose only
+    interface is the loopback (e.g. ``unshare -rn``), so no frame reaches a real network.
+    ``links``: the interface names to judge (default: this namespace's, from
+    ``socket.if_nameindex``; ``/sys/class/net`` would show the host's)."""
+    if interface not in IP_INTERFACES:
+        return
+    if links is None:
+        import socket
+        try:
+            links = [name for _, name in socket.if_nameindex()]
+        except OSError as exc:
+            raise ConfigError('can.interface', f'cannot list the network interfaces to '
+                              f'check that {interface} stays on this machine: {exc}',
+                              interface) from exc
+    others = sorted(n for n in links if n != 'lo')
+    if others:
+        raise ConfigError('can.interface', f'{interface} would send CAN frames as IP '
+                          f'multicast on {", ".join(others)}; run it only inside a private '
+                          'network namespace with nothing but lo (unshare -rn)', interface)
+
+
+def open_network(bus: BusConfig) -> canopen.Network:
+    """A connected :class:`canopen.Network` (ConfigError naming ``can.*`` on failure)."""
+    check_ip_transport(bus.interface)
+    net = canopen.Network()
+    kwargs = {'interface': bus.interface, 'channel': bus.channel}
+    if bus.interface not in IP_INTERFACES + ('virtual',):
+        kwargs['bitrate'] = bus.bitrate
+    if bus.interface == 'udp_multicast':
+        # IPv4 group on lo; the default group is IPv6
+        kwargs['channel'] = bus.channel if bus.channel.count('.') == 3 else '239.74.163.2'
+    try:
+        net.connect(**kwargs)
+    except Exception as exc:  # noqa: BLE001 - python-can raises many types
+        raise ConfigError('can.interface', f'cannot open the CAN bus ({type(exc).__name__}: '
+                          f'{exc})', f'{bus.interface}:{bus.channel}') from exc
+    return net
+
+
+def load_eds(path: str | Path, node_id: int) -> canopen.ObjectDictionary:
+    """The object dictionary of ``path``; ConfigError naming the file when it is missing,
+    malformed or lacks an object the backend maps."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError('can.eds', 'is not a file', str(path))
+    try:
+        od = canopen.import_od(str(path), node_id)
+    except Exception as exc:  # noqa: BLE001 - configparser/ValueError/KeyError...
+        text = ' '.join(str(exc).split())            # one line
+        raise ConfigError('can.eds', f'is not a readable EDS ({type(exc).__name__}: {text})',
+                          str(path)) from exc
+    for index, name in ((c4.CONTROLWORD, 'controlword'), (c4.STATUSWORD, 'statusword'),
+                        (c4.MODES_OF_OPERATION, 'modes of operation'),
+                        (c4.POSITION_ACTUAL, 'position actual value'),
+                        (c4.VELOCITY_ACTUAL, 'velocity actual value'),
+                        (c4.TARGET_TORQUE, 'target torque'),
+                        (c4.TORQUE_ACTUAL, 'torque actual value'),
+                        (0x1400, 'RPDO1 communication'), (0x1600, 'RPDO1 mapping'),
+                        (0x1800, 'TPDO1 communication'), (0x1801, 'TPDO2 communication'),
+                        (0x1A00, 'TPDO1 mapping'), (0x1A01, 'TPDO2 mapping')):
+        if index not in od:
+            raise ConfigError('can.eds', f'has no object 0x{index:04X} ({name}), which the '
+                              'cia402 backend maps', str(path))
+    return od
+
+
+def _wait(event: threading.Event, timeout: float, slice_s: float = 5e-4,
+          pause_s: float = 2e-3) -> bool:
+    """Wait for ``event`` for ``timeout`` seconds of waiting, in slices of ``slice_s``. A
+    slice that took longer than ``pause_s`` (the whole machine paused, or another thread
+    held the GIL) counts as ``pause_s``, so the threads that set the event still get their
+    turn after a pause; the wait never exceeds timeout / slice_s * pause_s."""
+    spent = 0.0
+    while spent < timeout:
+        t = time.monotonic()
+        if event.wait(slice_s):
+            return True
+        spent += min(time.monotonic() - t, pause_s)
+    return event.is_set()
+
+
+@dataclass
+class Feedback:
+    """One cycle's sample of every drive, in SI units and the axis order."""
+
+    cycle: int
+    stamp_ns: int
+    position: np.ndarray        # [m]
+    velocity: np.ndarray        # [m/s]
+    effort: np.ndarray          # [N], torque actual: applied over the period that ended
+    states: list
+
+
+@dataclass
+class _Link:
+    """What the master knows about one drive."""
+
+    scaling: DriveScaling
+    node: canopen.RemoteNode
+    label: str
+    state: State = State.NOT_READY_TO_SWITCH_ON
+    statusword: int = 0
+    position: int = 0
+    velocity: int = 0
+    torque: int = 0
+    tpdo_cycle: list = field(default_factory=lambda: [-1, -1])
+    last_heartbeat: float = -math.inf
+    heartbeat_cycle: int = -1                  # the cycle the last heartbeat came in
+    nmt: str = ''
+    last_cw: int = 0
+    emcy: str = ''
+    booted: threading.Event = field(default_factory=threading.Event)
+    pending: list = field(default_factory=lambda: [deque(), deque()])
+    reset_from: int | None = None
+    armed: list = field(default_factory=lambda: [False, False])
+
+
+class Cia402Backend:
+    """CiA 402 drives (one per axis) in CST mode behind a SYNC-driven cycle.
+
+    Parameters
+    ----------
+    network : canopen.Network
+        Connected network (see :func:`open_network`); closed by :meth:`cleanup` if
+        ``own_network``.
+    scalings : sequence of DriveScaling
+        One per axis, from the per-axis YAML ``drive`` sections.
+    eds : path
+        EDS of the drives.
+    limits : SafetyLimits
+        Period and supervision limits (``following_error_limit`` per axis).
+    max_force : sequence of float
+        Per axis [N]: written as max torque 0x6072.
+    rpdo_transmission : int
+        RPDO transmission type: 255/254 asynchronous (torque applied on reception),
+        1-240 synchronous (applied at the next SYNC, one period later).
+    heartbeat_period : float
+        Producer heartbeat time [s] written to 0x1017.
+    sdo_timeout, boot_timeout, enable_timeout : float
+        [s].
+    on_feedback : callable(Feedback), optional
+        Called from the bus thread with every complete cycle.
+    reference : callable(stamp_ns) -> array or None, optional
+        Reference positions [m] at a stamp, for the following-error check.
+    on_fault : callable(Fault), optional
+        Called once when a fault latches.
+    sync_wait_for_command : float
+        [s] a SYNC may wait past its deadline for the command answering the previous
+        sample. 0 (default, for real drives): SYNC strictly periodic; a late command then
+        acts one period late (counted as ``late_commands``). > 0 suits simulated drives,
+        whose time is the SYNC count: the loop then behaves as the direct simulation.
+    """
+
+    def __init__(self, network: canopen.Network, scalings: Sequence[DriveScaling],
+                 eds: str | Path, limits: SafetyLimits, max_force: Sequence[float],
+                 rpdo_transmission: int = 255, heartbeat_period: float = 0.02,
+                 sdo_timeout: float = 0.3, boot_timeout: float = 2.0,
+                 enable_timeout: float = 1.0,
+                 on_feedback: Callable[[Feedback], None] | None = None,
+                 reference: Callable[[int], np.ndarray | None] | None = None,
+                 on_fault: Callable[[Fault], None] | None = None,
+                 own_network: bool = True, t0_ns: int | None = None,
+                 sync_wait_for_command: float = 0.0) -> None:
+        if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
+            raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
+                              '(asynchronous)', rpdo_transmission)
+        if not heartbeat_period * 1000 >= 1 or heartbeat_period * 1000 > 65535:
+            raise ConfigError('can.heartbeat_period', 'must be 0.001-65.535 s', heartbeat_period)
+        ids = [s.node_id for s in scalings]
+        if len(set(ids)) != len(ids):
+            raise ConfigError('drive.node_id', 'must differ between axes',
+                              {s.axis: s.node_id for s in scalings})
+        self.network = network
+        self.own_network = own_network
+        self.scalings = list(scalings)
+        self.eds = Path(eds)
+        self.limits = limits
+        self.period = limits.period
+        self.period_ns = int(round(limits.period * 1e9))
+        self.max_force = [float(f) for f in max_force]
+        self.rpdo_transmission = rpdo_transmission
+        self.heartbeat_period = heartbeat_period
+        self.sdo_timeout = sdo_timeout
+        self.boot_timeout = boot_timeout
+        self.enable_timeout = enable_timeout
+        self.on_feedback = on_feedback
+        self.reference = reference
+        self.on_fault = on_fault
+        self.t0_ns = t0_ns
+        self.monitor = SafetyMonitor([f'{s.axis} (node {s.node_id})' for s in scalings], limits)
+        self.links: list[_Link] = []
+        self.lock = threading.RLock()
+        self.target = State.SWITCH_ON_DISABLED
+        self.command_force = np.zeros(len(scalings))
+        self.command_stamp_ns: int | None = None
+        self.cycle = -1
+        self.syncs = 0
+        self.complete = 0               # cycles whose feedback was complete
+        self.complete_enabled = 0       # ... with every drive in operation enabled
+        self.late_syncs = 0
+        self.worst_late = 0.0
+        self.ignored_commands = 0       # stale commands: before the stream, or out of order
+        self.late_commands = 0          # SYNCs sent before the previous sample was answered
+        self.round_trip: deque = deque(maxlen=100_000)   # [s] SYNC -> its command
+        self._sync_sent = 0.0
+        self.sync_wait_for_command = sync_wait_for_command
+        self.fault_reported: Fault | None = None
+        self._thread: threading.Thread | None = None
+        self._running = False
+        self._delivered = -1
+        self._fb_event = threading.Event()
+        self._cmd_event = threading.Event()
+        self._partial: dict[int, dict] = {}
+
+    # --- configuration --------------------------------------------------------------
+    def _where(self, link_or_scaling) -> str:
+        s = link_or_scaling.scaling if isinstance(link_or_scaling, _Link) else link_or_scaling
+        return f'drive {s.axis} (node {s.node_id})'
+
+    def _sdo(self, link: _Link, index: int, sub: int | None = None, value=None, what: str = ''):
+        """Read (``value`` None) or write one object; ConfigError naming node and object."""
+        obj = link.node.sdo[index] if sub is None else link.node.sdo[index][sub]
+        name = f'0x{index:04X}' + (f':{sub:02X}' if sub is not None else '') + \
+            (f' ({what or obj.od.name})')
+        try:
+            if value is None:
+                return obj.raw
+            obj.raw = value
+            return value
+        except SdoAbortedError as exc:
+            raise ConfigError(f'{link.scaling.axis}.drive', f'{self._where(link)}: SDO '
+                              f'{"write" if value is not None else "read"} of {name} aborted '
+                              f'with 0x{exc.code:08X}', value) from exc
+        except SdoCommunicationError as exc:
+            raise ConfigError(f'{link.scaling.axis}.drive', f'{self._where(link)}: no SDO '
+                              f'answer for {name} ({exc}): check the node id and the bus',
+                              value) from exc
+
+    def configure(self) -> None:
+        """NMT reset communication, boot-up, SDO configuration, PDO mapping, NMT start,
+        SYNC thread. Raises ConfigError naming the node and object on any failure."""
+        for s in self.scalings:
+            od = load_eds(self.eds, s.node_id)
+            node = canopen.RemoteNode(s.node_id, od)
+            node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout
+            node.sdo.MAX_RETRIES = 0
+            self.network.add_node(node)
+            self.links.append(_Link(s, node, self._where(s)))
+        for i, link in enumerate(self.links):
+            link.node.nmt.add_heartbeat_callback(
+                lambda state, link=link: self._on_heartbeat(link, state))
+            link.node.emcy.add_callback(lambda err, link=link: self._on_emcy(link, err))
+            link.booted.clear()
+            link.node.nmt.send_command(0x82)             # reset communication
+        end = time.monotonic() + self.boot_timeout
+        for link in self.links:
+            if not link.booted.wait(max(0.0, end - time.monotonic())):
+                raise ConfigError(f'{link.scaling.axis}.drive.node_id', f'{link.label} sent '
+                                  f'no boot-up message within {self.boot_timeout:g} s after NMT '
+                                  'reset communication: check the node id, wiring, bitrate and '
+                                  'power', link.scaling.node_id)
+        for i, link in enumerate(self.links):
+            self._configure_drive(i, link)
+        for link in self.links:
+            link.node.nmt.send_command(0x01)             # start remote node
+        self._start_thread()
+        end = time.monotonic() + self.boot_timeout
+        while time.monotonic() < end:
+            if all(min(link.tpdo_cycle) >= 0 for link in self.links):
+                return
+            time.sleep(self.period)
+        silent = [link.label for link in self.links if min(link.tpdo_cycle) < 0]
+        self.cleanup()
+        raise ConfigError('drives', f'{", ".join(silent)} sent no TPDO within '
+                          f'{self.boot_timeout:g} s of NMT start and SYNC: check the PDO '
+                          'configuration and the SYNC COB-ID 0x1005')
+
+    def _configure_drive(self, i: int, link: _Link) -> None:
+        s, node = link.scaling, link.node
+        device = self._sdo(link, 0x1000)
+        if device & 0xFFFF != 402:
+            raise ConfigError(f'{s.axis}.drive', f'{link.label}: device type 0x1000 is '
+                              f'0x{device:08X}, not a CiA 402 drive', device)
+        modes = self._sdo(link, c4.SUPPORTED_DRIVE_MODES)
+        if not modes & c4.SUPPORTED_CST_BIT:
+            raise ConfigError(f'{s.axis}.drive', f'{link.label}: supported drive modes '
+                              f'0x6502 = 0x{modes:08X} has no cyclic synchronous torque (bit 9)',
+                              modes)
+        rated = self._sdo(link, c4.MOTOR_RATED_TORQUE) * 1e-3
+        if abs(rated - s.rated_torque) > 0.01 * s.rated_torque:
+            raise ConfigError(f'{s.axis}.drive.rated_torque', f'{link.label} reports motor '
+                              f'rated torque 0x6076 = {rated:g} N m', s.rated_torque)
+        limit = int(min(65535, math.ceil(self.max_force[i] / s.newtons_per_permille)))
+        self._sdo(link, c4.MAX_TORQUE, value=limit)
+        try:
+            self._sdo(link, c4.MODES_OF_OPERATION, value=c4.MODE_CST)
+        except ConfigError as exc:
+            raise ConfigError(f'{s.axis}.drive', f'{link.label} refuses cyclic synchronous '
+                              f'torque mode: {exc.reason}', c4.MODE_CST) from exc
+        shown = self._sdo(link, c4.MODES_OF_OPERATION_DISPLAY)
+        if shown != c4.MODE_CST:
+            raise ConfigError(f'{s.axis}.drive', f'{link.label} refuses cyclic synchronous '
+                              f'torque mode: modes of operation display 0x6061 = {shown} after '
+                              'writing 10 to 0x6060', shown)
+        if 0x1006 in node.object_dictionary:
+            self._sdo(link, 0x1006, value=int(round(self.period * 1e6)))
+        self._map_pdos(link)
+        self._sdo(link, 0x1017, value=int(round(self.heartbeat_period * 1000)))
+
+    def _map_pdos(self, link: _Link) -> None:
+        node, nid = link.node, link.scaling.node_id
+        layout = {
+            'rpdo': {1: ([c4.CONTROLWORD, c4.TARGET_TORQUE], 0x200, self.rpdo_transmission)},
+            'tpdo': {1: ([c4.STATUSWORD, c4.POSITION_ACTUAL, c4.TORQUE_ACTUAL], 0x180, 1),
+                     2: ([c4.VELOCITY_ACTUAL], 0x280, 1)},
+        }
+        bases = {'rpdo': 0x200, 'tpdo': 0x180}
+        for kind in ('rpdo', 'tpdo'):
+            maps = getattr(node, kind)
+            for n, pdo in maps.map.items():
+                objects, base, ttype = layout[kind].get(n, ([], bases[kind] + 0x100 * (n - 1), 1))
+                try:
+                    pdo.clear()
+                    for index in objects:
+                        pdo.add_variable(index)
+                    pdo.cob_id = base + nid
+                    pdo.trans_type = ttype
+                    pdo.enabled = bool(objects)
+                    pdo.save()
+                except SdoAbortedError as exc:
+                    raise ConfigError(f'{link.scaling.axis}.drive', f'{link.label}: mapping '
+                                      f'{kind.upper()}{n} aborted with 0x{exc.code:08X}',
+                                      [f'0x{i:04X}' for i in objects]) from exc
+                except SdoCommunicationError as exc:
+                    raise ConfigError(f'{link.scaling.axis}.drive', f'{link.label}: no SDO '
+                                      f'answer while mapping {kind.upper()}{n} ({exc})') from exc
+                except KeyError as exc:
+                    if not objects:
+                        continue                     # the EDS has no such PDO: nothing to do
+                    raise ConfigError('can.eds', f'{link.label}: {kind.upper()}{n} cannot map '
+                                      f'{exc}', str(self.eds)) from exc
+        node.tpdo[1].add_callback(lambda m, link=link: self._on_tpdo(link, 0, m))
+        node.tpdo[2].add_callback(lambda m, link=link: self._on_tpdo(link, 1, m))
+
+    # --- lifecycle ------------------------------------------------------------------
+    def _wait_states(self, want: State, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self.lock:
+                if self.monitor.fault is not None:
+                    raise ConfigError('drives', f'cannot reach {want.value}: fault latched: '
+                                      f'{self.monitor.fault}; call the reset service')
+                if all(link.state is want for link in self.links):
+                    return
+            time.sleep(self.period / 2)
+        states = ', '.join(f'{link.label} {link.state.value}' for link in self.links)
+        raise ConfigError('drives', f'did not reach {want.value} within {timeout:g} s '
+                          f'({states})')
+
+    def enable(self) -> None:
+        """Step every drive to operation enabled (shutdown, switch on, enable operation)."""
+        with self.lock:
+            self.target = State.OPERATION_ENABLED
+            self.command_stamp_ns = None         # command-age check armed by the next one
+            self.command_force[:] = 0.0
+        self._wait_states(State.OPERATION_ENABLED, self.enable_timeout)
+
+    def disable(self) -> None:
+        """Torque off: disable voltage (switch on disabled)."""
+        with self.lock:
+            self.target = State.SWITCH_ON_DISABLED
+            self.command_force[:] = 0.0
+        try:
+            self._wait_states(State.SWITCH_ON_DISABLED, self.enable_timeout)
+        except ConfigError as exc:
+            log.warning('disable: %s', exc)
+
+    def stop(self) -> None:
+        """Stop producing SYNC (the drives hold their last torque until their own
+        watchdog acts: call :meth:`disable` first)."""
+        self._running = False
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    def cleanup(self) -> None:
+        """Stop SYNC, NMT pre-operational, release the bus."""
+        self.stop()
+        for link in self.links:
+            try:
+                link.node.nmt.send_command(0x80)
+            except Exception:  # noqa: BLE001 - bus may be gone
+                pass
+            for n in (1, 2):
+                if n in link.node.tpdo.map:
+                    link.node.tpdo.map[n].callbacks.clear()
+            if link.node.id in self.network:
+                del self.network[link.node.id]
+        self.links = []
+        if self.own_network:
+            self.network.disconnect()
+
+    def reset(self) -> str:
+        """Acknowledge a latched fault: clear it; the cycle then fault-resets the drives
+        and, if the target is operation enabled, re-enables them. Returns what was reset."""
+        with self.lock:
+            fault = self.monitor.fault
+            self.monitor.reset()
+            for link in self.links:
+                link.armed = [False, False]
+                for q in link.pending:
+                    q.clear()
+                # a drive still reporting FAULT is being reset, not faulting again
+                link.reset_from = self.cycle
+            self.fault_reported = None
+            self.command_stamp_ns = None
+            self.command_force[:] = 0.0
+        return str(fault) if fault else 'no fault latched'
+
+    # --- commands -------------------------------------------------------------------
+    def command(self, force: Sequence[float], stamp_ns: int) -> None:
+        """The newest force [N] per axis, answering the sample stamped ``stamp_ns``.
+
+        After enable or a reset the command-age check is armed by the first command that
+        answers a sample at most ``command_timeout_periods`` old; older ones before it
+        are ignored (counted) and the drives hold zero torque. A command older than the
+        one applied is ignored too (counted)."""
+        with self.lock:
+            if self.command_stamp_ns is not None and stamp_ns < self.command_stamp_ns:
+                self.ignored_commands += 1          # older than the one applied: stale
+                return
+            if self.command_stamp_ns is None and self.cycle >= 0:
+                # the command stream starts with the first command that is fresh: a
+                # controller that is still working off a backlog is ignored until then
+                age = (self.t0_ns + self.cycle * self.period_ns - stamp_ns) / self.period_ns
+                if age > self.limits.command_timeout_periods:
+                    self.ignored_commands += 1
+                    return
+            self.command_force[:] = force
+            self.command_stamp_ns = stamp_ns
+            if self.rpdo_transmission >= 254 and self._running:
+                self._send_rpdos()
+            if stamp_ns == self.t0_ns + self.cycle * self.period_ns:
+                self._cmd_event.set()
+                # SYNC to the command answering it: drives, feedback, DDS, controller
+                self.round_trip.append(time.monotonic() - self._sync_sent)
+
+    def _torque(self, i: int, link: _Link) -> int:
+        if self.monitor.fault is not None or self.target is not State.OPERATION_ENABLED \
+                or link.state is not State.OPERATION_ENABLED:
+            return 0
+        return link.scaling.permille(self.command_force[i])
+
+    def _controlword(self, link: _Link) -> int:
+        if self.monitor.fault is not None:
+            return c4.controlword(Command.QUICK_STOP)
+        cmd = c4.next_command(link.state, self.target)
+        if cmd is None:
+            cmd = Command.ENABLE_OPERATION if self.target is State.OPERATION_ENABLED \
+                else Command.DISABLE_VOLTAGE
+        cw = c4.controlword(cmd)
+        if cmd is Command.FAULT_RESET and link.last_cw & c4.CW_FAULT_RESET:
+            cw = 0                                # bit 7 low first: the reset is an edge
+        return cw
+
+    def _send_rpdos(self) -> None:
+        for i, link in enumerate(self.links):
+            pdo = link.node.rpdo[1]
+            cw = self._controlword(link)
+            pdo['Controlword'].raw = cw
+            pdo['Target torque'].raw = self._torque(i, link)
+            link.last_cw = cw
+            pdo.transmit()
+
+    # --- the cycle ------------------------------------------------------------------
+    def _start_thread(self) -> None:
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, name='cia402-sync', daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        """SYNC k at the absolute deadline start + k T, every cycle in order.
+
+        After SYNC k the loop waits (at most T) for the cycle's feedback, which normally
+        takes well under a millisecond, then sleeps to the next deadline; on time, a SYNC
+        waits up to ``sync_wait_for_command`` for the answer to the previous sample. When it
+        is behind (on this VM the whole machine pauses for 10-90 ms about twice a second)
+        it catches up without skipping: the next SYNC goes out once the feedback is in (and,
+        up to CATCH_UP_WAIT periods behind, the controller's answer, at most 2 T later), so
+        the drives see one SYNC per period of their time. A SYNC more than
+        ``stall_timeout`` late means a stalled master: fault ``sync_lost``."""
+        T = self.period
+        start = time.monotonic()
+        if self.t0_ns is None:
+            self.t0_ns = time.time_ns()
+        k = 0
+        while self._running:
+            deadline = start + k * T
+            delay = deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            now = time.monotonic()
+            late = now - deadline
+            if late > 0.5 * T:
+                self.late_syncs += 1
+            self.worst_late = max(self.worst_late, late)
+            if k > 0 and self.command_stamp_ns is not None and \
+                    self.target is State.OPERATION_ENABLED and not self._cmd_event.is_set():
+                # the controller has not answered sample k-1 yet: on time, wait for it
+                if self.sync_wait_for_command > 0 and late < 0.5 * T:
+                    _wait(self._cmd_event, self.sync_wait_for_command)
+                if not self._cmd_event.is_set():
+                    self.late_commands += 1
+            self._fb_event.clear()
+            self._cmd_event.clear()
+            try:
+                self._cycle(k, deadline, late)
+            except Exception:  # noqa: BLE001 - keep producing SYNC; the fault is logged
+                log.exception('cia402 cycle %d failed', k)
+            _wait(self._fb_event, T)
+            behind = (time.monotonic() - (start + (k + 1) * T)) / T
+            if 0 < behind <= CATCH_UP_WAIT and self.command_stamp_ns is not None:
+                _wait(self._cmd_event, 2.0 * T)       # behind: let the controller answer
+            k += 1
+
+    def _cycle(self, k: int, deadline: float, late: float) -> None:
+        """One SYNC. Heartbeat ages are taken at the cycle's deadline, so a pause of the
+        whole machine (which also held the heartbeats back) does not count as their loss."""
+        with self.lock:
+            prev = self.cycle
+            # armed per drive by its first TPDOs after NMT start or a reset
+            received = [not all(link.armed) or min(link.tpdo_cycle) >= prev
+                        for link in self.links]
+            hb_age = [deadline - link.last_heartbeat for link in self.links]
+            stamp_k = self.t0_ns + k * self.period_ns
+            age = None
+            if self.command_stamp_ns is not None and self.target is State.OPERATION_ENABLED:
+                age = (stamp_k - self.command_stamp_ns) / self.period_ns
+            fault = self.monitor.before_sync(k, received, hb_age, age, late)
+            self._report(fault)
+            self.cycle = k
+            self._send_rpdos()
+            for link in self.links:
+                for armed, queue in zip(link.armed, link.pending):
+                    if armed:
+                        queue.append(k)
+                        if len(queue) > MAX_PENDING:
+                            queue.popleft()           # never answered: lost
+            self.network.sync.transmit()
+            self._sync_sent = time.monotonic()
+            self.syncs += 1
+
+    def _on_heartbeat(self, link: _Link, state: int) -> None:
+        if state == 0:
+            link.booted.set()                     # boot-up message
+        else:
+            link.last_heartbeat = time.monotonic()
+            link.heartbeat_cycle = self.cycle
+
+    def _on_emcy(self, link: _Link, err) -> None:
+        link.emcy = f'EMCY 0x{err.code:04X} register 0x{err.register:02X}'
+        if err.code:
+            log.error('%s: %s', link.label, link.emcy)
+
+    def _on_tpdo(self, link: _Link, which: int, pdo) -> None:
+        """A TPDO (bus thread). A drive answers the SYNCs in order, so each TPDO belongs to
+        the oldest SYNC this drive has not answered yet (``link.pending``); the first one
+        after NMT start or a reset belongs to the SYNC just sent."""
+        with self.lock:
+            if which == 0:
+                values = (pdo['Statusword'].raw, pdo['Position actual value'].raw,
+                          pdo['Torque actual value'].raw)
+            else:
+                values = (pdo['Velocity actual value'].raw,)
+            queue = link.pending[which]
+            if not link.armed[which]:
+                link.armed[which] = True
+                queue.clear()
+                k = self.cycle
+            else:
+                k = queue.popleft() if queue else self.cycle
+            link.tpdo_cycle[which] = k
+            if which == 0:
+                link.statusword, link.position, link.torque = values
+                try:
+                    link.state = c4.decode_status(link.statusword)
+                except ValueError:
+                    link.state = State.NOT_READY_TO_SWITCH_ON
+            else:
+                link.velocity = values[0]
+            part = self._partial.setdefault(k, {})
+            part[(id(link), which)] = values
+            if k <= self._delivered or len(part) < 2 * len(self.links):
+                return
+            for old in [c for c in self._partial if c <= k]:
+                del self._partial[old]
+            self._delivered = k
+            data = [(part[(id(lk), 0)], part[(id(lk), 1)]) for lk in self.links]
+            states = []
+            for (sw, _, _), _v in data:
+                try:
+                    states.append(c4.decode_status(sw))
+                except ValueError:
+                    states.append(State.NOT_READY_TO_SWITCH_ON)
+            fb = Feedback(
+                k, self.t0_ns + k * self.period_ns,
+                np.array([lk.scaling.position(d[0][1]) for lk, d in zip(self.links, data)]),
+                np.array([lk.scaling.velocity(d[1][0]) for lk, d in zip(self.links, data)]),
+                np.array([lk.scaling.force(d[0][2]) for lk, d in zip(self.links, data)]),
+                states)
+            faulted = []
+            for lk, st in zip(self.links, states):
+                bad = st in (State.FAULT, State.FAULT_REACTION_ACTIVE)
+                if lk.reset_from is not None:
+                    if not bad:
+                        lk.reset_from = None             # the fault reset took effect
+                    elif k - lk.reset_from <= RESET_CYCLES:
+                        bad = False                      # still being reset
+                faulted.append(bad)
+            ferr = None
+            if self.reference is not None and self.target is State.OPERATION_ENABLED:
+                ref = self.reference(fb.stamp_ns)
+                if ref is not None:
+                    ferr = np.asarray(ref) - fb.position
+            before = self.monitor.fault
+            fault = self.monitor.on_feedback(k, faulted, ferr)
+            if fault is not None and before is None:
+                self._send_rpdos()                    # quick stop now, not at the next SYNC
+            self._report(fault)
+            self.complete += 1
+            if all(st is State.OPERATION_ENABLED for st in states):
+                self.complete_enabled += 1
+            if k == self.cycle:
+                self._fb_event.set()
+        if self.on_feedback is not None:
+            self.on_feedback(fb)
+
+    def _report(self, fault: Fault | None) -> None:
+        if fault is not None and self.fault_reported is not fault:
+            self.fault_reported = fault
+            log.error('cia402 fault: %s', fault)
+            if self.on_fault is not None:
+                self.on_fault(fault)
+
+    # --- introspection ---------------------------------------------------------------
+    def _round_trip_values(self) -> list[tuple[str, str]]:
+        if not self.round_trip:
+            return [('round_trip_samples', '0')]
+        rt = np.fromiter(self.round_trip, float) * 1e3
+        p50, p99 = np.percentile(rt, [50, 99])
+        return [('round_trip_samples', str(rt.size)), ('round_trip_p50_ms', f'{p50:.3f}'),
+                ('round_trip_p99_ms', f'{p99:.3f}'), ('round_trip_max_ms', f'{rt.max():.3f}')]
+
+    @property
+    def fault(self) -> Fault | None:
+        return self.monitor.fault
+
+    @property
+    def states(self) -> list[State]:
+        return [link.state for link in self.links]
+
+    def values(self) -> list[tuple[str, str]]:
+        """Diagnostics key/values."""
+        with self.lock:
+            out = [('syncs', str(self.syncs)), ('cycles_complete', str(self.complete)),
+                   ('cycles_complete_enabled', str(self.complete_enabled)),
+                   ('late_syncs', str(self.late_syncs)),
+                   ('commands_ignored', str(self.ignored_commands)),
+                   ('late_commands', str(self.late_commands)),
+                   *self._round_trip_values(),
+                   ('worst_late_ms', f'{self.worst_late * 1e3:.3f}'),
+                   ('fault', str(self.monitor.fault) if self.monitor.fault else 'none')]
+            out += [(f'faults_{k}', str(v)) for k, v in self.monitor.counts.items()]
+            for link in self.links:
+                a = link.scaling.axis
+                out += [(f'{a}.state', link.state.value),
+                        (f'{a}.statusword', f'0x{link.statusword:04X}'),
+                        (f'{a}.heartbeat_age_ms',
+                         f'{(time.monotonic() - link.last_heartbeat) * 1e3:.1f}'),
+                        (f'{a}.last_emcy', link.emcy or 'none')]
+        return out

@@ -1,0 +1,59 @@
+"""Run inside a private network namespace (``unshare -rn``, only ``lo``): the simulated
+drives in a ``drive_sim`` process of their own, this process the CANopen master, CAN
+frames over python-can's udp_multicast on the loopback. Prints one JSON line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+from feeddrive_ros.core.cia402 import DriveScaling, State
+from feeddrive_ros.core.safety import SafetyLimits
+from feeddrive_ros.drives.master import BusConfig, Cia402Backend, open_network
+from feeddrive_ros.drives.simulated import default_eds
+from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
+
+T = 0.005
+axes = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
+scalings = [DriveScaling.from_axis(a) for a in axes]
+drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drive_sim', '--interface',
+                          'udp_multicast', '--initial-position', '0.01,-0.02'],
+                         stderr=subprocess.PIPE, text=True)
+out = {}
+try:
+    time.sleep(1.5)                                   # the drives boot
+    feedback = []
+    limits = SafetyLimits(period=T, heartbeat_timeout=0.5, pdo_timeout_cycles=10,
+                          following_error_limit=[1e-3, 1e-3])
+    master = Cia402Backend(open_network(BusConfig('udp_multicast', '239.74.163.2')), scalings,
+                           default_eds(), limits, [500.0, 500.0], heartbeat_period=0.1,
+                           on_feedback=feedback.append)
+    master.configure()
+    master.enable()
+    out['enabled'] = [s.name for s in master.states]
+    for _ in range(200):                               # 1 s of commands
+        master.command([5.0, -5.0], feedback[-1].stamp_ns)
+        time.sleep(T)
+    out['effort'] = list(feedback[-1].effort)
+    out['velocity'] = list(feedback[-1].velocity)
+    # a drive fault injected over SDO into the other process (object 0x2000)
+    k0 = master.cycle
+    master.links[0].node.sdo[0x2000].raw = 1
+    end = time.monotonic() + 2.0
+    while master.fault is None and time.monotonic() < end:
+        time.sleep(0.005)
+    out['fault'] = master.fault.kind if master.fault else None
+    out['fault_latency'] = master.fault.cycle - k0 if master.fault else None
+    master.disable()
+    master.stop()
+    time.sleep(0.3)                                   # the last cycle's TPDOs come in
+    out['syncs'], out['complete'] = master.syncs, master.complete
+    master.cleanup()
+finally:
+    drive.terminate()
+    _, err = drive.communicate(timeout=10)
+    out['drive_sim'] = err.strip().splitlines()[-1] if err.strip() else ''
+    out['drive_sim_exit'] = drive.returncode
+print(json.dumps(out))

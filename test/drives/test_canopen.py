@@ -1,0 +1,324 @@
+"""The CiA 402 master against simulated drives, through real CANopen frames on python-can's
+virtual bus: configuration, the SYNC cycle, fault detection latencies in cycles, and bad
+input (EDS, node id, SDO abort, CST refused)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+import pytest
+from canopen.sdo import SdoAbortedError
+
+from feeddrive_ros.core.cia402 import DriveScaling, State
+from feeddrive_ros.core.errors import ConfigError
+from feeddrive_ros.core.friction import FrictionMap
+from feeddrive_ros.core.plant import PlantConfig
+from feeddrive_ros.core.safety import SafetyLimits
+from feeddrive_ros.drives.master import BusConfig, Cia402Backend, check_ip_transport, open_network
+from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
+from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
+
+T = 0.005
+_CHANNELS = (f'test{k}' for k in itertools.count())
+AXES = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
+SCALINGS = [DriveScaling.from_axis(a) for a in AXES]
+
+
+class Rig:
+    """Simulated drives and the master on one virtual bus."""
+
+    def __init__(self, scalings=SCALINGS, master_scalings=None, eds=None, supports_cst=True,
+                 reference=None, limits=None, **backend):
+        channel = next(_CHANNELS)
+        self.drive_net = open_network(BusConfig('virtual', channel))
+        cfg = PlantConfig(period=T, max_force=1e9)
+        self.sim = SimulatedDrives(self.drive_net, scalings, [a.mass for a in AXES],
+                                   FrictionMap.for_axes('gaussian', AXES), cfg,
+                                   initial_position=[0.01, -0.02], supports_cst=supports_cst)
+        self.sim.boot()
+        self.feedback = []
+        self.faults = []
+        self.limits = limits or SafetyLimits(
+            period=T, pdo_timeout_cycles=3, heartbeat_timeout=0.1, command_timeout_periods=10,
+            following_error_limit=[s.following_error_limit for s in SCALINGS])
+        self.master = Cia402Backend(
+            open_network(BusConfig('virtual', channel)), master_scalings or scalings,
+            eds or default_eds(), self.limits, [500.0, 500.0], heartbeat_period=0.02,
+            boot_timeout=0.5, on_feedback=self.feedback.append, on_fault=self.faults.append,
+            reference=reference, **backend)
+
+    def wait(self, predicate, timeout=5.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            time.sleep(0.002)
+        return False
+
+    def close(self):
+        if self.master.links:
+            self.master.cleanup()
+        else:
+            self.master.network.disconnect()
+        self.drive_net.disconnect()
+
+
+@pytest.fixture
+def rig():
+    r = Rig()
+    r.master.configure()
+    r.master.enable()
+    yield r
+    r.close()
+
+
+def test_configuration_writes_the_pdo_mapping_and_cst(rig):
+    for d in rig.sim.drives:
+        assert d.get(0x6060) == 10 and d.get(0x6061) == 10
+        assert d.get(0x1600, 0) == 2 and d.get(0x1600, 1) == 0x60400010
+        assert d.get(0x1600, 2) == 0x60710010 and d.get(0x1400, 2) == 255
+        assert [d.get(0x1A00, s) for s in range(4)] == [3, 0x60410010, 0x60640020, 0x60770010]
+        assert d.get(0x1A01, 1) == 0x606C0020 and d.get(0x1801, 2) == 1
+        assert d.get(0x1017) == 20
+        assert d.get(0x6072) == math.ceil(500.0 / d.scaling.newtons_per_permille)
+        assert d.node.nmt.state == 'OPERATIONAL'
+    assert rig.master.states == [State.OPERATION_ENABLED] * 2 == rig.sim.states
+
+
+def test_every_sync_cycle_completes_and_feedback_is_in_si(rig):
+    time.sleep(0.5)
+    with rig.master.lock:
+        syncs, complete = rig.master.syncs, rig.master.complete
+    assert syncs >= 50 and complete >= syncs - 1         # the last one may be in flight
+    cycles = [fb.cycle for fb in rig.feedback]
+    assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))  # none missing
+    fb = rig.feedback[-1]
+    assert fb.stamp_ns == rig.master.t0_ns + fb.cycle * int(T * 1e9)
+    # the simulated table rests where it started (to the encoder count)
+    np.testing.assert_allclose(fb.position, [0.01, -0.02], atol=1e-6)
+    assert list(fb.effort) == [0.0, 0.0]
+
+
+def test_force_command_becomes_target_torque_and_torque_actual(rig):
+    f = 10.0
+    for _ in range(40):
+        fb = rig.feedback[-1]
+        rig.master.command([f, -f], fb.stamp_ns)
+        time.sleep(T)
+    n = SCALINGS[0].newtons_per_permille
+    expect = round(f / n) * n                              # one per mille of rated torque
+    assert rig.wait(lambda: np.allclose(rig.feedback[-1].effort, [expect, -expect]))
+    assert rig.sim.drives[0].get(0x6071) == round(f / n)
+    assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
+
+
+def _latency(rig, inject, kind, bound, since=None, lowest=0):
+    """Cycles from injection (or from ``since()``, read once the fault latched) to the
+    latched fault; also checks zero torque / quick stop."""
+    k0 = rig.master.cycle
+    inject()
+    assert rig.wait(lambda: rig.master.fault is not None), f'{kind} not detected'
+    fault = rig.master.fault
+    assert fault.kind == kind, fault
+    latency = fault.cycle - (k0 if since is None else since())
+    assert lowest <= latency <= bound, f'{kind} detected after {latency} cycles (bound {bound})'
+    # the drives were told quick stop with zero torque, and stay so
+    assert rig.wait(lambda: all(d.get(0x6071) == 0 and d.last_cw == 0x0002
+                                for d in rig.sim.drives if d.injected == 0))
+    return latency
+
+
+def _command_stream(rig, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rig.master.command([1.0, 1.0], rig.feedback[-1].stamp_ns)
+        time.sleep(T / 2)
+
+
+def test_drive_fault_detected_within_two_cycles_and_needs_reset(rig):
+    lat = _latency(rig, lambda: rig.sim.inject(1, 'fault'), 'drive_fault', 2)
+    assert rig.wait(lambda: rig.sim.states[1] is State.FAULT)
+    assert rig.wait(lambda: rig.sim.states[0] is State.QUICK_STOP_ACTIVE)
+    time.sleep(0.1)
+    assert rig.sim.states[1] is State.FAULT            # no re-enable without reset
+    assert 'drive_fault' in rig.master.reset()
+    assert rig.wait(lambda: rig.master.states == [State.OPERATION_ENABLED] * 2)
+    assert rig.master.monitor.counts['drive_fault'] == 1 and lat <= 2
+
+
+def test_pdo_loss_detected_after_the_configured_cycles(rig):
+    _latency(rig, lambda: rig.sim.inject(0, 'pdo_loss'), 'pdo_timeout', 3 + 1)
+
+
+def test_heartbeat_loss_detected_within_its_bound(rig):
+    # counted from the cycle the last heartbeat came in (a pause of this VM between the
+    # injection and that heartbeat would otherwise count against the check)
+    lat = _latency(rig, lambda: rig.sim.inject(1, 'heartbeat_loss'), 'heartbeat_lost',
+                   math.ceil(0.1 / T) + 1, since=lambda: rig.master.links[1].heartbeat_cycle)
+    assert lat >= math.floor(0.1 / T)
+
+
+def test_stale_command_detected_after_the_configured_periods(rig):
+    _command_stream(rig, 0.2)                 # commands flow, then the controller stops
+    lat = _latency(rig, lambda: None, 'command_stale', 10 + 2)
+    assert lat >= 9
+
+
+def test_following_error_detected_in_the_cycle_it_occurs():
+    offset = {'v': 0.0}
+    r = Rig(reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02]))
+    try:
+        r.master.configure()
+        r.master.enable()
+        time.sleep(0.1)
+        assert r.master.fault is None
+        # the sample in flight when the reference jumps may already show it (-1)
+        _latency(r, lambda: offset.update(v=2e-3), 'following_error', 2, lowest=-1)
+        assert 'x (node 1)' in str(r.master.fault)
+    finally:
+        r.close()
+
+
+def test_a_stalled_master_is_a_fault():
+    r = Rig(limits=SafetyLimits(period=T, stall_timeout=0.05, heartbeat_timeout=1.0))
+    try:
+        r.master.configure()
+        r.master.enable()
+        with r.master.lock:                       # the SYNC thread cannot run: a stall
+            time.sleep(0.3)
+        assert r.wait(lambda: r.master.fault is not None)
+        assert r.master.fault.kind == 'sync_lost'
+    finally:
+        r.close()
+
+
+# --- bad input ---------------------------------------------------------------------
+def test_missing_eds_names_the_file(tmp_path):
+    r = Rig(eds=tmp_path / 'nope.eds')
+    try:
+        with pytest.raises(ConfigError, match="can.eds.*not a file.*nope.eds"):
+            r.master.configure()
+    finally:
+        r.close()
+
+
+def test_malformed_eds_names_the_file_and_object(tmp_path):
+    bad = tmp_path / 'bad.eds'
+    bad.write_text('[1000\nParameterName=x\n')
+    r = Rig(eds=bad)
+    try:
+        with pytest.raises(ConfigError, match='not a readable EDS.*bad.eds'):
+            r.master.configure()
+    finally:
+        r.close()
+    lacking = tmp_path / 'lacking.eds'
+    text = default_eds().read_text()
+    lacking.write_text(text.replace('[6071]', '[5071]'))
+    r = Rig(eds=lacking)
+    try:
+        with pytest.raises(ConfigError, match='no object 0x6071 \\(target torque\\)'):
+            r.master.configure()
+    finally:
+        r.close()
+
+
+def test_unreachable_node_id_is_named():
+    wrong = [SCALINGS[0], DriveScaling('y', 9, 4e7, 1.27, 0.79796, 1e-3)]
+    r = Rig(master_scalings=wrong)
+    try:
+        with pytest.raises(ConfigError, match='y.drive.node_id.*drive y \\(node 9\\) sent no '
+                           'boot-up message'):
+            r.master.configure()
+    finally:
+        r.close()
+
+
+def test_sdo_abort_names_node_and_object():
+    r = Rig()
+
+    def refuse(index, subindex, od, data):
+        if index == 0x6072:
+            raise SdoAbortedError(0x06090031)     # value too high
+    r.sim.drives[1].node.add_write_callback(refuse)
+    try:
+        with pytest.raises(ConfigError, match='drive y \\(node 2\\): SDO write of 0x6072 '
+                           '\\(Max torque\\) aborted with 0x06090031'):
+            r.master.configure()
+    finally:
+        r.close()
+
+
+def test_drive_without_cst_is_refused():
+    r = Rig(supports_cst=[True, False])
+    try:
+        with pytest.raises(ConfigError, match='drive y \\(node 2\\).*0x6502.*no cyclic '
+                           'synchronous torque'):
+            r.master.configure()
+    finally:
+        r.close()
+
+
+def test_drive_refusing_mode_10_is_refused():
+    r = Rig()
+    d = r.sim.drives[0]
+    d._set(0x6502, 0x380)                       # claims CST, then aborts the write
+    d.supports_cst = False
+    try:
+        with pytest.raises(ConfigError, match='drive x \\(node 1\\) refuses cyclic synchronous '
+                           'torque mode.*0x6060.*aborted with 0x06090030'):
+            r.master.configure()
+    finally:
+        r.close()
+
+
+def test_rated_torque_mismatch_names_the_yaml_key():
+    other = [DriveScaling('x', 1, 4e7, 2.0, 0.79796, 1e-3), SCALINGS[1]]
+    r = Rig(master_scalings=other)
+    try:
+        with pytest.raises(ConfigError, match='x.drive.rated_torque.*reports motor rated '
+                           'torque 0x6076 = 1.27 N m'):
+            r.master.configure()
+    finally:
+        r.close()
+
+
+def test_can_over_ip_is_refused_outside_a_private_namespace():
+    with pytest.raises(ConfigError, match='can.interface.*eth0.*unshare'):
+        check_ip_transport('udp_multicast', ['lo', 'eth0'])
+    check_ip_transport('udp_multicast', ['lo'])                # only lo: allowed
+    check_ip_transport('socketcan', ['lo', 'eth0'])
+    import socket
+    if any(name != 'lo' for _, name in socket.if_nameindex()):
+        with pytest.raises(ConfigError, match='can.interface'):
+            open_network(BusConfig('udp_multicast', '239.74.163.2'))
+
+
+def test_drive_in_another_process_over_udp_multicast_in_a_private_namespace():
+    """``drive_sim`` as a process of its own, the master here, CAN frames as UDP multicast
+    on the loopback of a private network namespace (nothing reaches a real network)."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+    if shutil.which('unshare') is None or subprocess.run(
+            ['unshare', '-rn', 'true'], capture_output=True).returncode != 0:
+        pytest.skip('no unprivileged network namespaces here (unshare -rn)')
+    script = Path(__file__).with_name('netns_loop.py')
+    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
+                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
+                       capture_output=True, text=True, timeout=120,
+                       cwd=Path(__file__).resolve().parents[2])
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out['enabled'] == ['OPERATION_ENABLED'] * 2
+    n = SCALINGS[0].newtons_per_permille
+    np.testing.assert_allclose(out['effort'], [round(5 / n) * n, -round(5 / n) * n])
+    assert out['velocity'][0] > 0 > out['velocity'][1]
+    assert out['fault'] == 'drive_fault' and 0 <= out['fault_latency'] <= 2
+    assert out['complete'] == out['syncs'] > 200             # every SYNC cycle completed
+    assert out['drive_sim'] == f'[drive_sim] answered {out["syncs"]} SYNCs'
+    assert out['drive_sim_exit'] == 0

@@ -1,0 +1,31 @@
+"""The closed loop over simulated CiA 402 drives (CANopen frames on the virtual bus, plant,
+controller and trajectory as separate processes over DDS, wall-clock 200 Hz) against the
+direct simulation, configuration F at 9.5 mm/s."""
+
+from __future__ import annotations
+
+import pytest
+
+from feeddrive_ros.experiment import run_experiment
+
+#: a drive whose torque set-point resolution (0x6071 in per mille of rated torque) is fine
+#: enough not to limit the sub-micron contour: the comparison isolates CANopen transport
+#: and timing. With the shipped 400 W ball-screw drive (0.8 N per unit) the quantisation
+#: dominates (README, "CiA 402 drives").
+FINE = ['-p', 'x.drive.newtons_per_permille:=0.01', '-p', 'y.drive.newtons_per_permille:=0.01',
+        '-p', 'can.max_force:=300.0']
+
+
+def test_canopen_loop_matches_direct_simulation(domain_id):
+    direct = run_experiment('F', 'paper_circle_high', 1, cycles=0.3, domain_id=domain_id,
+                            output_root=None, quiet=True)
+    canopen = run_experiment('F', 'paper_circle_high', 1, cycles=0.3, domain_id=domain_id,
+                             output_root=None, quiet=True, backend='cia402',
+                             extra={'plant': FINE})
+    st = canopen.plant_status
+    assert st['fault'] == 'none'
+    assert int(st['cycles_complete']) == int(st['syncs']) > 1500      # every SYNC completed
+    assert abs(canopen.metrics.samples - direct.metrics.samples) <= 1   # grid phase
+    a, b = canopen.metrics.as_um(), direct.metrics.as_um()
+    for key in ('max_contour_error_um', 'rms_um'):
+        assert a[key] == pytest.approx(b[key], rel=0.10), (key, a, b)

@@ -1,0 +1,133 @@
+"""The plant node's cia402 backend over real DDS (in-process) with simulated drives on the
+virtual bus: lifecycle transitions through the lifecycle services, the reset service after
+a drive fault, and start-up errors that name the parameter."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+from helpers import spin_until
+from lifecycle_msgs.msg import State as LcState
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from feeddrive_ros.core.cia402 import State
+from feeddrive_ros.core.errors import ConfigError
+from feeddrive_ros.nodes._common import STATE_QOS
+from feeddrive_ros.nodes.plant import PlantNode
+
+_CHANNELS = (f'plantnode{k}' for k in itertools.count())
+
+
+def cia402(*extra):
+    return [Parameter('backend', value='cia402'), Parameter('mode', value='wallclock'),
+            Parameter('can.simulate_drives', value=True),
+            Parameter('can.channel', value=next(_CHANNELS)), *extra]
+
+
+def call(peer, ex, client, request):
+    assert client.wait_for_service(timeout_sec=5.0)
+    fut = client.call_async(request)
+    assert spin_until(ex, fut.done, timeout=10.0)
+    return fut.result()
+
+
+def test_lifecycle_transitions_drive_the_drives(ros_context):
+    plant = PlantNode(context=ros_context, parameter_overrides=cia402(
+        Parameter('autostart', value=False)))
+    peer = Node('peer', context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(plant)
+    ex.add_node(peer)
+    states = []
+    peer.create_subscription(JointState, 'joint_states', states.append, STATE_QOS)
+    change = peer.create_client(ChangeState, 'plant/change_state')
+    get = peer.create_client(GetState, 'plant/get_state')
+    try:
+        assert call(peer, ex, get, GetState.Request()).current_state.id == \
+            LcState.PRIMARY_STATE_UNCONFIGURED
+        assert plant.drive is None
+        for tid, want in ((Transition.TRANSITION_CONFIGURE, LcState.PRIMARY_STATE_INACTIVE),
+                          (Transition.TRANSITION_ACTIVATE, LcState.PRIMARY_STATE_ACTIVE)):
+            assert call(peer, ex, change, ChangeState.Request(
+                transition=Transition(id=tid))).success
+            assert call(peer, ex, get, GetState.Request()).current_state.id == want
+        assert plant.drive.states == [State.OPERATION_ENABLED] * 2
+        assert spin_until(ex, lambda: len(states) > 20)
+        assert list(states[-1].name) == ['x', 'y']
+        assert call(peer, ex, change, ChangeState.Request(
+            transition=Transition(id=Transition.TRANSITION_DEACTIVATE))).success
+        assert plant.drive.states == [State.SWITCH_ON_DISABLED] * 2
+        assert call(peer, ex, change, ChangeState.Request(
+            transition=Transition(id=Transition.TRANSITION_CLEANUP))).success
+        assert plant.drive is None and plant.drive_sim is None
+    finally:
+        ex.shutdown()
+        plant.destroy_node()
+        peer.destroy_node()
+
+
+def test_reset_service_re_enables_after_a_drive_fault(ros_context):
+    plant = PlantNode(context=ros_context, parameter_overrides=cia402())
+    peer = Node('peer', context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(plant)
+    ex.add_node(peer)
+    reset = peer.create_client(Trigger, 'plant/reset')
+    try:
+        assert plant.drive.states == [State.OPERATION_ENABLED] * 2
+        plant.drive_sim.inject(0, 'fault')
+        assert spin_until(ex, lambda: plant.drive.fault is not None)
+        assert plant.drive.fault.kind == 'drive_fault'
+        ex.spin_once(timeout_sec=0.2)
+        assert plant.drive.states[0] is State.FAULT
+        answer = call(peer, ex, reset, Trigger.Request())
+        assert answer.success and 'drive_fault' in answer.message
+        assert spin_until(ex, lambda: plant.drive.states == [State.OPERATION_ENABLED] * 2)
+    finally:
+        ex.shutdown()
+        plant.destroy_node()
+        peer.destroy_node()
+
+
+@pytest.mark.parametrize('extra, match', [
+    ([Parameter('mode', value='lockstep')], "'mode' must be wallclock for the cia402"),
+    ([Parameter('x.drive.node_id', value=0)], 'x.drive.node_id'),
+    ([Parameter('can.eds', value='/nonexistent.eds')], 'can.eds.*not a file'),
+])
+def test_bad_cia402_configuration_stops_the_node(ros_context, extra, match):
+    with pytest.raises(ConfigError, match=match):
+        PlantNode(context=ros_context, parameter_overrides=cia402(*extra))
+
+
+def test_raw_reference_decodes_as_the_message_path():
+    """The plant decodes the latched reference from its CDR bytes (milliseconds for a
+    60 s trajectory, with the SYNC thread running): the same arrays as the rclpy path,
+    whatever follows the message in its buffer, and the same refusals."""
+    import numpy as np
+    from rclpy.serialization import deserialize_message, serialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
+    from feeddrive_ros.core.trajectory import PRESETS, generate, spec_with
+    from feeddrive_ros.nodes._msgs import msg_to_reference, raw_to_reference, reference_to_msg
+    ref = generate(spec_with(PRESETS['paper_circle_high'], cycles=0.5), 12.5)
+    raw = serialize_message(reference_to_msg(ref, ['x', 'y']))
+    a = msg_to_reference(deserialize_message(raw, JointTrajectory), ['y', 'x'])
+    for padded in (raw, raw + bytes(4096), raw + b'\x5a' * 4096):
+        b = raw_to_reference(padded, ['y', 'x'])
+        for f in ('t', 'p', 'v', 'a'):
+            np.testing.assert_array_equal(getattr(b, f), getattr(a, f))
+    with pytest.raises(ValueError, match="reference: message not usable: names differ"):
+        raw_to_reference(raw, ['x', 'z'])
+    msg = reference_to_msg(ref, ['x', 'y'])
+    msg.points[7].velocities = [float('nan'), 0.0]
+    with pytest.raises(ValueError, match=r'reference.points\[7\].velocities is \[nan, 0.0\]'):
+        raw_to_reference(serialize_message(msg), ['x', 'y'])
+    with pytest.raises(ValueError, match='reference: message not usable: undecodable'):
+        raw_to_reference(raw[:len(raw) // 2] + b'\x01' * 64, ['x', 'y'])
