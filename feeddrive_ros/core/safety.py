@@ -16,6 +16,8 @@ fault               condition                                       detected aft
 ``following_error`` abs(reference - position) > the axis's limit    the same cycle
 ``command_stale``   the newest command answers a sample older       ``command_timeout_periods``
                     than ``command_timeout_periods`` periods        + 1
+``bus_error``       a frame could not be sent (reported by the      the cycle it happens
+                    backend through :meth:`SafetyMonitor.trip`)
 ==================  ==============================================  =====================
 """
 
@@ -27,7 +29,7 @@ from typing import Sequence
 
 from .errors import ConfigError
 
-FAULTS = ('pdo_timeout', 'sync_lost', 'heartbeat_lost', 'drive_fault', 'following_error', 'command_stale')
+FAULTS = ('pdo_timeout', 'sync_lost', 'bus_error', 'heartbeat_lost', 'drive_fault', 'following_error', 'command_stale')
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,13 @@ class SafetyMonitor:
         """Clear the latch (the caller re-enables the drives)."""
         self.fault = None
         self.missed = [0] * len(self.names)
+
+    def trip(self, kind: str, i: int, detail: str, cycle: int) -> Fault:
+        """Latch ``kind`` for drive ``i`` (-1: all) unless a fault is latched already;
+        returns the latched fault."""
+        if kind not in FAULTS:
+            raise ValueError(f'fault kind must be one of {FAULTS}, not {kind!r}')
+        return self._trip(kind, i, detail, cycle)
 
     def _trip(self, kind: str, i: int, detail: str, cycle: int) -> Fault:
         if self.fault is None:

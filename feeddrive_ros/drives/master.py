@@ -54,10 +54,15 @@ log = logging.getLogger(__name__)
 #: trip is ~3 ms against T = 5 ms, so the backlog shrinks); further behind it waits only
 #: for the drives
 CATCH_UP_WAIT = 40.0
+#: 'order' attribution: SYNCs a drive may lag behind before its oldest unanswered one is
+#: taken as lost
+MAX_PENDING = 8
+#: how TPDOs are attributed to SYNC cycles: by receive time on real buses (a lost frame
+#: costs one cycle), in order on python-can's virtual bus (lossless; simulated drives in
+#: Python threads may answer a SYNC only after the next one went out)
+ATTRIBUTION = ('time', 'order')
 #: cycles a drive may keep reporting FAULT after a reset before it counts as a new fault
 RESET_CYCLES = 20
-#: SYNCs a drive may lag behind before its oldest unanswered one counts as lost
-MAX_PENDING = 8
 #: interfaces that carry CAN frames over IP: only inside a namespace with nothing but lo
 IP_INTERFACES = ('udp_multicast',)
 
@@ -132,7 +137,12 @@ def load_eds(path: str | Path, node_id: int) -> canopen.ObjectDictionary:
                         (c4.TORQUE_ACTUAL, 'torque actual value'),
                         (0x1400, 'RPDO1 communication'), (0x1600, 'RPDO1 mapping'),
                         (0x1800, 'TPDO1 communication'), (0x1801, 'TPDO2 communication'),
-                        (0x1A00, 'TPDO1 mapping'), (0x1A01, 'TPDO2 mapping')):
+                        (0x1A00, 'TPDO1 mapping'), (0x1A01, 'TPDO2 mapping'),
+                        (0x1000, 'device type'), (0x1017, 'producer heartbeat time'),
+                        (c4.MODES_OF_OPERATION_DISPLAY, 'modes of operation display'),
+                        (c4.MAX_TORQUE, 'max torque'),
+                        (c4.MOTOR_RATED_TORQUE, 'motor rated torque'),
+                        (c4.SUPPORTED_DRIVE_MODES, 'supported drive modes')):
         if index not in od:
             raise ConfigError('can.eds', f'has no object 0x{index:04X} ({name}), which the '
                               'cia402 backend maps', str(path))
@@ -180,13 +190,15 @@ class _Link:
     torque: int = 0
     tpdo_cycle: list = field(default_factory=lambda: [-1, -1])
     last_heartbeat: float = -math.inf
-    heartbeat_cycle: int = -1                  # the cycle the last heartbeat came in
+    heartbeat_cycle: int = -1                  # the cycle deadline the last heartbeat came at
     nmt: str = ''
     last_cw: int = 0
     emcy: str = ''
     booted: threading.Event = field(default_factory=threading.Event)
     pending: list = field(default_factory=lambda: [deque(), deque()])
     reset_from: int | None = None
+    reset_requested: bool = False
+    nmt_fault: str = ''                          # set by a heartbeat that is not operational
     armed: list = field(default_factory=lambda: [False, False])
 
 
@@ -219,11 +231,15 @@ class Cia402Backend:
         Reference positions [m] at a stamp, for the following-error check.
     on_fault : callable(Fault), optional
         Called once when a fault latches.
+    attribution : {'time', 'order', None}
+        How TPDOs are matched to SYNC cycles (see ATTRIBUTION); None: ``order`` on the
+        virtual bus, else ``time``.
     sync_wait_for_command : float
-        [s] a SYNC may wait past its deadline for the command answering the previous
-        sample. 0 (default, for real drives): SYNC strictly periodic; a late command then
-        acts one period late (counted as ``late_commands``). > 0 suits simulated drives,
-        whose time is the SYNC count: the loop then behaves as the direct simulation.
+        [s] a SYNC may wait past its deadline for the previous cycle's TPDOs and for the
+        command answering that sample. 0 (default, for real drives): SYNC strictly
+        periodic; a late command then acts one period late (counted as
+        ``late_commands``). > 0 suits simulated drives, whose time is the SYNC count: the
+        loop then behaves as the direct simulation.
     """
 
     def __init__(self, network: canopen.Network, scalings: Sequence[DriveScaling],
@@ -235,10 +251,17 @@ class Cia402Backend:
                  reference: Callable[[int], np.ndarray | None] | None = None,
                  on_fault: Callable[[Fault], None] | None = None,
                  own_network: bool = True, t0_ns: int | None = None,
-                 sync_wait_for_command: float = 0.0) -> None:
+                 sync_wait_for_command: float = 0.0, attribution: str | None = None
+                 ) -> None:
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
+        if attribution is None:
+            attribution = 'order' if getattr(network.bus, 'channel_info', '').startswith(
+                'Virtual') else 'time'
+        if attribution not in ATTRIBUTION:
+            raise ConfigError('can.tpdo_attribution', 'must be time or order', attribution)
+        self.attribution = attribution
         if not heartbeat_period * 1000 >= 1 or heartbeat_period * 1000 > 65535:
             raise ConfigError('can.heartbeat_period', 'must be 0.001-65.535 s', heartbeat_period)
         ids = [s.node_id for s in scalings]
@@ -271,6 +294,8 @@ class Cia402Backend:
         self.cycle = -1
         self.syncs = 0
         self.complete = 0               # cycles whose feedback was complete
+        self.missed_cycles = 0          # cycles before a complete one that never completed
+        self.first_cycle = -1           # the first complete cycle
         self.complete_enabled = 0       # ... with every drive in operation enabled
         self.late_syncs = 0
         self.worst_late = 0.0
@@ -286,6 +311,9 @@ class Cia402Backend:
         self._fb_event = threading.Event()
         self._cmd_event = threading.Event()
         self._partial: dict[int, dict] = {}
+        self._sync_times: deque = deque(maxlen=64)     # (cycle, time.time() when sent)
+        self._closed = False
+        self._start_mono = time.monotonic()
 
     # --- configuration --------------------------------------------------------------
     def _where(self, link_or_scaling) -> str:
@@ -313,7 +341,15 @@ class Cia402Backend:
 
     def configure(self) -> None:
         """NMT reset communication, boot-up, SDO configuration, PDO mapping, NMT start,
-        SYNC thread. Raises ConfigError naming the node and object on any failure."""
+        SYNC thread. Raises ConfigError naming the node and object on any failure (and
+        then releases the bus)."""
+        try:
+            self._configure()
+        except BaseException:
+            self.cleanup()
+            raise
+
+    def _configure(self) -> None:
         for s in self.scalings:
             od = load_eds(self.eds, s.node_id)
             node = canopen.RemoteNode(s.node_id, od)
@@ -345,7 +381,6 @@ class Cia402Backend:
                 return
             time.sleep(self.period)
         silent = [link.label for link in self.links if min(link.tpdo_cycle) < 0]
-        self.cleanup()
         raise ConfigError('drives', f'{", ".join(silent)} sent no TPDO within '
                           f'{self.boot_timeout:g} s of NMT start and SYNC: check the PDO '
                           'configuration and the SYNC COB-ID 0x1005')
@@ -381,6 +416,7 @@ class Cia402Backend:
             self._sdo(link, 0x1006, value=int(round(self.period * 1e6)))
         self._map_pdos(link)
         self._sdo(link, 0x1017, value=int(round(self.heartbeat_period * 1000)))
+        link.last_heartbeat = time.monotonic()       # the first one is due a period later
 
     def _map_pdos(self, link: _Link) -> None:
         node, nid = link.node, link.scaling.node_id
@@ -419,13 +455,14 @@ class Cia402Backend:
 
     # --- lifecycle ------------------------------------------------------------------
     def _wait_states(self, want: State, timeout: float) -> None:
+        off = (want, State.FAULT) if want is State.SWITCH_ON_DISABLED else (want,)
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             with self.lock:
-                if self.monitor.fault is not None:
+                if self.monitor.fault is not None and want is State.OPERATION_ENABLED:
                     raise ConfigError('drives', f'cannot reach {want.value}: fault latched: '
                                       f'{self.monitor.fault}; call the reset service')
-                if all(link.state is want for link in self.links):
+                if all(link.state in off for link in self.links):
                     return
             time.sleep(self.period / 2)
         states = ', '.join(f'{link.label} {link.state.value}' for link in self.links)
@@ -459,8 +496,11 @@ class Cia402Backend:
             self._thread = None
 
     def cleanup(self) -> None:
-        """Stop SYNC, NMT pre-operational, release the bus."""
+        """Stop SYNC, NMT pre-operational, release the bus (once)."""
         self.stop()
+        if self._closed:
+            return
+        self._closed = True
         for link in self.links:
             try:
                 link.node.nmt.send_command(0x80)
@@ -482,11 +522,15 @@ class Cia402Backend:
             fault = self.monitor.fault
             self.monitor.reset()
             for link in self.links:
-                link.armed = [False, False]
-                for q in link.pending:
-                    q.clear()
-                # a drive still reporting FAULT is being reset, not faulting again
+                # a drive still reporting FAULT is being reset, not faulting again; the
+                # fault reset edge is sent whatever the target (only now, on request)
                 link.reset_from = self.cycle
+                link.reset_requested = True
+                link.nmt_fault = ''
+                try:
+                    link.node.nmt.send_command(0x01)   # NMT start again (after a reboot)
+                except Exception:  # noqa: BLE001 - reported by the supervision
+                    pass
             self.fault_reported = None
             self.command_stamp_ns = None
             self.command_force[:] = 0.0
@@ -514,7 +558,7 @@ class Cia402Backend:
             self.command_force[:] = force
             self.command_stamp_ns = stamp_ns
             if self.rpdo_transmission >= 254 and self._running:
-                self._send_rpdos()
+                self._send_rpdos_safe()
             if stamp_ns == self.t0_ns + self.cycle * self.period_ns:
                 self._cmd_event.set()
                 # SYNC to the command answering it: drives, feedback, DDS, controller
@@ -528,8 +572,14 @@ class Cia402Backend:
 
     def _controlword(self, link: _Link) -> int:
         if self.monitor.fault is not None:
-            return c4.controlword(Command.QUICK_STOP)
+            # quick stop (zero torque), then power off; a fault reset needs ~/reset
+            return c4.controlword(Command.QUICK_STOP if link.state is State.OPERATION_ENABLED
+                                  else Command.DISABLE_VOLTAGE)
+        if link.state is State.FAULT and not link.reset_requested:
+            return c4.controlword(Command.DISABLE_VOLTAGE)    # never an automatic reset
         cmd = c4.next_command(link.state, self.target)
+        if link.state is State.FAULT:
+            cmd = Command.FAULT_RESET                        # requested by reset()
         if cmd is None:
             cmd = Command.ENABLE_OPERATION if self.target is State.OPERATION_ENABLED \
                 else Command.DISABLE_VOLTAGE
@@ -538,12 +588,20 @@ class Cia402Backend:
             cw = 0                                # bit 7 low first: the reset is an edge
         return cw
 
+    def _send_rpdos_safe(self) -> None:
+        """:meth:`_send_rpdos`; a bus error latches fault ``bus_error``."""
+        try:
+            self._send_rpdos()
+        except Exception as exc:  # noqa: BLE001 - can.CanError, OSError, a dead notifier
+            self._report(self.monitor.trip('bus_error', -1, f'{type(exc).__name__}: {exc}',
+                                           self.cycle))
+
     def _send_rpdos(self) -> None:
         for i, link in enumerate(self.links):
             pdo = link.node.rpdo[1]
             cw = self._controlword(link)
-            pdo['Controlword'].raw = cw
-            pdo['Target torque'].raw = self._torque(i, link)
+            pdo[c4.CONTROLWORD].raw = cw
+            pdo[c4.TARGET_TORQUE].raw = self._torque(i, link)
             link.last_cw = cw
             pdo.transmit()
 
@@ -565,7 +623,7 @@ class Cia402Backend:
         the drives see one SYNC per period of their time. A SYNC more than
         ``stall_timeout`` late means a stalled master: fault ``sync_lost``."""
         T = self.period
-        start = time.monotonic()
+        start = self._start_mono = time.monotonic()
         if self.t0_ns is None:
             self.t0_ns = time.time_ns()
         k = 0
@@ -579,6 +637,11 @@ class Cia402Backend:
             if late > 0.5 * T:
                 self.late_syncs += 1
             self.worst_late = max(self.worst_late, late)
+            if k > 0 and self.sync_wait_for_command > 0 and not self._fb_event.is_set():
+                # simulated drives answer from Python threads or processes: let the
+                # previous cycle's TPDOs in first (a frame belongs to the newest SYNC sent
+                # before it arrived)
+                _wait(self._fb_event, self.sync_wait_for_command)
             if k > 0 and self.command_stamp_ns is not None and \
                     self.target is State.OPERATION_ENABLED and not self._cmd_event.is_set():
                 # the controller has not answered sample k-1 yet: on time, wait for it
@@ -594,7 +657,11 @@ class Cia402Backend:
                 log.exception('cia402 cycle %d failed', k)
             _wait(self._fb_event, T)
             behind = (time.monotonic() - (start + (k + 1) * T)) / T
-            if 0 < behind <= CATCH_UP_WAIT and self.command_stamp_ns is not None:
+            # simulated drives (sync_wait_for_command > 0): every cycle waits for its
+            # command, however far behind, short of a stall
+            limit = 0.5 * self.limits.stall_timeout / T if self.sync_wait_for_command > 0 \
+                else CATCH_UP_WAIT
+            if 0 < behind <= limit and self.command_stamp_ns is not None:
                 _wait(self._cmd_event, 2.0 * T)       # behind: let the controller answer
             k += 1
 
@@ -603,7 +670,7 @@ class Cia402Backend:
         whole machine (which also held the heartbeats back) does not count as their loss."""
         with self.lock:
             prev = self.cycle
-            # armed per drive by its first TPDOs after NMT start or a reset
+            # armed per drive by its first TPDOs after NMT start
             received = [not all(link.armed) or min(link.tpdo_cycle) >= prev
                         for link in self.links]
             hb_age = [deadline - link.last_heartbeat for link in self.links]
@@ -612,55 +679,91 @@ class Cia402Backend:
             if self.command_stamp_ns is not None and self.target is State.OPERATION_ENABLED:
                 age = (stamp_k - self.command_stamp_ns) / self.period_ns
             fault = self.monitor.before_sync(k, received, hb_age, age, late)
+            for i, link in enumerate(self.links):
+                if link.nmt_fault:
+                    fault = self.monitor.trip('drive_fault', i, link.nmt_fault, k)
             self._report(fault)
             self.cycle = k
-            self._send_rpdos()
-            for link in self.links:
-                for armed, queue in zip(link.armed, link.pending):
-                    if armed:
-                        queue.append(k)
-                        if len(queue) > MAX_PENDING:
-                            queue.popleft()           # never answered: lost
-            self.network.sync.transmit()
+            try:
+                self._send_rpdos()
+                self._sync_times.append((k, time.time()))
+                for link in self.links:
+                    for armed, queue in zip(link.armed, link.pending):
+                        if armed:
+                            queue.append(k)
+                            if len(queue) > MAX_PENDING:
+                                queue.popleft()           # never answered: lost
+                self.network.sync.transmit()
+            except Exception as exc:  # noqa: BLE001 - can.CanError, OSError, dead notifier
+                self._report(self.monitor.trip('bus_error', -1,
+                                               f'{type(exc).__name__}: {exc}', k))
+                return
             self._sync_sent = time.monotonic()
             self.syncs += 1
 
     def _on_heartbeat(self, link: _Link, state: int) -> None:
         if state == 0:
             link.booted.set()                     # boot-up message
+            if self._running and all(link.armed):
+                link.nmt_fault = 'the drive rebooted (boot-up message)'
         else:
             link.last_heartbeat = time.monotonic()
-            link.heartbeat_cycle = self.cycle
+            # the cycle whose deadline it came in at (not the one the loop is at)
+            link.heartbeat_cycle = int((link.last_heartbeat - self._start_mono) / self.period)
+            if state != 5 and self._running and all(link.armed):
+                name = {4: 'stopped', 127: 'pre-operational'}.get(state, str(state))
+                link.nmt_fault = f"heartbeat reports NMT state {name}, not operational"
 
     def _on_emcy(self, link: _Link, err) -> None:
         link.emcy = f'EMCY 0x{err.code:04X} register 0x{err.register:02X}'
         if err.code:
             log.error('%s: %s', link.label, link.emcy)
+            with self.lock:
+                if self._running and not link.reset_requested:
+                    self._latch_now(self.monitor.trip('drive_fault', self.links.index(link),
+                                                      link.emcy, self.cycle))
+
+    def _cycle_of(self, stamp: float) -> int:
+        """The newest SYNC sent before a frame received at ``stamp`` (the bus's clock,
+        ``time.time``): the one a drive that answers within a period answered. A lost
+        frame costs that one cycle only."""
+        for k, sent in reversed(self._sync_times):
+            if sent <= stamp:
+                return k
+        return -1
 
     def _on_tpdo(self, link: _Link, which: int, pdo) -> None:
-        """A TPDO (bus thread). A drive answers the SYNCs in order, so each TPDO belongs to
-        the oldest SYNC this drive has not answered yet (``link.pending``); the first one
-        after NMT start or a reset belongs to the SYNC just sent."""
+        """A TPDO (bus thread), attributed to its cycle by its receive time."""
         with self.lock:
             if which == 0:
-                values = (pdo['Statusword'].raw, pdo['Position actual value'].raw,
-                          pdo['Torque actual value'].raw)
+                values = (pdo[c4.STATUSWORD].raw, pdo[c4.POSITION_ACTUAL].raw,
+                          pdo[c4.TORQUE_ACTUAL].raw)
             else:
-                values = (pdo['Velocity actual value'].raw,)
+                values = (pdo[c4.VELOCITY_ACTUAL].raw,)
             queue = link.pending[which]
-            if not link.armed[which]:
-                link.armed[which] = True
-                queue.clear()
-                k = self.cycle
+            if self.attribution == 'order':
+                # lossless bus, drives that may lag (simulated): the oldest SYNC this
+                # drive has not answered yet; the first frame after NMT start: the current
+                k = queue.popleft() if link.armed[which] and queue else self.cycle
             else:
-                k = queue.popleft() if queue else self.cycle
-            link.tpdo_cycle[which] = k
+                k = self._cycle_of(pdo.timestamp) if pdo.timestamp is not None else self.cycle
+            if k < 0:
+                return                                  # older than every SYNC we sent
+            if not link.armed[which]:
+                queue.clear()
+            link.armed[which] = True
+            link.tpdo_cycle[which] = max(link.tpdo_cycle[which], k)
             if which == 0:
                 link.statusword, link.position, link.torque = values
                 try:
                     link.state = c4.decode_status(link.statusword)
                 except ValueError:
                     link.state = State.NOT_READY_TO_SWITCH_ON
+                if link.state is State.SWITCH_ON_DISABLED:
+                    link.reset_requested = False      # a requested fault reset is done
+                if self._drive_faulted(link, k):    # latch at once, not at the full cycle
+                    self._latch_now(self.monitor.on_feedback(
+                        k, [lk is link for lk in self.links], None))
             else:
                 link.velocity = values[0]
             part = self._partial.setdefault(k, {})
@@ -669,6 +772,10 @@ class Cia402Backend:
                 return
             for old in [c for c in self._partial if c <= k]:
                 del self._partial[old]
+            if self._delivered >= 0:
+                self.missed_cycles += k - self._delivered - 1   # cycles that never completed
+            else:
+                self.first_cycle = k            # the drives' first answer after NMT start
             self._delivered = k
             data = [(part[(id(lk), 0)], part[(id(lk), 1)]) for lk in self.links]
             states = []
@@ -683,15 +790,9 @@ class Cia402Backend:
                 np.array([lk.scaling.velocity(d[1][0]) for lk, d in zip(self.links, data)]),
                 np.array([lk.scaling.force(d[0][2]) for lk, d in zip(self.links, data)]),
                 states)
-            faulted = []
-            for lk, st in zip(self.links, states):
-                bad = st in (State.FAULT, State.FAULT_REACTION_ACTIVE)
-                if lk.reset_from is not None:
-                    if not bad:
-                        lk.reset_from = None             # the fault reset took effect
-                    elif k - lk.reset_from <= RESET_CYCLES:
-                        bad = False                      # still being reset
-                faulted.append(bad)
+            faulted = [st in (State.FAULT, State.FAULT_REACTION_ACTIVE) and
+                       (lk.reset_from is None or k - lk.reset_from > RESET_CYCLES)
+                       for lk, st in zip(self.links, states)]
             ferr = None
             if self.reference is not None and self.target is State.OPERATION_ENABLED:
                 ref = self.reference(fb.stamp_ns)
@@ -700,7 +801,7 @@ class Cia402Backend:
             before = self.monitor.fault
             fault = self.monitor.on_feedback(k, faulted, ferr)
             if fault is not None and before is None:
-                self._send_rpdos()                    # quick stop now, not at the next SYNC
+                self._send_rpdos_safe()               # quick stop now, not at the next SYNC
             self._report(fault)
             self.complete += 1
             if all(st is State.OPERATION_ENABLED for st in states):
@@ -709,6 +810,20 @@ class Cia402Backend:
                 self._fb_event.set()
         if self.on_feedback is not None:
             self.on_feedback(fb)
+
+    def _drive_faulted(self, link: _Link, k: int) -> bool:
+        """The drive reports FAULT / FAULT REACTION ACTIVE and is not being reset."""
+        if link.state not in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+            if link.reset_from is not None:
+                link.reset_from = None                   # the fault reset took effect
+            return False
+        return link.reset_from is None or k - link.reset_from > RESET_CYCLES
+
+    def _latch_now(self, fault: Fault | None) -> None:
+        """A fault found between SYNCs: quick stop now, not at the next SYNC."""
+        if fault is not None and self.fault_reported is not fault:
+            self._send_rpdos_safe()
+            self._report(fault)
 
     def _report(self, fault: Fault | None) -> None:
         if fault is not None and self.fault_reported is not fault:
@@ -739,6 +854,8 @@ class Cia402Backend:
         with self.lock:
             out = [('syncs', str(self.syncs)), ('cycles_complete', str(self.complete)),
                    ('cycles_complete_enabled', str(self.complete_enabled)),
+                   ('cycles_missed', str(self.missed_cycles)),
+                   ('first_complete_cycle', str(self.first_cycle)),
                    ('late_syncs', str(self.late_syncs)),
                    ('commands_ignored', str(self.ignored_commands)),
                    ('late_commands', str(self.late_commands)),

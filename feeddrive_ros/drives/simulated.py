@@ -42,6 +42,7 @@ from canopen.sdo import SdoAbortedError
 
 from ..core import cia402 as c4
 from ..core.cia402 import DriveScaling, State
+from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
 
@@ -76,6 +77,7 @@ class _Drive:
         self.pending: tuple[int, int] | None = None   # (controlword, torque) of a sync RPDO
         self.applied = 0                     # torque applied over the last period
         self.injected = INJECT_NONE
+        self.drop_next = 0                   # TPDO frames to lose (tests)
         self.sync_counter = 0
         self.rpdo_subscriptions: list[tuple[int, object]] = []
         self.node.add_write_callback(self._on_write)
@@ -165,7 +167,7 @@ class _Drive:
                 out.append((index, sub, bits))
         return out
 
-    def start_pdos(self, network: canopen.Network) -> None:
+    def start_pdos(self, network: canopen.Network, lock: threading.Lock) -> None:
         """(Re)read the RPDO configuration the master wrote and subscribe to it."""
         self.stop_pdos(network)
         for n in range(4):
@@ -178,7 +180,8 @@ class _Drive:
             ttype = self.get(0x1400 + n, 2)
 
             def on_rpdo(can_id, data, ts, mapping=mapping, ttype=ttype):
-                self._on_rpdo(mapping, ttype, bytes(data))
+                with lock:
+                    self._on_rpdo(mapping, ttype, bytes(data))
             network.subscribe(cob & 0x7FF, on_rpdo)
             self.rpdo_subscriptions.append((cob & 0x7FF, on_rpdo))
 
@@ -239,6 +242,9 @@ class _Drive:
             if cob & PDO_NOT_VALID or not 1 <= ttype <= 240 or self.sync_counter % ttype:
                 continue
             data = b''.join(self.node.get_data(i, s) for i, s, _ in self._mapping(0x1A00 + n))
+            if self.drop_next > 0:
+                self.drop_next -= 1                 # a frame lost on the bus
+                continue
             frames.append((cob & 0x7FF, data[:8]))
         return frames
 
@@ -269,7 +275,8 @@ class SimulatedDrives:
                  ) -> None:
         ids = [s.node_id for s in scalings]
         if len(set(ids)) != len(ids):
-            raise ValueError(f'node ids must differ: {ids}')
+            raise ConfigError(', '.join(f'{s.axis}.drive.node_id' for s in scalings),
+                              'must differ between axes', ids)
         eds = Path(eds) if eds is not None else default_eds()
         cst = [supports_cst] * len(scalings) if isinstance(supports_cst, bool) \
             else list(supports_cst)
@@ -309,7 +316,7 @@ class SimulatedDrives:
                     d._status()
                 self._reset(d)
             elif cmd == 1:
-                d.start_pdos(self.network)
+                d.start_pdos(self.network, self.lock)
             elif cmd in (2, 128):
                 d.stop_pdos(self.network)
                 d.held = 0
@@ -322,6 +329,11 @@ class SimulatedDrives:
         code = INJECTIONS[what] if isinstance(what, str) else int(what)
         with self.lock:
             self.drives[axis].inject(code)
+
+    def drop_frames(self, axis: int, n: int = 1) -> None:
+        """Lose the next ``n`` TPDO frames of drive ``axis`` (as a bus overrun would)."""
+        with self.lock:
+            self.drives[axis].drop_next += n
 
     def set_external_force(self, axis: int, force: float) -> None:
         """An external force [N] on ``axis`` (e.g. a collision), as object 0x2001 [mN]."""

@@ -172,6 +172,7 @@ class PlantNode(FeeddriveLifecycleNode):
         self.plant: SimulatedPlant | None = None
         self.drive = None                       # Cia402Backend
         self.drive_sim = None                   # SimulatedDrives (simulate_drives)
+        self.networks: list = []                # CAN buses opened by configure
         self._build({})                         # a bad start-up configuration stops here
         self.add_on_set_parameters_callback(validating(self._build))
         self.add_post_set_parameters_callback(self._apply)
@@ -285,12 +286,21 @@ class PlantNode(FeeddriveLifecycleNode):
         bus = BusConfig(self._p('can.interface'), self._p('can.channel'), self._p('can.bitrate'))
         eds = self._p('can.eds') or str(default_eds())
         load_eds(eds, scalings[0].node_id)          # a missing or malformed EDS stops here
+        rpdo = self._p('can.rpdo_transmission')
+        if not (rpdo in (254, 255) or 1 <= rpdo <= 240):
+            raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or '
+                              '254/255 (asynchronous)', rpdo)
+        ids = [s.node_id for s in scalings]
+        if len(set(ids)) != len(ids):
+            raise ConfigError(', '.join(f'{s.axis}.drive.node_id' for s in scalings),
+                              'must differ between axes', ids)
         if self._p('can.simulate_drives'):
             if bus.interface not in ('virtual', 'udp_multicast'):
                 raise ConfigError('can.simulate_drives', 'needs can.interface virtual or '
                                   'udp_multicast (never simulated drives on a real bus)',
                                   bus.interface)
             net = open_network(bus)
+            self.networks.append(net)               # released by _release, whatever happens
             # the drives' own limit is the max torque 0x6072 the master writes
             sim_cfg = dataclasses.replace(cfg, max_force=1e9)
             self.drive_sim = SimulatedDrives(net, scalings, mass, truth, sim_cfg,
@@ -306,6 +316,7 @@ class PlantNode(FeeddriveLifecycleNode):
         if wait < 0:
             wait = self.period_ns * 1e-9 if self._p('can.simulate_drives') else 0.0
         net = open_network(bus)
+        self.networks.append(net)
         self.drive = Cia402Backend(
             net, scalings, eds, limits, [self._p('can.max_force')] * len(self.axes),
             rpdo_transmission=self._p('can.rpdo_transmission'),
@@ -365,9 +376,11 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.drive is not None:
             self.drive.cleanup()
             self.drive = None
-        if self.drive_sim is not None:
-            self.drive_sim.network.disconnect()
-            self.drive_sim = None
+        self.drive_sim = None
+        for net in self.networks:                   # each bus opened by configure, once
+            if net.bus is not None:
+                net.disconnect()
+        self.networks = []
 
     def destroy_node(self):
         if self.active or self.drive is not None:

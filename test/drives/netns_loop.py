@@ -29,7 +29,7 @@ try:
                           following_error_limit=[1e-3, 1e-3])
     master = Cia402Backend(open_network(BusConfig('udp_multicast', '239.74.163.2')), scalings,
                            default_eds(), limits, [500.0, 500.0], heartbeat_period=0.1,
-                           on_feedback=feedback.append)
+                           on_feedback=feedback.append, sync_wait_for_command=T)
     master.configure()
     master.enable()
     out['enabled'] = [s.name for s in master.states]
@@ -50,6 +50,7 @@ try:
     master.stop()
     time.sleep(0.3)                                   # the last cycle's TPDOs come in
     out['syncs'], out['complete'] = master.syncs, master.complete
+    out['first'], out['missed'] = master.first_cycle, master.missed_cycles
     master.cleanup()
 finally:
     drive.terminate()

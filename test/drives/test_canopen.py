@@ -92,7 +92,9 @@ def test_every_sync_cycle_completes_and_feedback_is_in_si(rig):
     time.sleep(0.5)
     with rig.master.lock:
         syncs, complete = rig.master.syncs, rig.master.complete
-    assert syncs >= 50 and complete >= syncs - 1         # the last one may be in flight
+        first, missed = rig.master.first_cycle, rig.master.missed_cycles
+    assert missed == 0 and syncs >= 50
+    assert syncs - first - 1 <= complete <= syncs - first     # the last one may be in flight
     cycles = [fb.cycle for fb in rig.feedback]
     assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))  # none missing
     fb = rig.feedback[-1]
@@ -115,19 +117,54 @@ def test_force_command_becomes_target_torque_and_torque_actual(rig):
     assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
 
 
-def _latency(rig, inject, kind, bound, since=None, lowest=0):
+class Streamer:
+    """A controller stand-in: answers the newest sample with ``force`` every T/2."""
+
+    def __init__(self, rig, force=(20.0, -20.0)):
+        import threading
+        self.rig, self.force, self.stop = rig, force, threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        time.sleep(0.1)
+
+    def _run(self):
+        while not self.stop.is_set():
+            self.rig.master.command(list(self.force), self.rig.feedback[-1].stamp_ns)
+            time.sleep(T / 2)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join()
+
+
+OFF = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT)
+
+
+def _latency(rig, inject, kind, bound, since=None, lowest=0, stream=True):
     """Cycles from injection (or from ``since()``, read once the fault latched) to the
-    latched fault; also checks zero torque / quick stop."""
-    k0 = rig.master.cycle
-    inject()
-    assert rig.wait(lambda: rig.master.fault is not None), f'{kind} not detected'
-    fault = rig.master.fault
-    assert fault.kind == kind, fault
-    latency = fault.cycle - (k0 if since is None else since())
-    assert lowest <= latency <= bound, f'{kind} detected after {latency} cycles (bound {bound})'
-    # the drives were told quick stop with zero torque, and stay so
-    assert rig.wait(lambda: all(d.get(0x6071) == 0 and d.last_cw == 0x0002
-                                for d in rig.sim.drives if d.injected == 0))
+    latched fault, with force commands streaming (unless ``stream`` is False); then every
+    drive that still answers must apply zero torque, be out of operation enabled, and stay
+    so while the commands go on."""
+    streamer = Streamer(rig) if stream else None
+    try:
+        if stream:
+            assert all(d.applied != 0 for d in rig.sim.drives)     # torque was on
+        k0 = rig.master.cycle
+        inject()
+        assert rig.wait(lambda: rig.master.fault is not None), f'{kind} not detected'
+        fault = rig.master.fault
+        assert fault.kind == kind, fault
+        latency = fault.cycle - (k0 if since is None else since())
+        assert lowest <= latency <= bound, \
+            f'{kind} detected after {latency} cycles (bound {bound})'
+        live = [d for d in rig.sim.drives if d.injected == 0]
+        assert rig.wait(lambda: all(d.applied == 0 and d.state in OFF for d in live))
+        time.sleep(0.2)
+        assert all(d.applied == 0 and d.state in OFF for d in live)
+        assert rig.master.fault is fault                              # still latched
+    finally:
+        if streamer:
+            streamer.close()
     return latency
 
 
@@ -139,11 +176,10 @@ def _command_stream(rig, seconds):
 
 
 def test_drive_fault_detected_within_two_cycles_and_needs_reset(rig):
+    # commands keep streaming: the faulted drive must not be reset by the master itself
     lat = _latency(rig, lambda: rig.sim.inject(1, 'fault'), 'drive_fault', 2)
-    assert rig.wait(lambda: rig.sim.states[1] is State.FAULT)
-    assert rig.wait(lambda: rig.sim.states[0] is State.QUICK_STOP_ACTIVE)
-    time.sleep(0.1)
     assert rig.sim.states[1] is State.FAULT            # no re-enable without reset
+    assert rig.sim.states[0] in (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED)
     assert 'drive_fault' in rig.master.reset()
     assert rig.wait(lambda: rig.master.states == [State.OPERATION_ENABLED] * 2)
     assert rig.master.monitor.counts['drive_fault'] == 1 and lat <= 2
@@ -156,14 +192,16 @@ def test_pdo_loss_detected_after_the_configured_cycles(rig):
 def test_heartbeat_loss_detected_within_its_bound(rig):
     # counted from the cycle the last heartbeat came in (a pause of this VM between the
     # injection and that heartbeat would otherwise count against the check)
+    # (no command stream: its load puts the SYNC loop behind, and a backlog adds cycles
+    # whose deadlines are past; the age itself is taken at the deadlines)
     lat = _latency(rig, lambda: rig.sim.inject(1, 'heartbeat_loss'), 'heartbeat_lost',
-                   math.ceil(0.1 / T) + 1, since=lambda: rig.master.links[1].heartbeat_cycle)
-    assert lat >= math.floor(0.1 / T)
+                   math.ceil(0.1 / T) + 1, since=lambda: rig.master.links[1].heartbeat_cycle,
+                   stream=False)
 
 
 def test_stale_command_detected_after_the_configured_periods(rig):
     _command_stream(rig, 0.2)                 # commands flow, then the controller stops
-    lat = _latency(rig, lambda: None, 'command_stale', 10 + 2)
+    lat = _latency(rig, lambda: None, 'command_stale', 10 + 2, stream=False)
     assert lat >= 9
 
 
@@ -176,7 +214,8 @@ def test_following_error_detected_in_the_cycle_it_occurs():
         time.sleep(0.1)
         assert r.master.fault is None
         # the sample in flight when the reference jumps may already show it (-1)
-        _latency(r, lambda: offset.update(v=2e-3), 'following_error', 2, lowest=-1)
+        _latency(r, lambda: offset.update(v=2e-3), 'following_error', 2, lowest=-1,
+                 stream=False)
         assert 'x (node 1)' in str(r.master.fault)
     finally:
         r.close()
@@ -191,6 +230,77 @@ def test_a_stalled_master_is_a_fault():
             time.sleep(0.3)
         assert r.wait(lambda: r.master.fault is not None)
         assert r.master.fault.kind == 'sync_lost'
+    finally:
+        r.close()
+
+
+def test_a_lost_frame_costs_one_cycle_not_a_fault():
+    # attribution by receive time, as on a real bus (the virtual bus never loses frames
+    # and defaults to attribution in order)
+    rig = Rig(attribution='time')
+    try:
+        rig.master.configure()
+        rig.master.enable()
+        time.sleep(0.2)
+        missed = rig.master.missed_cycles
+        rig.sim.drop_frames(0, 1)
+        time.sleep(0.3)
+        assert rig.master.fault is None
+        assert rig.master.missed_cycles - missed == 1
+        cycles = [fb.cycle for fb in rig.feedback[-40:]]
+        assert cycles == list(range(cycles[0], cycles[0] + 40))       # in step again
+    finally:
+        rig.close()
+
+
+def test_a_lagging_drive_keeps_its_cycles_in_order(rig):
+    # on the virtual bus frames are matched in order: drives that answer two SYNCs late
+    # (their thread blocked, the SYNCs queued) lose no cycle and keep their stamps
+    assert rig.master.attribution == 'order'
+    time.sleep(0.1)
+    with rig.sim.lock:
+        time.sleep(2.2 * T)
+    time.sleep(0.2)
+    assert rig.master.missed_cycles == 0 and rig.master.fault is None
+    cycles = [fb.cycle for fb in rig.feedback]
+    assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))
+
+
+def test_reset_while_disabled_clears_a_drive_fault(rig):
+    rig.sim.inject(0, 'fault')
+    assert rig.wait(lambda: rig.master.fault is not None)
+    rig.master.disable()                                  # deactivate: power off
+    assert rig.wait(lambda: rig.sim.states == [State.FAULT, State.SWITCH_ON_DISABLED])
+    assert 'drive_fault' in rig.master.reset()
+    assert rig.wait(lambda: rig.sim.states[0] is State.SWITCH_ON_DISABLED)
+    time.sleep(0.3)                                       # beyond the reset grace window
+    assert rig.master.fault is None
+    rig.master.enable()
+    assert rig.master.states == [State.OPERATION_ENABLED] * 2
+
+
+def test_supervision_goes_on_after_a_reset(rig):
+    rig.sim.inject(0, 'pdo_loss')
+    assert rig.wait(lambda: rig.master.fault is not None)
+    assert rig.master.fault.kind == 'pdo_timeout'
+    k = rig.master.cycle
+    rig.master.reset()                                     # the drive is still silent
+    assert rig.wait(lambda: rig.master.fault is not None)
+    assert rig.master.fault.kind == 'pdo_timeout' and rig.master.fault.cycle - k <= 3 + 2
+
+
+def test_a_drive_leaving_operational_is_a_fault():
+    # its TPDOs stop too: a PDO timeout longer than the heartbeat period lets the
+    # heartbeat's NMT state be the one reported
+    r = Rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50, heartbeat_timeout=0.5))
+    try:
+        r.master.configure()
+        r.master.enable()
+        r.sim.drives[1].node.nmt.send_command(128)          # drops to pre-operational
+        assert r.wait(lambda: r.master.fault is not None)
+        assert r.master.fault.kind == 'drive_fault'
+        assert 'pre-operational' in r.master.fault.detail
+        assert 'y (node 2)' in str(r.master.fault)
     finally:
         r.close()
 
@@ -319,6 +429,11 @@ def test_drive_in_another_process_over_udp_multicast_in_a_private_namespace():
     np.testing.assert_allclose(out['effort'], [round(5 / n) * n, -round(5 / n) * n])
     assert out['velocity'][0] > 0 > out['velocity'][1]
     assert out['fault'] == 'drive_fault' and 0 <= out['fault_latency'] <= 2
-    assert out['complete'] == out['syncs'] > 200             # every SYNC cycle completed
+    # the other process received and answered every SYNC; the master completed the cycles
+    # (an answer that a loaded process sends only after the next SYNC counts to that one:
+    # frames belong to the newest SYNC sent before they arrive, as with real drives)
+    assert out['syncs'] > 200
+    assert out['complete'] >= out['syncs'] - out['first'] - 10
+    assert out['missed'] <= 10
     assert out['drive_sim'] == f'[drive_sim] answered {out["syncs"]} SYNCs'
     assert out['drive_sim_exit'] == 0

@@ -24,8 +24,10 @@ def test_canopen_loop_matches_direct_simulation(domain_id):
                              extra={'plant': FINE})
     st = canopen.plant_status
     assert st['fault'] == 'none'
-    assert int(st['cycles_complete']) == int(st['syncs']) > 1500      # every SYNC completed
+    # every SYNC completed (the last one may be in flight when the status was taken)
+    assert int(st['cycles_missed']) == 0 and int(st['syncs']) > 1500
+    assert int(st['syncs']) - int(st['first_complete_cycle']) - int(st['cycles_complete']) <= 1
     assert abs(canopen.metrics.samples - direct.metrics.samples) <= 1   # grid phase
     a, b = canopen.metrics.as_um(), direct.metrics.as_um()
     for key in ('max_contour_error_um', 'rms_um'):
-        assert a[key] == pytest.approx(b[key], rel=0.10), (key, a, b)
+        assert a[key] == pytest.approx(b[key], rel=0.10), (key, a, b, st)

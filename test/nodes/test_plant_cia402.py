@@ -7,7 +7,7 @@ from __future__ import annotations
 import itertools
 
 import pytest
-from helpers import spin_until
+from helpers import spin_for, spin_until
 from lifecycle_msgs.msg import State as LcState
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -85,8 +85,8 @@ def test_reset_service_re_enables_after_a_drive_fault(ros_context):
         plant.drive_sim.inject(0, 'fault')
         assert spin_until(ex, lambda: plant.drive.fault is not None)
         assert plant.drive.fault.kind == 'drive_fault'
-        ex.spin_once(timeout_sec=0.2)
-        assert plant.drive.states[0] is State.FAULT
+        spin_for(ex, 0.3)
+        assert plant.drive.states[0] is State.FAULT        # no re-enable without ~/reset
         answer = call(peer, ex, reset, Trigger.Request())
         assert answer.success and 'drive_fault' in answer.message
         assert spin_until(ex, lambda: plant.drive.states == [State.OPERATION_ENABLED] * 2)
