@@ -288,8 +288,10 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                          'can.simulate_drives:=true', '-p', f'can.channel:=feeddrive{domain_id}',
                          '-p', 'diagnostics_period:=0.2',
                          # the controller is a Python process on a shared 2-core VM that
-                         # pauses for up to ~150 ms: 10 periods (50 ms) is too tight here
-                         '-p', 'command_timeout_periods:=40',
+                         # pauses for up to ~150 ms, and a fresh install compiles its
+                         # modules while starting (answers 200 ms late were seen): 10
+                         # periods (50 ms) is too tight here, 100 (0.5 s) is used
+                         '-p', 'command_timeout_periods:=100',
                          '-p', f'initial_position:=[{x0}]', '-p', f'sim.seed:={seed}', *pf]
         # wall-clock feedback age: this VM pauses for up to ~150 ms now and then (README)
         args['controller'] = ['-p', f"configuration:='{configuration}'", '-p',
