@@ -153,52 +153,37 @@ def decode_controlword(cw: int, previous: int = 0) -> Command | None:
     return None
 
 
+#: (state, command) -> next state: the standard's transitions 2-12, 15, 16 (numbers in the
+#: comments); DISABLE_OPERATION has the same bits as SWITCH_ON and decodes as it
+_TRANSITIONS = {
+    (State.SWITCH_ON_DISABLED, Command.SHUTDOWN): State.READY_TO_SWITCH_ON,             # 2
+    (State.READY_TO_SWITCH_ON, Command.SWITCH_ON): State.SWITCHED_ON,                   # 3
+    (State.READY_TO_SWITCH_ON, Command.ENABLE_OPERATION): State.OPERATION_ENABLED,      # 3+4
+    (State.SWITCHED_ON, Command.ENABLE_OPERATION): State.OPERATION_ENABLED,             # 4
+    (State.OPERATION_ENABLED, Command.SWITCH_ON): State.SWITCHED_ON,                    # 5
+    (State.OPERATION_ENABLED, Command.DISABLE_OPERATION): State.SWITCHED_ON,            # 5
+    (State.SWITCHED_ON, Command.SHUTDOWN): State.READY_TO_SWITCH_ON,                    # 6
+    (State.READY_TO_SWITCH_ON, Command.DISABLE_VOLTAGE): State.SWITCH_ON_DISABLED,      # 7
+    (State.READY_TO_SWITCH_ON, Command.QUICK_STOP): State.SWITCH_ON_DISABLED,           # 7
+    (State.OPERATION_ENABLED, Command.SHUTDOWN): State.READY_TO_SWITCH_ON,              # 8
+    (State.OPERATION_ENABLED, Command.DISABLE_VOLTAGE): State.SWITCH_ON_DISABLED,       # 9
+    (State.SWITCHED_ON, Command.DISABLE_VOLTAGE): State.SWITCH_ON_DISABLED,             # 10
+    (State.SWITCHED_ON, Command.QUICK_STOP): State.SWITCH_ON_DISABLED,                  # 10
+    (State.OPERATION_ENABLED, Command.QUICK_STOP): State.QUICK_STOP_ACTIVE,             # 11
+    (State.QUICK_STOP_ACTIVE, Command.DISABLE_VOLTAGE): State.SWITCH_ON_DISABLED,       # 12
+    (State.FAULT, Command.FAULT_RESET): State.SWITCH_ON_DISABLED,                       # 15
+    (State.QUICK_STOP_ACTIVE, Command.ENABLE_OPERATION): State.OPERATION_ENABLED,       # 16
+}
+
+
 def transition(state: State, command: Command | None) -> State:
-    """The drive state after ``command`` in ``state`` (transitions 2-12, 15, 16).
+    """The drive state after ``command`` in ``state`` (transitions 2-12, 15, 16); a
+    command the table does not list for ``state`` leaves it.
 
     Transitions the drive makes by itself (0, 1 after start-up, 13 and 14 on a fault,
     12 when a quick stop has finished) are :func:`fault` and the drive's own steps.
     """
-    S, C = State, Command
-    if command is None:
-        return state
-    if state is S.SWITCH_ON_DISABLED:
-        return S.READY_TO_SWITCH_ON if command is C.SHUTDOWN else state          # 2
-    if state is S.READY_TO_SWITCH_ON:
-        if command is C.SWITCH_ON:
-            return S.SWITCHED_ON                                                 # 3
-        if command is C.ENABLE_OPERATION:
-            return S.OPERATION_ENABLED     # 3 + 4 in one step, as the standard allows
-        if command in (C.DISABLE_VOLTAGE, C.QUICK_STOP):
-            return S.SWITCH_ON_DISABLED                                          # 7
-        return state
-    if state is S.SWITCHED_ON:
-        if command is C.ENABLE_OPERATION:
-            return S.OPERATION_ENABLED                                           # 4
-        if command is C.SHUTDOWN:
-            return S.READY_TO_SWITCH_ON                                          # 6
-        if command in (C.DISABLE_VOLTAGE, C.QUICK_STOP):
-            return S.SWITCH_ON_DISABLED                                          # 10
-        return state
-    if state is S.OPERATION_ENABLED:
-        if command in (C.SWITCH_ON, C.DISABLE_OPERATION):
-            return S.SWITCHED_ON                                                 # 5
-        if command is C.SHUTDOWN:
-            return S.READY_TO_SWITCH_ON                                          # 8
-        if command is C.DISABLE_VOLTAGE:
-            return S.SWITCH_ON_DISABLED                                          # 9
-        if command is C.QUICK_STOP:
-            return S.QUICK_STOP_ACTIVE                                           # 11
-        return state
-    if state is S.QUICK_STOP_ACTIVE:
-        if command is C.ENABLE_OPERATION:
-            return S.OPERATION_ENABLED                                           # 16
-        if command is C.DISABLE_VOLTAGE:
-            return S.SWITCH_ON_DISABLED                                          # 12
-        return state
-    if state is S.FAULT:
-        return S.SWITCH_ON_DISABLED if command is C.FAULT_RESET else state       # 15
-    return state
+    return _TRANSITIONS.get((state, command), state)
 
 
 def fault(state: State) -> State:

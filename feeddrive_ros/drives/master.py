@@ -836,7 +836,7 @@ class Cia402Backend:
     def _round_trip_values(self) -> list[tuple[str, str]]:
         if not self.round_trip:
             return [('round_trip_samples', '0')]
-        rt = np.fromiter(self.round_trip, float) * 1e3
+        rt = np.array(list(self.round_trip)) * 1e3   # list(deque) is one atomic copy
         p50, p99 = np.percentile(rt, [50, 99])
         return [('round_trip_samples', str(rt.size)), ('round_trip_p50_ms', f'{p50:.3f}'),
                 ('round_trip_p99_ms', f'{p99:.3f}'), ('round_trip_max_ms', f'{rt.max():.3f}')]
@@ -859,7 +859,6 @@ class Cia402Backend:
                    ('late_syncs', str(self.late_syncs)),
                    ('commands_ignored', str(self.ignored_commands)),
                    ('late_commands', str(self.late_commands)),
-                   *self._round_trip_values(),
                    ('worst_late_ms', f'{self.worst_late * 1e3:.3f}'),
                    ('fault', str(self.monitor.fault) if self.monitor.fault else 'none')]
             out += [(f'faults_{k}', str(v)) for k, v in self.monitor.counts.items()]
@@ -870,4 +869,4 @@ class Cia402Backend:
                         (f'{a}.heartbeat_age_ms',
                          f'{(time.monotonic() - link.last_heartbeat) * 1e3:.1f}'),
                         (f'{a}.last_emcy', link.emcy or 'none')]
-        return out
+        return out + self._round_trip_values()       # percentiles outside the SYNC lock

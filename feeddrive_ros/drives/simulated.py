@@ -281,14 +281,17 @@ class SimulatedDrives:
         cst = [supports_cst] * len(scalings) if isinstance(supports_cst, bool) \
             else list(supports_cst)
         self.network = network
-        self.plant = SimulatedPlant(mass, truth, config, initial_position=0.0 if initial_position is None else initial_position)
+        self.plant = SimulatedPlant(mass, truth, config, initial_position=(
+            0.0 if initial_position is None else initial_position))
         self.drives = [_Drive(s, eds, ok) for s, ok in zip(scalings, cst)]
         self.lock = threading.Lock()
         self.syncs = 0
         for d in self.drives:
             network.add_node(d.node)
             network.subscribe(0, lambda cid, data, ts, d=d: self._on_nmt(d, data))
-            self._sample(d, 0, 0.0)
+        m = self.plant.measure()
+        for i, d in enumerate(self.drives):
+            self._sample(d, i, m)
         network.subscribe(0x80, self._on_sync)
 
     def boot(self) -> None:
@@ -339,9 +342,9 @@ class SimulatedDrives:
         """An external force [N] on ``axis`` (e.g. a collision), as object 0x2001 [mN]."""
         self.drives[axis]._set(0x2001, int(round(force * 1000)))
 
-    def _sample(self, d: _Drive, i: int, effort: float) -> None:
+    def _sample(self, d: _Drive, i: int, m) -> None:
+        """Actual values of drive ``d`` (axis ``i``) from the plant's measurement ``m``."""
         s = d.scaling
-        m = self.plant.measure()
         d._set(c4.POSITION_ACTUAL, s.counts(m.position[i]))
         d._set(c4.VELOCITY_ACTUAL, s.counts(m.velocity[i]))
         d._set(c4.TORQUE_ACTUAL, d.applied)
@@ -355,10 +358,10 @@ class SimulatedDrives:
                 d.applied = d.held if d.state is State.OPERATION_ENABLED and \
                     d.node.nmt.state == 'OPERATIONAL' else 0
                 force[i] = d.scaling.force(d.applied) + d.get(0x2001) * 1e-3
-            self.plant.step(force)
+            m = self.plant.step(force)
             for i, d in enumerate(self.drives):
                 d.on_sync_latch()
-                self._sample(d, i, force[i])
+                self._sample(d, i, m)
                 frames += d.tpdo_frames()
         for cob, payload in frames:
             self.network.send_message(cob, payload)

@@ -58,6 +58,12 @@ class Rig:
             time.sleep(0.002)
         return False
 
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
     def close(self):
         if self.master.links:
             self.master.cleanup()
@@ -207,8 +213,7 @@ def test_stale_command_detected_after_the_configured_periods(rig):
 
 def test_following_error_detected_in_the_cycle_it_occurs():
     offset = {'v': 0.0}
-    r = Rig(reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02]))
-    try:
+    with Rig(reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02])) as r:
         r.master.configure()
         r.master.enable()
         time.sleep(0.1)
@@ -217,28 +222,22 @@ def test_following_error_detected_in_the_cycle_it_occurs():
         _latency(r, lambda: offset.update(v=2e-3), 'following_error', 2, lowest=-1,
                  stream=False)
         assert 'x (node 1)' in str(r.master.fault)
-    finally:
-        r.close()
 
 
 def test_a_stalled_master_is_a_fault():
-    r = Rig(limits=SafetyLimits(period=T, stall_timeout=0.05, heartbeat_timeout=1.0))
-    try:
+    with Rig(limits=SafetyLimits(period=T, stall_timeout=0.05, heartbeat_timeout=1.0)) as r:
         r.master.configure()
         r.master.enable()
         with r.master.lock:                       # the SYNC thread cannot run: a stall
             time.sleep(0.3)
         assert r.wait(lambda: r.master.fault is not None)
         assert r.master.fault.kind == 'sync_lost'
-    finally:
-        r.close()
 
 
 def test_a_lost_frame_costs_one_cycle_not_a_fault():
     # attribution by receive time, as on a real bus (the virtual bus never loses frames
     # and defaults to attribution in order)
-    rig = Rig(attribution='time')
-    try:
+    with Rig(attribution='time') as rig:
         rig.master.configure()
         rig.master.enable()
         time.sleep(0.2)
@@ -249,8 +248,6 @@ def test_a_lost_frame_costs_one_cycle_not_a_fault():
         assert rig.master.missed_cycles - missed == 1
         cycles = [fb.cycle for fb in rig.feedback[-40:]]
         assert cycles == list(range(cycles[0], cycles[0] + 40))       # in step again
-    finally:
-        rig.close()
 
 
 def test_a_lagging_drive_keeps_its_cycles_in_order(rig):
@@ -292,8 +289,7 @@ def test_supervision_goes_on_after_a_reset(rig):
 def test_a_drive_leaving_operational_is_a_fault():
     # its TPDOs stop too: a PDO timeout longer than the heartbeat period lets the
     # heartbeat's NMT state be the one reported
-    r = Rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50, heartbeat_timeout=0.5))
-    try:
+    with Rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50, heartbeat_timeout=0.5)) as r:
         r.master.configure()
         r.master.enable()
         r.sim.drives[1].node.nmt.send_command(128)          # drops to pre-operational
@@ -301,98 +297,71 @@ def test_a_drive_leaving_operational_is_a_fault():
         assert r.master.fault.kind == 'drive_fault'
         assert 'pre-operational' in r.master.fault.detail
         assert 'y (node 2)' in str(r.master.fault)
-    finally:
-        r.close()
 
 
 # --- bad input ---------------------------------------------------------------------
 def test_missing_eds_names_the_file(tmp_path):
-    r = Rig(eds=tmp_path / 'nope.eds')
-    try:
+    with Rig(eds=tmp_path / 'nope.eds') as r:
         with pytest.raises(ConfigError, match="can.eds.*not a file.*nope.eds"):
             r.master.configure()
-    finally:
-        r.close()
 
 
 def test_malformed_eds_names_the_file_and_object(tmp_path):
     bad = tmp_path / 'bad.eds'
     bad.write_text('[1000\nParameterName=x\n')
-    r = Rig(eds=bad)
-    try:
+    with Rig(eds=bad) as r:
         with pytest.raises(ConfigError, match='not a readable EDS.*bad.eds'):
             r.master.configure()
-    finally:
-        r.close()
     lacking = tmp_path / 'lacking.eds'
     text = default_eds().read_text()
     lacking.write_text(text.replace('[6071]', '[5071]'))
-    r = Rig(eds=lacking)
-    try:
+    with Rig(eds=lacking) as r:
         with pytest.raises(ConfigError, match='no object 0x6071 \\(target torque\\)'):
             r.master.configure()
-    finally:
-        r.close()
 
 
 def test_unreachable_node_id_is_named():
     wrong = [SCALINGS[0], DriveScaling('y', 9, 4e7, 1.27, 0.79796, 1e-3)]
-    r = Rig(master_scalings=wrong)
-    try:
+    with Rig(master_scalings=wrong) as r:
         with pytest.raises(ConfigError, match='y.drive.node_id.*drive y \\(node 9\\) sent no '
                            'boot-up message'):
             r.master.configure()
-    finally:
-        r.close()
 
 
 def test_sdo_abort_names_node_and_object():
-    r = Rig()
-
     def refuse(index, subindex, od, data):
         if index == 0x6072:
             raise SdoAbortedError(0x06090031)     # value too high
-    r.sim.drives[1].node.add_write_callback(refuse)
-    try:
+    with Rig() as r:
+        r.sim.drives[1].node.add_write_callback(refuse)
         with pytest.raises(ConfigError, match='drive y \\(node 2\\): SDO write of 0x6072 '
                            '\\(Max torque\\) aborted with 0x06090031'):
             r.master.configure()
-    finally:
-        r.close()
 
 
 def test_drive_without_cst_is_refused():
-    r = Rig(supports_cst=[True, False])
-    try:
+    with Rig(supports_cst=[True, False]) as r:
         with pytest.raises(ConfigError, match='drive y \\(node 2\\).*0x6502.*no cyclic '
                            'synchronous torque'):
             r.master.configure()
-    finally:
-        r.close()
 
 
 def test_drive_refusing_mode_10_is_refused():
-    r = Rig()
-    d = r.sim.drives[0]
-    d._set(0x6502, 0x380)                       # claims CST, then aborts the write
-    d.supports_cst = False
-    try:
+    with Rig() as r:
+        d = r.sim.drives[0]
+        d._set(0x6502, 0x380)                       # claims CST, then aborts the write
+        d.supports_cst = False
         with pytest.raises(ConfigError, match='drive x \\(node 1\\) refuses cyclic synchronous '
                            'torque mode.*0x6060.*aborted with 0x06090030'):
             r.master.configure()
-    finally:
-        r.close()
 
 
 def test_rated_torque_mismatch_names_the_yaml_key():
     other = [DriveScaling('x', 1, 4e7, 2.0, 0.79796, 1e-3), SCALINGS[1]]
-    r = Rig(master_scalings=other)
-    try:
+    with Rig(master_scalings=other) as r:
         with pytest.raises(ConfigError, match='x.drive.rated_torque.*reports motor rated '
                            'torque 0x6076 = 1.27 N m'):
             r.master.configure()
-    finally:
-        r.close()
 
 
 def test_can_over_ip_is_refused_outside_a_private_namespace():
