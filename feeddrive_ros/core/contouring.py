@@ -279,6 +279,13 @@ class ContouringController:
                          if use_observer is not None else None)
         self.theta = np.zeros(batch_shape)
         self.batch_shape = batch_shape
+        self._scalar, self._scalar_reason = _scalar_constants(self, variants)
+
+    @property
+    def scalar_capable(self) -> bool:
+        """Whether :meth:`step_scalar` may be used (one unbatched trial of two axes,
+        no ``variants``, a static feed-forward map or none)."""
+        return self._scalar is not None
 
     def reset(self, velocity=0.0) -> None:
         """Clear the observer and the path-frame memory."""
@@ -332,6 +339,214 @@ class ContouringController:
         if self.observer is not None:                     # eq. (11): f - F_f
             self.observer.update(force - ff, r_d if cfg.observer_velocity == 'reference' else q_d)
         return ControlOutput(force, ff, np.array(dist, copy=True), e_w, e_l, force != raw)
+
+    def step_scalar(self, r, r_d, r_dd, r_ddd, q, q_d):
+        """:meth:`step` for one trial of two axes, on Python floats (real-time loop).
+
+        The vectorised :meth:`step` specialised to ``batch_shape == ()``, two axes and
+        no ``variants``, written with :mod:`math` on floats; the constants (masses,
+        gains, limits, the observer's ZOH matrices, the friction parameters) are
+        precomputed in ``__init__``. It gives the same numbers as :meth:`step` to
+        round-off and advances the same state (``theta`` and ``observer.state`` are
+        written in place), so the two can be interleaved; the tests in
+        ``test/core/test_contouring_scalar.py`` cross-check it against :meth:`step`.
+
+        Parameters
+        ----------
+        r, r_d, r_dd, r_ddd : sequence of 2 floats
+            Reference position (x, y) [m], velocity [m/s], acceleration [m/s^2] and
+            jerk [m/s^3] (tuples are fastest; 1-D arrays and lists are accepted).
+        q, q_d : sequence of 2 floats
+            Measured position [m] and velocity [m/s].
+
+        Returns
+        -------
+        f_x, f_y : float
+            Saturated force [N] per axis.
+        e_t, e_n : float
+            Local errors e_l of eq. (9) [m] (``law='pd'``: e_w of eq. (8)).
+        saturated : bool
+            Whether any axis was clipped to ``max_force``.
+
+        Raises
+        ------
+        ValueError
+            If the controller is not :attr:`scalar_capable` (batched, ``variants``,
+            a LuGre feed-forward, or not two axes).
+        """
+        sc = self._scalar
+        if sc is None:
+            raise ValueError(f'step_scalar is not available for this controller: '
+                             f'{self._scalar_reason}; use step')
+        (contouring, use_ff, ff_x, ff_y, ff_measured, observer, obs_measured, m_x, m_y,
+         fmax_x, fmax_y, kv0, kv1, kp0, kp1, vmin2, adx, bdx, ady, bdy) = sc
+        nd = _ndarray
+        if type(r) is nd:
+            r = r.tolist()
+        if type(r_d) is nd:
+            r_d = r_d.tolist()
+        if type(r_dd) is nd:
+            r_dd = r_dd.tolist()
+        if type(q) is nd:
+            q = q.tolist()
+        if type(q_d) is nd:
+            q_d = q_d.tolist()
+        rx, ry = r
+        vx, vy = r_d
+        ax, ay = r_dd
+        qx, qy = q
+        wx, wy = q_d
+        ex = qx - rx                                      # eq. (8)
+        ey = qy - ry
+        edx = wx - vx
+        edy = wy - vy
+        if contouring:
+            # path frame (module docstring), with the v_min freeze of path_frame
+            speed2 = vx * vx + vy * vy
+            if speed2 >= vmin2:
+                if type(r_ddd) is nd:
+                    r_ddd = r_ddd.tolist()
+                jx, jy = r_ddd
+                th_d = (vx * ay - vy * ax) / speed2
+                th_dd = (vx * jy - vy * jx) / speed2 - 2.0 * th_d * (vx * ax + vy * ay) / speed2
+                th = _atan2(vy, vx)
+            else:
+                th_d = th_dd = 0.0
+                th = _atan2(ay, ax) if _hypot(ax, ay) > 0 else float(self.theta)
+            th_arr = self.theta
+            try:
+                th_arr[()] = th                           # in place, like observer.state
+            except (TypeError, ValueError):               # a float or read-only theta
+                self.theta = np.array(th)
+            c = _cos(th)
+            s = _sin(th)
+            # eq. (9): e_l = R^T e_w, e_l' = R^T (e_w' + theta' I_e e_w)
+            e_t = c * ex + s * ey
+            e_n = -s * ex + c * ey
+            gx = edx + th_d * ey
+            gy = edy - th_d * ex
+            e_t_d = c * gx + s * gy
+            e_n_d = -s * gx + c * gy
+            # eq. (10) bracket: r'' - R (K_v e_l' + K_p e_l) - theta'' I_e e_w
+            #                   + theta'^2 e_w - 2 theta' I_e e_w'
+            ut = kv0 * e_t_d + kp0 * e_t
+            un = kv1 * e_n_d + kp1 * e_n
+            th_d2 = th_d * th_d
+            th_d_2 = 2.0 * th_d
+            acc_x = ax - (c * ut - s * un) - th_dd * ey + th_d2 * ex - th_d_2 * edy
+            acc_y = ay - (s * ut + c * un) + th_dd * ex + th_d2 * ey + th_d_2 * edx
+        else:
+            e_t, e_n = ex, ey                             # eq. (4): r'' - k_v e' - k_p e
+            acc_x = ax - kv0 * edx - kp0 * ex
+            acc_y = ay - kv1 * edy - kp1 * ey
+        raw_x = m_x * acc_x                               # eq. (10): M [...] + D + F_f
+        raw_y = m_y * acc_y
+        if observer:
+            st = self.observer.state
+            (vh_x, dh_x), (vh_y, dh_y) = st.tolist()
+            raw_x += dh_x
+            raw_y += dh_y
+        ff_fx = ff_fy = 0.0
+        if use_ff:                                        # F_f: eq. (1) or eq. (2) per axis
+            if ff_x is not None:
+                ff_fx = _friction_scalar(wx if ff_measured else vx, ff_x)
+            if ff_y is not None:
+                ff_fy = _friction_scalar(wy if ff_measured else vy, ff_y)
+            raw_x += ff_fx
+            raw_y += ff_fy
+        f_x = fmax_x if raw_x > fmax_x else (-fmax_x if raw_x < -fmax_x else raw_x)
+        f_y = fmax_y if raw_y > fmax_y else (-fmax_y if raw_y < -fmax_y else raw_y)
+        if observer:                                      # eq. (11), exact ZOH, u = f - F_f
+            if obs_measured:
+                ox, oy = wx, wy
+            else:
+                ox, oy = vx, vy
+            ux = f_x - ff_fx
+            uy = f_y - ff_fy
+            a00, a01, a10, a11 = adx
+            b00, b01, b10, b11 = bdx
+            st[0, 0] = a00 * vh_x + a01 * dh_x + (b00 * ux + b01 * ox)
+            st[0, 1] = a10 * vh_x + a11 * dh_x + (b10 * ux + b11 * ox)
+            a00, a01, a10, a11 = ady
+            b00, b01, b10, b11 = bdy
+            st[1, 0] = a00 * vh_y + a01 * dh_y + (b00 * uy + b01 * oy)
+            st[1, 1] = a10 * vh_y + a11 * dh_y + (b10 * uy + b11 * oy)
+        return f_x, f_y, e_t, e_n, (f_x != raw_x or f_y != raw_y)
+
+
+_ndarray = np.ndarray
+_atan2, _hypot, _cos, _sin, _exp = math.atan2, math.hypot, math.cos, math.sin, math.exp
+
+
+def _friction_scalar(v: float, p: tuple) -> float:
+    """F_f [N] of one axis at ``v`` [m/s] from the float parameters of
+    :func:`_friction_params`; the branch rules of :meth:`FrictionMap.__call__`."""
+    if p[0] == 2:                                     # eq. (2), 0 at v == 0
+        if v == 0:
+            return 0.0
+        eta0, eta1, terms = p[1] if v > 0 else p[2]   # v < 0 (or NaN): negative set
+        g = 0.0
+        for a, b, c in terms:
+            u = (v - b) / c
+            g += a * _exp(-(u * u))
+        return eta0 + eta1 * v + g
+    # eq. (1): [a0 + (a1 - a0) exp(-(|v|/v0)^delta)] sgn(v) + a2 v; Stribeck if v0 > 0
+    _, a0, a1_a0, a2, v0, delta = p
+    if v > 0:
+        sgn = 1.0
+    elif v < 0:
+        sgn = -1.0
+    else:
+        return a2 * v                                 # 0 at v == 0 (NaN stays NaN)
+    if v0 > 0:
+        return (a0 + a1_a0 * _exp(-((abs(v) / v0) ** delta))) * sgn + a2 * v
+    return a0 * sgn + a2 * v
+
+
+def _friction_params(fmap: FrictionMap, i: int):
+    """Axis ``i`` of ``fmap`` as float tuples for :func:`_friction_scalar`, or None
+    (model ``none``). Zero-height (padding) Gaussian terms are dropped."""
+    if bool(fmap._use_g[i]):
+        def branch(par):            # the widths c_i themselves: _gaussian divides by them
+            eta0, eta1, a, b, c = par
+            terms = tuple((float(a[i, k]), float(b[i, k]), float(c[i, k]))
+                          for k in range(a.shape[1]) if a[i, k] != 0)
+            return float(eta0[i]), float(eta1[i]), terms
+        return 2, branch(fmap._pos), branch(fmap._neg)
+    if bool(fmap._use_c[i]):
+        return (1, float(fmap._a0[i]), float(fmap._a1[i] - fmap._a0[i]), float(fmap._a2[i]),
+                float(fmap._v0[i]), float(fmap._delta[i]))
+    return None
+
+
+def _scalar_constants(ctrl: 'ContouringController', variants):
+    """(constants of :meth:`ContouringController.step_scalar`, None), or (None, reason)."""
+    if ctrl.batch_shape != ():
+        return None, f'batch_shape is {ctrl.batch_shape}, not ()'
+    if variants is not None:
+        return None, 'the controller has variants'
+    if ctrl.mass.size != 2:
+        return None, f'{ctrl.mass.size} axes, not 2'
+    fmap = ctrl.friction
+    if fmap is not None and (hasattr(fmap, 'reset') or not isinstance(fmap, FrictionMap)):
+        return None, (f'the feed-forward {type(fmap).__name__} is stateful or not a '
+                      'FrictionMap (e.g. LuGreFeedForward)')
+    cfg = ctrl.config
+    # per axis: None = model 'none' (F_f = 0)
+    ff = (None, None) if fmap is None else (_friction_params(fmap, 0), _friction_params(fmap, 1))
+    obs = ctrl.observer
+    if obs is not None:
+        ad = [tuple(float(x) for x in obs.ad[i].ravel()) for i in range(2)]
+        bd = [tuple(float(x) for x in obs.bd[i].ravel()) for i in range(2)]
+    else:
+        ad = bd = [None, None]
+    m, fmax = ctrl.mass.tolist(), ctrl.max_force.tolist()
+    k_v, k_p = [float(x) for x in cfg.k_v], [float(x) for x in cfg.k_p]
+    return (cfg.law == 'contouring', fmap is not None, ff[0], ff[1],
+            cfg.friction_velocity == 'measured',
+            obs is not None, cfg.observer_velocity == 'measured', m[0], m[1], fmax[0], fmax[1],
+            k_v[0], k_v[1], k_p[0], k_p[1], cfg.v_min * cfg.v_min,
+            ad[0], bd[0], ad[1], bd[1]), None
 
 
 @dataclass(frozen=True)
