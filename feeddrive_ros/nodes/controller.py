@@ -14,10 +14,29 @@ Feedback older than ``feedback_timeout_periods`` periods (node clock: sim time
 under ``use_sim_time``, so a lockstep plant that waits is not stale) puts the
 node in a safe state: zero force commands and diagnostics ERROR until
 fresh feedback arrives. Before a reference has been received no command is sent.
+
+Modes
+-----
+``event`` (default)
+    One control step per accepted ``joint_states`` message, in the executor: the
+    controller follows the plant's clock (lockstep and wall clock alike).
+``wallclock``
+    A loop thread of its own at 1/``period`` on absolute deadlines
+    (:class:`~feeddrive_ros.core.rtloop.DeadlineLoop`, ``SCHED_FIFO`` at
+    ``thread_priority`` where allowed). Each tick takes the newest feedback: a new
+    sample gets a control step (stamped with the sample), an old one its command
+    again. A tick ``loop.stall_periods`` or more late (the process was paused) puts
+    the node in the safe state, as stale feedback does, until feedback received after
+    the stall arrives. The loop measures its period error, compute time, missed
+    deadlines and the latency from the feedback stamp to the command's publication,
+    in ``/diagnostics`` and in one line at shutdown; a rate it cannot hold is
+    reported once with the measured rate.
 """
 
 from __future__ import annotations
 
+import collections
+import threading
 import time
 
 import numpy as np
@@ -33,6 +52,7 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import contour_error
+from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
                       DropCounter, FeeddriveNode, LoopStats, axis_order, check_values,
@@ -80,10 +100,28 @@ class ControllerNode(FeeddriveNode):
             'reference samples searched either side for the contour error', 1, 100000,
             integer=True))
         self.declare_parameter('diagnostics_period', 1.0, d('diagnostics period [s]', 0.01, 60.0))
+        self.declare_parameter('mode', 'event', d(
+            'event: one step per joint_states message | wallclock: a loop thread at 1/period '
+            'on absolute deadlines, newest feedback', read_only=True))
+        self.declare_parameter('thread_priority', 50, d(
+            'wallclock: SCHED_FIFO priority of the loop thread, best effort (0: normal)', 0, 99,
+            integer=True, read_only=True))
+        self.declare_parameter('loop.spin', 2e-4, d(
+            'wallclock: busy-wait before each deadline [s]', 0.0, 0.01, read_only=True))
+        self.declare_parameter('loop.stall_periods', 10, d(
+            'wallclock: a tick this many periods late is a stall -> safe state', 2, 100000,
+            integer=True, read_only=True))
+        self.declare_parameter('loop.max_miss_ratio', 0.01, d(
+            'wallclock: share of missed deadlines over the first 2 s above which the rate is '
+            'reported as not held', 0.0, 1.0, read_only=True))
+        self.mode = self.get_parameter('mode').value
+        if self.mode not in ('event', 'wallclock'):
+            raise ConfigError('mode', 'must be event or wallclock', self.mode)
         self.axis_params = AxisParameters(self, self.axes, params_files)
 
         self.ctrl = self._build({})          # raises ConfigError on a bad start-up value
         self.contour_window = self._p('contour_window')   # read once, not per step
+        self.timeout_periods = self._p('feedback_timeout_periods')
         self.add_on_set_parameters_callback(validating(self._build))
         self.add_post_set_parameters_callback(self._apply)
 
@@ -105,13 +143,35 @@ class ControllerNode(FeeddriveNode):
         self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
         self.create_subscription(JointTrajectory, 'reference', self._on_reference, REFERENCE_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.watchdog = self.create_timer(self._p('period'), self._watchdog, clock=steady)
+        self.lock = threading.Lock()          # ctrl and buffer, between executor and loop
+        self.rt: LoopThread | None = None
+        self.events: collections.deque = collections.deque(maxlen=100)   # loop -> log
+        self._latest = None                   # wallclock: (stamp_ns, q, q_d, rx_ns)
+        if self.mode == 'wallclock':
+            period = self._p('period')
+            spec = LoopSpec(period=period, spin=self._p('loop.spin'),
+                            stall=self._p('loop.stall_periods') * period,
+                            max_miss_ratio=self._p('loop.max_miss_ratio'))
+            self.rt_loop = DeadlineLoop(spec)
+            self.rt = LoopThread(self.rt_loop, self._rt_tick, 'controller_loop',
+                                 self._p('thread_priority'))
+            self._safe_since_ns = 0
+            self.watchdog = self.create_timer(0.1, self._drain_events, clock=steady)
+        else:
+            self.watchdog = self.create_timer(self._p('period'), self._watchdog, clock=steady)
         self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=steady)
-        self.get_logger().info(f'controller ready: {self._describe(self.ctrl.config)}')
+        self.get_logger().info(f'controller ready: mode={self.mode} '
+                               f'{self._describe(self.ctrl.config)}')
+        if self.rt is not None:
+            quiet_gc()
+            self.rt.start()
 
     # --- parameters -> core ---------------------------------------------------------
     def _build(self, changes: dict) -> ContouringController:
         """A controller from the current parameters with ``changes``; ConfigError if invalid."""
+        if 'period' in changes and getattr(self, 'rt', None) is not None:
+            raise ConfigError('period', 'cannot change while the wall-clock loop runs (its '
+                              'deadlines are fixed at start-up)', changes['period'])
         conf = self._p('configuration', changes)
         if conf and conf not in ALL_CONFIGURATIONS:
             raise ConfigError('configuration', 'must be one of A-G or empty', conf)
@@ -163,9 +223,11 @@ class ControllerNode(FeeddriveNode):
         if isinstance(old.friction, LuGreFeedForward) and isinstance(new.friction,
                                                                      LuGreFeedForward):
             new.friction.z = old.friction.z           # keep the bristle state
-        self.ctrl = new
+        with self.lock:
+            self.ctrl = new
         self.contour_window = self._p('contour_window')
-        if any(p.name == 'period' for p in params):
+        self.timeout_periods = self._p('feedback_timeout_periods')
+        if any(p.name == 'period' for p in params) and self.rt is None:
             self.watchdog.timer_period_ns = int(self._p('period') * 1e9)
         self.get_logger().info(f'parameters changed: {self._describe(new.config)}')
 
@@ -178,7 +240,9 @@ class ControllerNode(FeeddriveNode):
     # --- messages -------------------------------------------------------------------
     def _on_reference(self, msg: JointTrajectory) -> None:
         try:
-            self.buffer.insert(msg_to_reference(msg, self.axes))
+            ref = msg_to_reference(msg, self.axes)
+            with self.lock:
+                self.buffer.insert(ref)
         except ValueError as exc:
             self.drops.drop('bad_reference', str(exc))
 
@@ -190,6 +254,15 @@ class ControllerNode(FeeddriveNode):
             vel = check_values('joint_states', 'velocity', msg.velocity, len(msg.name))
         except ValueError as exc:
             self.drops.drop('invalid_joint_states', str(exc))
+            return
+        if self.rt is not None:                   # wallclock: the loop takes the newest
+            last = self._latest
+            if last is not None and stamp_ns < last[0]:
+                self.drops.drop('non_increasing_time',
+                                f'joint_states.header.stamp {stamp_ns} ns < last {last[0]} ns')
+                return
+            self._latest = (stamp_ns, tuple(pos[i] for i in order),
+                            tuple(vel[i] for i in order), time.monotonic_ns())
             return
         if self.last_stamp_ns is not None and stamp_ns == self.last_stamp_ns:
             # a lockstep plant re-sent a sample: the same answer (zero in the safe state);
@@ -213,24 +286,93 @@ class ControllerNode(FeeddriveNode):
             return                                            # waiting for a reference
         self.last_stamp_ns = stamp_ns
         t = stamp_ns * 1e-9
-        q = np.array([pos[i] for i in order])
-        q_d = np.array([vel[i] for i in order])
+        q = tuple(pos[i] for i in order)
+        q_d = tuple(vel[i] for i in order)
         tic = time.perf_counter()
-        s = self.buffer.sample(t)
-        out = self.ctrl.step(s.p, s.v, s.a, s.j, q, q_d)
+        self._control(msg.header.stamp, t, q, q_d)
         self.loop.sample(t, time.perf_counter() - tic)
+
+    def _control(self, stamp: Time, t: float, q, q_d) -> None:
+        """One step of the law for the sample at ``t`` [s]; publishes command and error."""
+        ctrl = self.ctrl
+        s = self.buffer.sample(t)
+        if ctrl.scalar_capable:                   # the one-trial kernel (~10x faster)
+            f_x, f_y, e_t, e_n, sat = ctrl.step_scalar(s.p, s.v, s.a, s.j, q, q_d)
+            force = (f_x, f_y)
+        else:
+            out = ctrl.step(s.p, s.v, s.a, s.j, np.asarray(q), np.asarray(q_d))
+            force, sat = out.force, bool(out.saturated.any())
+            e_t, e_n = float(out.e_l[0]), float(out.e_l[1])
         self.steps += 1
-        self.saturations += int(out.saturated.any())
-        cmd = joint_state(0.0, self.axes, effort=out.force)
-        cmd.header.stamp = msg.header.stamp
+        self.saturations += int(sat)
+        cmd = joint_state(0.0, self.axes, effort=force)
+        cmd.header.stamp = stamp
         self.last_command = cmd
         self.pub_cmd.publish(cmd)
         err = Vector3Stamped()
-        err.header.stamp = msg.header.stamp
-        err.vector.x, err.vector.y = float(out.e_l[0]), float(out.e_l[1])
-        err.vector.z = float(contour_error(q[None], self.buffer.ref.p, np.array([s.index]),
-                                           window=self.contour_window)[0])
+        err.header.stamp = stamp
+        err.vector.x, err.vector.y = e_t, e_n
+        err.vector.z = float(contour_error(np.asarray(q)[None], self.buffer.ref.p,
+                                           np.array([s.index]), window=self.contour_window)[0])
         self.pub_err.publish(err)
+
+    # --- wall-clock loop (its own thread; no logging, no waiting) -------------------
+    def _rt_tick(self) -> None:
+        loop = self.rt_loop
+        now = loop.wake_ns
+        if loop.stalled and not self.safe:
+            self._enter_safe(now, f'loop stalled: woke {(now - loop.deadline_ns) * 1e-6:.1f} ms '
+                             'after its deadline (process paused?)')
+        fb = self._latest
+        if fb is None:
+            loop.done()
+            return
+        stamp_ns, q, q_d, rx_ns = fb
+        self.last_rx = rx_ns * 1e-9
+        age = now - rx_ns
+        timeout_ns = self.timeout_periods * loop.period_ns
+        if age > timeout_ns:
+            if not self.safe:
+                self._enter_safe(now, f'feedback on joint_states is {age * 1e-6:.1f} ms old '
+                                 f'(limit {timeout_ns * 1e-6:.1f} ms)')
+        elif self.safe and rx_ns > self._safe_since_ns:
+            self.safe = False
+            self.events.append((20, 'fresh feedback: leaving the safe state'))
+        if self.safe:
+            self.last_stamp_ns = stamp_ns
+            self._publish_zero()
+            loop.done()
+            return
+        with self.lock:
+            if self.buffer.empty:
+                loop.done()
+                return
+            if stamp_ns != self.last_stamp_ns:
+                self.last_stamp_ns = stamp_ns
+                self._control(Time(sec=stamp_ns // 1_000_000_000,
+                                   nanosec=stamp_ns % 1_000_000_000), stamp_ns * 1e-9, q, q_d)
+            else:
+                self.repeated += 1            # no new sample this period: the same command
+                self.pub_cmd.publish(self.last_command)
+        loop.done(time.time_ns() - stamp_ns)
+
+    def _enter_safe(self, now_ns: int, why: str) -> None:
+        self.safe = True
+        self.safe_entries += 1
+        self._safe_since_ns = now_ns
+        self.events.append((40, f'{why}: safe state, zero force'))
+
+    def _drain_events(self) -> None:
+        """Wallclock: the loop's events and its rate report, logged from the executor."""
+        while self.events:
+            level, text = self.events.popleft()
+            (self.get_logger().error if level >= 40 else self.get_logger().info)(text)
+        report = self.rt_loop.take_report()
+        if report:
+            self.get_logger().warning(report)
+        if self.rt.error is not None and not getattr(self, '_rt_error_logged', False):
+            self._rt_error_logged = True
+            self.get_logger().error(f'control loop thread failed: {self.rt.error!r}')
 
     # --- safety and health ----------------------------------------------------------
     def _now(self) -> float:
@@ -271,7 +413,7 @@ class ControllerNode(FeeddriveNode):
             level, text = OK, 'running'
         period = self._p('period')
         mean = self.loop.period_mean
-        if level == OK and abs(mean - period) > 0.1 * period:
+        if level == OK and self.rt is None and abs(mean - period) > 0.1 * period:
             level, text = WARN, (f'feedback period {mean * 1e3:.3f} ms differs from the '
                                  f'configured period {period * 1e3:.3f} ms (observer discretised '
                                  'for the latter)')
@@ -281,12 +423,28 @@ class ControllerNode(FeeddriveNode):
                   ('configuration', self._p('configuration')), ('steps', self.steps),
                   ('saturated_steps', self.saturations), ('safe_state_entries', self.safe_entries),
                   ('repeated_samples', self.repeated)]
-        values += self.loop.values()
+        if self.rt is not None:
+            values += [('scheduler', self.rt.scheduler)] + self.rt_loop.window()
+            if self.rt.error is not None:
+                level, text = ERROR, f'control loop thread failed: {self.rt.error!r}'
+            elif level == OK and self.rt_loop.rate_held is False:
+                level, text = WARN, (f'rate not held: {self.rt_loop.measured_rate:.1f} Hz '
+                                     f'measured for {1 / period:.1f} Hz requested')
+        else:
+            values += self.loop.values()
         values += self.drops.values()
         if self.ctrl.observer is not None:
             d_hat = self.ctrl.observer.d_hat
             values += [(f'd_hat_{a}', f'{v:.6g}') for a, v in zip(self.axes, d_hat)]
         self.pub_diag.publish(status(self, 'contouring', level, text, values))
+
+
+    def destroy_node(self):
+        if self.rt is not None:
+            self.rt.stop()
+            self.get_logger().info(f'control loop: scheduler={self.rt.scheduler}, '
+                                   f'{self.rt_loop.summary()}')
+        return super().destroy_node()
 
 
 def main(args=None) -> int:

@@ -27,11 +27,15 @@ Modes
     of ``joint_states`` are matched (a recorder or monitor then sees t = 0); in
     wall-clock mode time starts when they are.
 ``wallclock``
-    A timer at ``rate`` Hz applies the newest command; a command older than
-    ``command_timeout_periods`` periods is replaced by zero force (counted,
+    A loop thread at ``rate`` Hz on absolute deadlines
+    (:class:`~feeddrive_ros.core.rtloop.DeadlineLoop`, ``SCHED_FIFO`` at
+    ``thread_priority`` where allowed) applies the newest command; a command older
+    than ``command_timeout_periods`` periods is replaced by zero force (counted,
     diagnostics ERROR). Stamps are the start time + k T, and a late tick advances
     the physics by every period that passed (counted as ``overruns``), so the
-    stamps never run ahead of the simulated motion.
+    stamps never run ahead of the simulated motion. The loop's period error,
+    compute time and missed deadlines are in ``/diagnostics`` and in one line at
+    shutdown; a rate it cannot hold is reported once with the measured rate.
 """
 
 from __future__ import annotations
@@ -54,6 +58,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
+from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
                       DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order, check_values,
@@ -143,6 +148,14 @@ class PlantNode(FeeddriveLifecycleNode):
             'recorder), so that none misses the start', 0, 1000, integer=True,
             read_only=True))
         self.declare_parameter('diagnostics_period', 1.0, d('diagnostics period [s]', 0.01, 60.0))
+        self.declare_parameter('thread_priority', 50, d(
+            'wallclock (sim): SCHED_FIFO priority of the loop thread, best effort (0: normal)',
+            0, 99, integer=True, read_only=True))
+        self.declare_parameter('loop.spin', 2e-4, d(
+            'wallclock (sim): busy-wait before each deadline [s]', 0.0, 0.01, read_only=True))
+        self.declare_parameter('loop.max_miss_ratio', 0.01, d(
+            'wallclock (sim): share of missed deadlines over the first 2 s above which the '
+            'rate is reported as not held', 0.0, 1.0, read_only=True))
         defaults = PlantConfig()
         for name, (text, lo, hi) in SIM_HELP.items():
             value = getattr(defaults, name)
@@ -201,6 +214,10 @@ class PlantNode(FeeddriveLifecycleNode):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.feedback_queue: collections.deque = collections.deque()
         self.feedback_guard = self.create_guard_condition(self._publish_feedback)
+        self.rt: LoopThread | None = None
+        self.rt_loop: DeadlineLoop | None = None
+        self.events: collections.deque = collections.deque(maxlen=100)   # loop -> log
+        self.create_timer(0.1, self._drain_events, clock=self.steady)
         self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=self.steady)
         self.get_logger().info(f'plant: backend={self.backend} mode={self.mode} '
                                f'rate={self._p("rate")} Hz')
@@ -223,6 +240,10 @@ class PlantNode(FeeddriveLifecycleNode):
         self.overruns = 0
         self.in_timeout = False
         self.loop = LoopStats()
+        self.zero_force = np.zeros(len(self.axes))
+        self.command_timeout_periods = self._p('command_timeout_periods')
+        self.rt_error_logged = False
+        self.speed = float('nan')
         self.t0_ns = 0 if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
         self.mono_t0 = time.monotonic()
         self.last_publish = time.monotonic()
@@ -253,6 +274,7 @@ class PlantNode(FeeddriveLifecycleNode):
         mass, truth, cfg, _ = self._build({})
         if self.plant is not None:
             self.plant.reconfigure(mass, truth, cfg)
+        self.command_timeout_periods = self._p('command_timeout_periods')
         if self.drive_sim is not None:
             with self.drive_sim.lock:
                 self.drive_sim.plant.reconfigure(mass, truth, cfg)
@@ -343,17 +365,47 @@ class PlantNode(FeeddriveLifecycleNode):
             self.loop_timers.append(self.create_timer(self._p('lockstep_resend'), self._resend,
                                                       clock=self.steady))
         else:
-            self.loop_timers.append(self.create_timer(self.period_ns * 1e-9, self._tick,
-                                                      clock=self.steady))
+            period = self.period_ns * 1e-9
+            self.rt_loop = DeadlineLoop(LoopSpec(
+                period=period, spin=min(self._p('loop.spin'), 0.5 * period),
+                stall=self._p('command_timeout_periods') * period + period,
+                max_miss_ratio=self._p('loop.max_miss_ratio')))
+            self.rt = LoopThread(self.rt_loop, self._tick, 'plant_loop',
+                                 self._p('thread_priority'))
+            self.k0 = 0
         self.active = True
         self.get_logger().info(f'active: seed={self._p("sim.seed")} '
                                f'truth={self._p("truth_model")}')
         if self.backend == 'sim' and self.mode == 'lockstep':
             self._publish()
+        if self.rt is not None:
+            quiet_gc()
+            self.rt.start()
         return TransitionCallbackReturn.SUCCESS
+
+    def _stop_loop(self) -> None:
+        if self.rt is not None:
+            self.rt.stop()
+            self.get_logger().info(f'plant loop: scheduler={self.rt.scheduler}, '
+                                   f'{self.rt_loop.summary()}')
+            self.rt = None
+
+    def _drain_events(self) -> None:
+        """The loop thread's events and its rate report, logged from the executor."""
+        while self.events:
+            level, text = self.events.popleft()
+            (self.get_logger().error if level >= 40 else self.get_logger().info)(text)
+        if self.rt_loop is not None:
+            report = self.rt_loop.take_report()
+            if report:
+                self.get_logger().warning(report)
+        if self.rt is not None and self.rt.error is not None and not self.rt_error_logged:
+            self.rt_error_logged = True
+            self.get_logger().error(f'plant loop thread failed: {self.rt.error!r}')
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
+        self._stop_loop()
         for t in self.loop_timers:
             self.destroy_timer(t)
         self.loop_timers = []
@@ -383,6 +435,7 @@ class PlantNode(FeeddriveLifecycleNode):
         self.networks = []
 
     def destroy_node(self):
+        self._stop_loop()
         if self.active or self.drive is not None:
             self.active = False
             if self.drive is not None:
@@ -509,9 +562,14 @@ class PlantNode(FeeddriveLifecycleNode):
     def _finish(self) -> None:
         self.done = True
         wall = time.monotonic() - (self.first_step_wall or time.monotonic())
-        speed = f', {self.plant.t / wall:.1f}x real time' if wall > 0 else ''
-        self.get_logger().info(f'duration reached at t = {self.plant.t:.3f} s '
-                               f'({self.plant.steps} steps in {wall:.2f} s wall{speed})')
+        self.speed = self.plant.t / wall if wall > 0 else float('nan')
+        speed = f', {self.speed:.1f}x real time' if wall > 0 else ''
+        text = (f'duration reached at t = {self.plant.t:.3f} s '
+                f'({self.plant.steps} steps in {wall:.2f} s wall{speed})')
+        if self.rt is not None:
+            self.events.append((20, text))          # from the loop thread: logged later
+        else:
+            self.get_logger().info(text)
 
     def _subscribers_ready(self) -> bool:
         """``wait_for_subscribers`` is met (latched once it is)."""
@@ -526,37 +584,43 @@ class PlantNode(FeeddriveLifecycleNode):
             self._publish()
 
     def _tick(self) -> None:
-        """Wall clock: advance the physics to the current time (one period per tick; after
-        a late tick, every period that passed, with the held command), then publish."""
-        if self.done or self.plant is None:
+        """Wall clock, loop thread: advance the physics to deadline k (one period per tick;
+        after missed deadlines, every period that passed, with the held command), then
+        publish. No logging here: events go to the executor's log."""
+        loop = self.rt_loop
+        plant = self.plant
+        if self.done or plant is None:
+            loop.done()
             return
-        now = time.monotonic()
         if not self.subscribers_ready:
-            if not self._subscribers_ready():
-                return
-            self.mono_t0 = now                      # time starts now
-            self.t0_ns = self.get_clock().now().nanoseconds
-            self._publish()
+            if self._subscribers_ready():
+                self.k0 = loop.index                # time starts now
+                self.mono_t0 = loop.wake_ns * 1e-9
+                self.t0_ns = self.get_clock().now().nanoseconds
+                self._publish()
+            loop.done()
             return
-        due = int((now - self.mono_t0) / (self.period_ns * 1e-9))
-        n = due - self.plant.steps
+        n = loop.index - self.k0 - plant.steps
         if n <= 0:
+            loop.done()
             return
         self.overruns += n - 1
-        timeout = self._p('command_timeout_periods') * self.period_ns * 1e-9
-        fresh = self.command_rx is not None and now - self.command_rx <= timeout
-        if not fresh and self.command_rx is not None:
+        now = loop.wake_ns * 1e-9
+        timeout = self.command_timeout_periods * self.period_ns * 1e-9
+        rx = self.command_rx
+        fresh = rx is not None and now - rx <= timeout
+        if not fresh and rx is not None:
             if not self.in_timeout:
-                self.get_logger().error('joint_commands stale: applying zero force')
+                self.events.append((40, 'joint_commands stale: applying zero force'))
             self.in_timeout = True
             self.timeouts += 1
         else:
             self.in_timeout = False
-        force = self.command if fresh else np.zeros(len(self.axes))
+        force = self.command if fresh else self.zero_force
         for _ in range(min(n, 1000)):
-            self.plant.step(force)
-        self.loop.sample(now, time.monotonic() - now)
+            plant.step(force)
         self._publish()
+        loop.done()
         if self._finished():
             self._finish()
 
@@ -594,7 +658,16 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.plant is not None:
             values += [('t', f'{self.plant.t:.6f}'), ('steps', self.plant.steps),
                        ('command_timeouts', self.timeouts), ('overruns', self.overruns)]
-        values += self.loop.values() + self.drops.values()
+        if self.rt is not None:
+            values += [('scheduler', self.rt.scheduler)] + self.rt_loop.window()
+            if self.rt.error is not None:
+                level, text = ERROR, f'plant loop thread failed: {self.rt.error!r}'
+            elif level == OK and self.rt_loop.rate_held is False:
+                level, text = WARN, (f'rate not held: {self.rt_loop.measured_rate:.1f} Hz '
+                                     f'measured for {self._p("rate"):.1f} Hz requested')
+        else:
+            values += self.loop.values()
+        values += self.drops.values()
         self.pub_diag.publish(status(self, 'simulation', level, text, values))
 
 

@@ -262,15 +262,20 @@ def test_plant_diagnostics_report_drops_timing_and_timeouts(ros_context):
 
         def seen():
             d = [x for x in diags if x and x.get('dropped_invalid_joint_commands') == '1']
-            return d and float(d[-1].get('period_mean_ms', 'nan')) > 0 and d[-1]['level'] == 2
+            return d and int(d[-1].get('ticks', '0')) > 0 and d[-1]['level'] == 2
         assert spin_until(peer.ex, seen, timeout=3)
         d = [x for x in diags if x and x.get('dropped_invalid_joint_commands') == '1'][-1]
         assert 'joint_commands.effort[0] is inf' in d['last_invalid_joint_commands']
-        # measured tick periods (timing itself is benchmarked, not unit-tested)
-        assert 0 < float(d['period_mean_ms']) <= float(d['period_max_ms'])
-        assert int(d['loop_samples']) > 0
+        # the loop's own figures for the window (timing itself is benchmarked, not
+        # unit-tested): 200 Hz requested, ticks run, period error and compute percentiles
+        assert float(d['rate_requested_hz']) == 200.0
+        assert float(d['rate_measured_hz']) > 0
+        assert int(d['missed_deadlines']) >= 0 and 'stalls' in d
+        assert 0 <= int(d['period_error_p50_us']) <= int(d['period_error_p99_us'])
+        assert 0 <= int(d['compute_p50_us']) <= int(d['compute_p99_us'])
+        assert d['scheduler'].startswith('SCHED_')
         assert 'stale' in d['message'] and int(d['command_timeouts']) > 0
-        assert 'overruns' in d and 'compute_max_us' in d
+        assert 'overruns' in d
     finally:
         peer.close()
 
