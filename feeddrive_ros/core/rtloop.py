@@ -138,6 +138,7 @@ class DeadlineLoop:
         self.deadline_ns = 0
         self.wake_ns = 0
         self.stalled = False      # the current tick follows a stall
+        self.late_by_ns = 0       # how late the tick woke for the first unserved deadline
         self._last_wake = 0
         self._judged = False
         self._report: str | None = None
@@ -154,7 +155,9 @@ class DeadlineLoop:
     def wait(self) -> int:
         """Sleep to the next deadline; return how many deadlines were missed before it.
 
-        Sets :attr:`index`, :attr:`deadline_ns`, :attr:`wake_ns` and :attr:`stalled`.
+        Sets :attr:`index`, :attr:`deadline_ns` (the deadline served, after skipping),
+        :attr:`wake_ns`, :attr:`late_by_ns` (behind the first deadline not served yet)
+        and :attr:`stalled`.
         """
         clock = self._clock
         period = self.period_ns
@@ -169,6 +172,7 @@ class DeadlineLoop:
             while now < deadline:                      # the last microseconds: spin
                 now = clock()
         late = now - deadline
+        self.late_by_ns = late                # behind the first deadline not yet served
         skipped = late // period if late >= period else 0
         if skipped:
             k += skipped

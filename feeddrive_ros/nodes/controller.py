@@ -57,6 +57,7 @@ from ..core.trajectory import ReferenceBuffer
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
                       DropCounter, FeeddriveNode, LoopStats, axis_order, check_values,
                       descriptor, run_node, sec_to_stamp, status, validating)
+from ._datapath import DataPath
 from ._msgs import joint_state, msg_to_reference
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre')
@@ -107,7 +108,8 @@ class ControllerNode(FeeddriveNode):
             'wallclock: SCHED_FIFO priority of the loop thread, best effort (0: normal)', 0, 99,
             integer=True, read_only=True))
         self.declare_parameter('loop.spin', 2e-4, d(
-            'wallclock: busy-wait before each deadline [s]', 0.0, 0.01, read_only=True))
+            'wallclock: busy-wait before each deadline [s] (at most half the period)', 0.0, 0.01,
+            read_only=True))
         self.declare_parameter('loop.stall_periods', 10, d(
             'wallclock: a tick this many periods late is a stall -> safe state', 2, 100000,
             integer=True, read_only=True))
@@ -140,16 +142,18 @@ class ControllerNode(FeeddriveNode):
         self.pub_cmd = self.create_publisher(JointState, 'joint_commands', STATE_QOS)
         self.pub_err = self.create_publisher(Vector3Stamped, 'contour_error', STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_state, STATE_QOS)
+        self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
+        # joint_states is served by a thread of its own, not by the executor (_datapath)
+        self.data_path = DataPath(self, 'controller_data')
+        self.data_path.subscribe(JointState, 'joint_states', self._on_state, STATE_QOS)
         self.create_subscription(JointTrajectory, 'reference', self._on_reference, REFERENCE_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.lock = threading.Lock()          # ctrl and buffer, between executor and loop
         self.rt: LoopThread | None = None
         self.events: collections.deque = collections.deque(maxlen=100)   # loop -> log
         self._latest = None                   # wallclock: (stamp_ns, q, q_d, rx_ns)
         if self.mode == 'wallclock':
             period = self._p('period')
-            spec = LoopSpec(period=period, spin=self._p('loop.spin'),
+            spec = LoopSpec(period=period, spin=min(self._p('loop.spin'), 0.5 * period),
                             stall=self._p('loop.stall_periods') * period,
                             max_miss_ratio=self._p('loop.max_miss_ratio'))
             self.rt_loop = DeadlineLoop(spec)
@@ -165,6 +169,7 @@ class ControllerNode(FeeddriveNode):
         if self.rt is not None:
             quiet_gc()
             self.rt.start()
+        self.data_path.start()
 
     # --- parameters -> core ---------------------------------------------------------
     def _build(self, changes: dict) -> ContouringController:
@@ -289,7 +294,8 @@ class ControllerNode(FeeddriveNode):
         q = tuple(pos[i] for i in order)
         q_d = tuple(vel[i] for i in order)
         tic = time.perf_counter()
-        self._control(msg.header.stamp, t, q, q_d)
+        with self.lock:
+            self._control(msg.header.stamp, t, q, q_d)
         self.loop.sample(t, time.perf_counter() - tic)
 
     def _control(self, stamp: Time, t: float, q, q_d) -> None:
@@ -321,7 +327,7 @@ class ControllerNode(FeeddriveNode):
         loop = self.rt_loop
         now = loop.wake_ns
         if loop.stalled and not self.safe:
-            self._enter_safe(now, f'loop stalled: woke {(now - loop.deadline_ns) * 1e-6:.1f} ms '
+            self._enter_safe(now, f'loop stalled: woke {loop.late_by_ns * 1e-6:.1f} ms '
                              'after its deadline (process paused?)')
         fb = self._latest
         if fb is None:
@@ -366,7 +372,10 @@ class ControllerNode(FeeddriveNode):
         """Wallclock: the loop's events and its rate report, logged from the executor."""
         while self.events:
             level, text = self.events.popleft()
-            (self.get_logger().error if level >= 40 else self.get_logger().info)(text)
+            if level >= 40:                  # one call site per severity (rclpy's rule)
+                self.get_logger().error(text)
+            else:
+                self.get_logger().info(text)
         report = self.rt_loop.take_report()
         if report:
             self.get_logger().warning(report)
@@ -423,6 +432,10 @@ class ControllerNode(FeeddriveNode):
                   ('configuration', self._p('configuration')), ('steps', self.steps),
                   ('saturated_steps', self.saturations), ('safe_state_entries', self.safe_entries),
                   ('repeated_samples', self.repeated)]
+        if self.data_path.error is not None:
+            level, text = ERROR, f'joint_states data path failed: {self.data_path.error!r}'
+        values.append(('data_path', 'dedicated thread' if self.data_path.dedicated
+                       else 'executor'))
         if self.rt is not None:
             values += [('scheduler', self.rt.scheduler)] + self.rt_loop.window()
             if self.rt.error is not None:
@@ -440,6 +453,7 @@ class ControllerNode(FeeddriveNode):
 
 
     def destroy_node(self):
+        self.data_path.stop()
         if self.rt is not None:
             self.rt.stop()
             self.get_logger().info(f'control loop: scheduler={self.rt.scheduler}, '

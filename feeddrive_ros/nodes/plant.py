@@ -63,6 +63,7 @@ from ..core.trajectory import ReferenceBuffer
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
                       DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order, check_values,
                       descriptor, run_node, status, validating)
+from ._datapath import DataPath
 from ._msgs import joint_state, raw_to_reference
 
 MODES = ('lockstep', 'wallclock')
@@ -206,8 +207,13 @@ class PlantNode(FeeddriveLifecycleNode):
         self.pub_clock = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
                           if self.mode == 'lockstep' else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
-        self.sub_command = self.create_subscription(JointState, 'joint_commands',
-                                                    self._on_command, STATE_QOS)
+        # sim: joint_commands is served by a thread of its own, not by the executor
+        # (_datapath); cia402: by the executor (the bus master has threads of its own)
+        self.data_path = DataPath(self, 'plant_data') if self.backend == 'sim' else None
+        self.sub_command = (self.data_path.subscribe if self.data_path else
+                            self.create_subscription)(JointState, 'joint_commands',
+                                                      self._on_command, STATE_QOS)
+        self.step_lock = threading.Lock()       # lockstep: data path vs re-send timer
         if self.backend == 'cia402':
             self.create_subscription(JointTrajectory, 'reference', self._on_reference,
                                      REFERENCE_QOS, raw=True)
@@ -218,6 +224,8 @@ class PlantNode(FeeddriveLifecycleNode):
         self.rt_loop: DeadlineLoop | None = None
         self.events: collections.deque = collections.deque(maxlen=100)   # loop -> log
         self.create_timer(0.1, self._drain_events, clock=self.steady)
+        if self.data_path is not None:
+            self.data_path.start()
         self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=self.steady)
         self.get_logger().info(f'plant: backend={self.backend} mode={self.mode} '
                                f'rate={self._p("rate")} Hz')
@@ -273,7 +281,8 @@ class PlantNode(FeeddriveLifecycleNode):
     def _apply(self, params) -> None:
         mass, truth, cfg, _ = self._build({})
         if self.plant is not None:
-            self.plant.reconfigure(mass, truth, cfg)
+            with self.step_lock:
+                self.plant.reconfigure(mass, truth, cfg)
         self.command_timeout_periods = self._p('command_timeout_periods')
         if self.drive_sim is not None:
             with self.drive_sim.lock:
@@ -394,7 +403,10 @@ class PlantNode(FeeddriveLifecycleNode):
         """The loop thread's events and its rate report, logged from the executor."""
         while self.events:
             level, text = self.events.popleft()
-            (self.get_logger().error if level >= 40 else self.get_logger().info)(text)
+            if level >= 40:                  # one call site per severity (rclpy's rule)
+                self.get_logger().error(text)
+            else:
+                self.get_logger().info(text)
         if self.rt_loop is not None:
             report = self.rt_loop.take_report()
             if report:
@@ -424,7 +436,8 @@ class PlantNode(FeeddriveLifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _release(self) -> None:
-        self.plant = None
+        with self.step_lock:
+            self.plant = None
         if self.drive is not None:
             self.drive.cleanup()
             self.drive = None
@@ -435,6 +448,8 @@ class PlantNode(FeeddriveLifecycleNode):
         self.networks = []
 
     def destroy_node(self):
+        if self.data_path is not None:
+            self.data_path.stop()
         self._stop_loop()
         if self.active or self.drive is not None:
             self.active = False
@@ -545,19 +560,23 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.mode == 'wallclock':
             self.command, self.command_rx = force, time.monotonic()
             return
-        expected = self._stamp()
-        if (msg.header.stamp.sec, msg.header.stamp.nanosec) != (expected.sec, expected.nanosec):
-            return                              # an answer to another sample: not ours
-        if self.done:
-            return
-        if not self._subscribers_ready():
-            return                              # the sample is re-sent until they are there
-        if self.first_step_wall is None:
-            self.first_step_wall = time.monotonic()
-        self.plant.step(force)
-        self._publish()
-        if self._finished():
-            self._finish()
+        with self.step_lock:
+            plant = self.plant
+            if plant is None:
+                return
+            expected = self.t0_ns + plant.steps * self.period_ns
+            if msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec != expected:
+                return                          # an answer to another sample: not ours
+            if self.done:
+                return
+            if not self._subscribers_ready():
+                return                          # the sample is re-sent until they are there
+            if self.first_step_wall is None:
+                self.first_step_wall = time.monotonic()
+            plant.step(force)
+            self._publish()
+            if self._finished():
+                self._finish()
 
     def _finish(self) -> None:
         self.done = True
@@ -579,9 +598,10 @@ class PlantNode(FeeddriveLifecycleNode):
         return self.subscribers_ready
 
     def _resend(self) -> None:
-        if self.plant is not None and not self.done and \
-                time.monotonic() - self.last_publish > self._p("lockstep_resend"):
-            self._publish()
+        with self.step_lock:
+            if self.plant is not None and not self.done and \
+                    time.monotonic() - self.last_publish > self._p("lockstep_resend"):
+                self._publish()
 
     def _tick(self) -> None:
         """Wall clock, loop thread: advance the physics to deadline k (one period per tick;

@@ -88,6 +88,7 @@ def test_a_pause_longer_than_stall_is_a_stall():
     loop.wait()
     assert loop.stalled and loop.stalls == 1
     assert loop.missed == 29                        # the tick serves deadline 30
+    assert loop.late_by_ns == pytest.approx(29.5e6, abs=1e3)   # behind deadline 1
     loop.done()
     loop.wait()
     assert not loop.stalled                         # the next tick is on time again

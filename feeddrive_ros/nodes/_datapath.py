@@ -1,0 +1,134 @@
+"""A data path beside the executor: a thread that serves the loop's one subscription.
+
+rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of the node
+(parameter services, timers, guard conditions...) on each ``spin_once``: about 115 us
+per message on this machine, which is most of a lockstep cycle. The data path waits on
+a wait set of its own that holds only its subscriptions and a stop guard, takes every
+message queued and calls the callback in its thread; the executor keeps everything
+else (parameters, diagnostics, services, timers).
+
+The subscriptions belong to a :class:`DedicatedGroup`, whose ``can_execute`` is always
+false, so the executor leaves them out of its wait set (``Executor.can_execute``)
+instead of racing the data path for their messages.
+
+It uses ``rclpy``'s wait-set binding (``_rclpy.WaitSet``, what the executors
+themselves use in Jazzy's rclpy 7.1); where that is missing (another rclpy), the
+subscriptions go back to the executor and :attr:`DataPath.dedicated` is false.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Callable
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.guard_condition import GuardCondition
+
+try:                                   # the binding the executors use
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    _HAVE_WAITSET = hasattr(_rclpy, 'WaitSet')
+except ImportError:                    # pragma: no cover - another rclpy
+    _rclpy, _HAVE_WAITSET = None, False
+
+
+class DedicatedGroup(CallbackGroup):
+    """A callback group the executor never runs: its entities are served elsewhere."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+class DataPath:
+    """Serves a few subscriptions of ``node`` from a thread of its own.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    name : str
+        Thread name.
+
+    Create the subscriptions with :meth:`subscribe` (instead of
+    ``node.create_subscription``), then :meth:`start`; :meth:`stop` before the node
+    is destroyed. An exception in a callback ends the thread and is kept in
+    :attr:`error` for the owner to report.
+    """
+
+    def __init__(self, node, name: str = 'data_path') -> None:
+        self.node = node
+        self.dedicated = _HAVE_WAITSET
+        self.group = DedicatedGroup() if self.dedicated else None
+        self._subs: list = []
+        self._stop = threading.Event()
+        self._guard = GuardCondition(None, None, context=node.context) if self.dedicated \
+            else None
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.error: BaseException | None = None
+        self.messages = 0
+
+    def subscribe(self, msg_type, topic: str, callback: Callable, qos, raw: bool = False):
+        """``node.create_subscription`` served by this data path."""
+        sub = self.node.create_subscription(msg_type, topic, callback, qos, raw=raw,
+                                            callback_group=self.group)
+        self._subs.append((sub, callback))
+        return sub
+
+    def start(self) -> None:
+        if self.dedicated and self._subs:
+            self._thread.start()
+
+    def _run(self) -> None:
+        subs = self._subs
+        guard = self._guard
+        ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.node.context.handle)
+        try:
+            while not self._stop.is_set():
+                handles = [s.handle for s, _ in subs]
+                for h in handles:
+                    h.__enter__()
+                guard.handle.__enter__()
+                try:
+                    ws.clear_entities()
+                    for h in handles:
+                        ws.add_subscription(h)
+                    ws.add_guard_condition(guard.handle)
+                    ws.wait(500_000_000)
+                    if self._stop.is_set():
+                        break
+                    ready = ws.get_ready_entities('subscription')
+                    for (sub, callback), h in zip(subs, handles):
+                        if h.pointer not in ready:
+                            continue
+                        while True:                  # every queued message, in order
+                            taken = h.take_message(sub.msg_type, sub.raw)
+                            if taken is None:
+                                break
+                            self.messages += 1
+                            callback(taken[0])
+                finally:
+                    guard.handle.__exit__(None, None, None)
+                    for h in handles:
+                        h.__exit__(None, None, None)
+        except BaseException as exc:  # noqa: BLE001 - handed to the owner
+            if not self._stop.is_set():
+                self.error = exc
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Wake the thread and wait for it to end (before the node is destroyed)."""
+        self._stop.set()
+        if self._guard is not None:
+            self._guard.trigger()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+        if self._guard is not None:
+            self._guard.destroy()
+            self._guard = None
