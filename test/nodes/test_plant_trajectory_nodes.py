@@ -215,13 +215,15 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context):
     ctrl = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('configuration', value='F'), Parameter('feedback_timeout_periods', value=20)])
     traj = TrajectoryNode(context=ros_context, parameter_overrides=[
-        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.1),
+        # 4 s of path: one pause of this VM (100-150 ms seen under a full suite, when the
+        # plant then advances with a held or zero command) is 3 % of the samples, not 10 %
+        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.3),
         Parameter('start_delay', value=0.3)])
     peer = Peer(ros_context, plant, ctrl, traj)
     try:
         t_end = traj.ref.t[-1]
         assert spin_until(peer.ex, lambda: peer.states and
-                          stamp_to_sec(peer.states[-1].header.stamp) > t_end + 0.1, timeout=30)
+                          stamp_to_sec(peer.states[-1].header.stamp) > t_end + 0.1, timeout=40)
         t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
         dt = np.diff(t)
         assert np.median(dt) == pytest.approx(0.005, abs=5e-4)       # 200 Hz by default
@@ -229,9 +231,10 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context):
         active = (t >= traj.ref.t[0]) & (t <= t_end)
         assert active.sum() > 100
         e_c = circle_contour_error(q[active], (0.0, 0.0), 0.02)
-        # four nodes share one executor here, so a tick can be tens of ms late; the plant
-        # then advances every missed period with the held command (counted as overruns),
-        # which shows as isolated spikes. Most samples must still be tracked to microns.
+        # the plant ticks in a loop thread of its own, but the controller shares the test's
+        # executor and the whole process can be paused; the plant then advances every
+        # missed period with the held command (counted as overruns), which shows as
+        # isolated spikes. Most samples must still be tracked to microns.
         assert np.percentile(e_c, 50) < 2e-6 and np.percentile(e_c, 90) < 10e-6
         # stamps are the start time + k T: they never run ahead of the physics
         last = peer.states[-1].header.stamp
