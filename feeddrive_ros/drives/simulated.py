@@ -358,7 +358,8 @@ class SimulatedDrives:
                 d.applied = d.held if d.state is State.OPERATION_ENABLED and \
                     d.node.nmt.state == 'OPERATIONAL' else 0
                 force[i] = d.scaling.force(d.applied) + d.get(0x2001) * 1e-3
-            m = self.plant.step(force)
+            plant = self.plant
+            m = (plant.step_scalar if plant.scalar_capable else plant.step)(force)
             for i, d in enumerate(self.drives):
                 d.on_sync_latch()
                 self._sample(d, i, m)
