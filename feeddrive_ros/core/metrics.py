@@ -24,16 +24,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 
 def point_segment_distance(q, a, b) -> np.ndarray:
     """Distance [m] from points q to segments [a, b]; all shape (..., 2), broadcast."""
+    q, a, b = (np.asarray(x, dtype=float) for x in (q, a, b))
     ab = b - a
-    l2 = np.sum(ab * ab, axis=-1)
-    s = np.clip(np.sum((q - a) * ab, axis=-1) / np.where(l2 > 0, l2, 1.0), 0.0, 1.0)
-    closest = a + s[..., None] * ab
-    return np.hypot(*np.moveaxis(q - closest, -1, 0))
+    l2 = ab[..., 0] * ab[..., 0] + ab[..., 1] * ab[..., 1]
+    inv_l2 = np.divide(1.0, l2, out=np.zeros_like(l2), where=l2 > 0)
+    return np.sqrt(_segment_distance2(q - a, ab, inv_l2))
 
 
 def contour_error(q, path, index=None, window: int = 50, chunk: int = 4096) -> np.ndarray:
@@ -55,11 +57,11 @@ def contour_error(q, path, index=None, window: int = 50, chunk: int = 4096) -> n
     ndarray, shape (N,)
         Contour error e_c [m] (>= 0).
     """
+    poly = Polyline(path)
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    path = np.atleast_2d(np.asarray(path, dtype=float))
-    m = path.shape[0]
+    m = poly.path.shape[0]
     if m == 1:
-        return np.hypot(*(q - path[0]).T)
+        return np.hypot(*(q - poly.path[0]).T)
     if index is None:
         index = np.minimum(np.arange(q.shape[0]), m - 1)
     index = np.asarray(index)
@@ -68,9 +70,49 @@ def contour_error(q, path, index=None, window: int = 50, chunk: int = 4096) -> n
     for lo in range(0, q.shape[0], chunk):
         sl = slice(lo, lo + chunk)
         seg = np.clip(index[sl, None] + offs, 0, m - 2)          # (n, 2w+1)
-        d = point_segment_distance(q[sl, None, :], path[seg], path[seg + 1])
-        out[sl] = d.min(axis=1)
+        d2 = _segment_distance2(q[sl, None, :] - poly.a[seg], poly.ab[seg], poly.inv_l2[seg])
+        out[sl] = np.sqrt(d2.min(axis=1))
     return out
+
+
+def _segment_distance2(dq, ab, inv_l2):
+    """Squared distance from points to segments, given ``dq = q - a``, ``ab = b - a`` and
+    ``1 / |ab|^2`` (0 for a zero-length segment); shapes (..., 2), (..., 2), (...)."""
+    s = np.clip((dq[..., 0] * ab[..., 0] + dq[..., 1] * ab[..., 1]) * inv_l2, 0.0, 1.0)
+    rx = dq[..., 0] - s * ab[..., 0]
+    ry = dq[..., 1] - s * ab[..., 1]
+    return rx * rx + ry * ry
+
+
+class Polyline:
+    """The reference polyline, with its segment vectors and inverse squared lengths
+    computed once: :func:`contour_error` (many points) and a control loop (one point at
+    a time, :meth:`contour_error`) search it with the same formula.
+
+    Parameters
+    ----------
+    path : array_like, shape (M, 2)
+        Reference positions [m] (M >= 1).
+    """
+
+    def __init__(self, path) -> None:
+        self.path = np.atleast_2d(np.asarray(path, dtype=float))
+        self.a = self.path[:-1]
+        self.ab = self.path[1:] - self.a
+        l2 = self.ab[:, 0] * self.ab[:, 0] + self.ab[:, 1] * self.ab[:, 1]
+        self.inv_l2 = np.divide(1.0, l2, out=np.zeros_like(l2), where=l2 > 0)
+
+    def contour_error(self, q, index: int, window: int = 50) -> float:
+        """:func:`contour_error` of one point ``q`` (2,) [m] at reference ``index``."""
+        m = self.path.shape[0]
+        if m == 1:
+            return float(math.hypot(q[0] - self.path[0, 0], q[1] - self.path[0, 1]))
+        # the segments index - window .. index + window, clipped (as the batch's indices)
+        lo = min(max(index - window, 0), m - 2)
+        hi = min(max(index + window, 0), m - 2) + 1
+        d2 = _segment_distance2(np.asarray(q, dtype=float) - self.a[lo:hi], self.ab[lo:hi],
+                                self.inv_l2[lo:hi])
+        return float(math.sqrt(d2.min()))
 
 
 def circle_contour_error(q, center, radius) -> np.ndarray:

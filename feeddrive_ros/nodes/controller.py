@@ -51,7 +51,7 @@ from ..core.contouring import ALL_CONFIGURATIONS, ContouringController, Controll
 from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
-from ..core.metrics import contour_error
+from ..core.metrics import Polyline
 from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
@@ -248,6 +248,7 @@ class ControllerNode(FeeddriveNode):
             ref = msg_to_reference(msg, self.axes)
             with self.lock:
                 self.buffer.insert(ref)
+                self.polyline = Polyline(self.buffer.ref.p)     # for e_c, once per reference
         except ValueError as exc:
             self.drops.drop('bad_reference', str(exc))
 
@@ -318,8 +319,7 @@ class ControllerNode(FeeddriveNode):
         err = Vector3Stamped()
         err.header.stamp = stamp
         err.vector.x, err.vector.y = e_t, e_n
-        err.vector.z = float(contour_error(np.asarray(q)[None], self.buffer.ref.p,
-                                           np.array([s.index]), window=self.contour_window)[0])
+        err.vector.z = self.polyline.contour_error(q, s.index, self.contour_window)
         self.pub_err.publish(err)
 
     # --- wall-clock loop (its own thread; no logging, no waiting) -------------------

@@ -142,6 +142,10 @@ class PlantNode(FeeddriveLifecycleNode):
         self.declare_parameter('command_timeout_periods', 10, d(
             'wallclock: commands older than this many periods are replaced by zero (sim) or '
             'stop the drives until reset (cia402)', 1, 100000, integer=True))
+        self.declare_parameter('clock_period', 0.0, d(
+            'lockstep: simulated time between /clock messages [s], rounded to whole periods; '
+            '0 = every step. Each /clock wakes every use_sim_time node, which costs more than '
+            'a step here: 0.02 lets the lockstep loop run about twice as fast', 0.0, 3600.0))
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
@@ -250,6 +254,9 @@ class PlantNode(FeeddriveLifecycleNode):
         self.loop = LoopStats()
         self.zero_force = np.zeros(len(self.axes))
         self.command_timeout_periods = self._p('command_timeout_periods')
+        self.clock_every = max(1, round(self._p('clock_period') * 1e9 / self.period_ns))
+        self.next_clock_step = 0
+        self.last_publish_step = -1
         self.rt_error_logged = False
         self.speed = float('nan')
         self.t0_ns = 0 if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
@@ -284,6 +291,7 @@ class PlantNode(FeeddriveLifecycleNode):
             with self.step_lock:
                 self.plant.reconfigure(mass, truth, cfg)
         self.command_timeout_periods = self._p('command_timeout_periods')
+        self.clock_every = max(1, round(self._p('clock_period') * 1e9 / self.period_ns))
         if self.drive_sim is not None:
             with self.drive_sim.lock:
                 self.drive_sim.plant.reconfigure(mass, truth, cfg)
@@ -532,7 +540,12 @@ class PlantNode(FeeddriveLifecycleNode):
         m = self.plant.measure()
         stamp = self._stamp()
         if self.pub_clock is not None:
-            self.pub_clock.publish(ClockMsg(clock=stamp))
+            steps = self.plant.steps
+            if steps == 0 or steps >= self.next_clock_step or self.last_publish_step == steps:
+                # every clock_period (and a re-sent sample's time again)
+                self.pub_clock.publish(ClockMsg(clock=stamp))
+                self.next_clock_step = steps + self.clock_every
+            self.last_publish_step = steps
         msg = joint_state(0.0, self.axes, m.position, m.velocity, m.effort)
         msg.header.stamp = stamp
         self.pub_state.publish(msg)
@@ -573,7 +586,7 @@ class PlantNode(FeeddriveLifecycleNode):
                 return                          # the sample is re-sent until they are there
             if self.first_step_wall is None:
                 self.first_step_wall = time.monotonic()
-            plant.step(force)
+            (plant.step_scalar if plant.scalar_capable else plant.step)(force)
             self._publish()
             if self._finished():
                 self._finish()
@@ -637,8 +650,9 @@ class PlantNode(FeeddriveLifecycleNode):
         else:
             self.in_timeout = False
         force = self.command if fresh else self.zero_force
+        step = plant.step_scalar if plant.scalar_capable else plant.step
         for _ in range(min(n, 1000)):
-            plant.step(force)
+            step(force)
         self._publish()
         loop.done()
         if self._finished():

@@ -145,3 +145,32 @@ def test_summarize_window_and_skip():
     assert m.max_glitch == 0.0
     with pytest.raises(ValueError):
         summarize([], [], np.zeros((0, 2)))
+
+
+@pytest.mark.parametrize('window', [1, 5, 50, 500])
+def test_polyline_one_point_equals_the_batch_contour_error(window):
+    """The control loop's one-point search gives the batch function's value, bit for bit,
+    at the path's ends, with windows wider than the path, and across a zero-length
+    segment (a reference at rest)."""
+    from feeddrive_ros.core.metrics import Polyline
+    rng = np.random.default_rng(3)
+    th = np.linspace(0, 1.5 * np.pi, 200)
+    path = np.c_[0.02 * np.cos(th), 0.02 * np.sin(th)]
+    path = np.insert(path, 50, path[50], axis=0)           # a repeated point
+    poly = Polyline(path)
+    idx = np.r_[0, 1, 49, 50, 51, rng.integers(0, len(path), 40), len(path) - 2, len(path) - 1]
+    q = path[idx] + rng.normal(0, 1e-4, (idx.size, 2))
+    batch = contour_error(q, path, idx, window=window)
+    one = np.array([poly.contour_error(tuple(qk), int(k), window) for qk, k in zip(q, idx)])
+    np.testing.assert_array_equal(one, batch)
+    # and the value is a real distance: never more than to the aligned reference point
+    assert np.all(one <= np.hypot(*(q - path[idx]).T) + 1e-18)
+
+
+def test_polyline_known_answer():
+    from feeddrive_ros.core.metrics import Polyline
+    poly = Polyline([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    assert poly.contour_error((0.5, 0.25), 0) == 0.25        # above the first segment
+    assert poly.contour_error((2.0, 0.5), 1) == 1.0          # right of the second
+    assert poly.contour_error((-3.0, -4.0), 0) == 5.0        # before the start: the end point
+    assert Polyline([[1.0, 1.0]]).contour_error((4.0, 5.0), 0) == 5.0
