@@ -36,14 +36,15 @@ Modes
 from __future__ import annotations
 
 import collections
+import math
 import threading
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock, ClockType
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -54,11 +55,12 @@ from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import Polyline
 from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
+from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
                       DropCounter, FeeddriveNode, LoopStats, axis_order, check_values,
-                      descriptor, run_node, sec_to_stamp, status, validating)
+                      descriptor, run_node, status, validating)
 from ._datapath import DataPath
-from ._msgs import joint_state, msg_to_reference
+from ._msgs import msg_to_reference
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre')
 
@@ -130,7 +132,7 @@ class ControllerNode(FeeddriveNode):
         self.buffer = ReferenceBuffer(len(self.axes))
         self.drops = DropCounter(self)
         self.last_stamp_ns: int | None = None
-        self.last_command: JointState | None = None
+        self.last_command: bytes | None = None       # serialized joint_commands
         self.last_rx: float | None = None        # node-clock time of the last accepted feedback
         self.safe = False
         self.safe_entries = 0
@@ -145,7 +147,10 @@ class ControllerNode(FeeddriveNode):
         self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
         # joint_states is served by a thread of its own, not by the executor (_datapath)
         self.data_path = DataPath(self, 'controller_data')
-        self.data_path.subscribe(JointState, 'joint_states', self._on_state, STATE_QOS)
+        self.state_codec = JointStateCodec(self.axes)
+        self.command_codec = JointStateCodec(self.axes, ('effort',))
+        self.data_path.subscribe(JointState, 'joint_states', self._on_state_raw, STATE_QOS,
+                                 raw=True)
         self.create_subscription(JointTrajectory, 'reference', self._on_reference, REFERENCE_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.rt: LoopThread | None = None
@@ -252,6 +257,19 @@ class ControllerNode(FeeddriveNode):
         except ValueError as exc:
             self.drops.drop('bad_reference', str(exc))
 
+    def _on_state_raw(self, raw: bytes) -> None:
+        """joint_states as serialized: the plant's own layout is decoded in a few us
+        (JointStateCodec); anything else, and any non-finite value, goes through the
+        message class and :meth:`_on_state`, which names what is wrong."""
+        got = self.state_codec.decode(raw)
+        if got is not None:
+            stamp_ns, v = got
+            q, q_d = v['position'], v['velocity']
+            if _finite(q) and _finite(q_d):
+                self._accept(stamp_ns, q, q_d)
+                return
+        self._on_state(deserialize_message(raw, JointState))
+
     def _on_state(self, msg: JointState) -> None:
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         try:
@@ -261,14 +279,17 @@ class ControllerNode(FeeddriveNode):
         except ValueError as exc:
             self.drops.drop('invalid_joint_states', str(exc))
             return
+        self._accept(stamp_ns, tuple(pos[i] for i in order), tuple(vel[i] for i in order))
+
+    def _accept(self, stamp_ns: int, q: tuple, q_d: tuple) -> None:
+        """A valid feedback sample (axes in order): store it (wallclock) or step (event)."""
         if self.rt is not None:                   # wallclock: the loop takes the newest
             last = self._latest
             if last is not None and stamp_ns < last[0]:
                 self.drops.drop('non_increasing_time',
                                 f'joint_states.header.stamp {stamp_ns} ns < last {last[0]} ns')
                 return
-            self._latest = (stamp_ns, tuple(pos[i] for i in order),
-                            tuple(vel[i] for i in order), time.monotonic_ns())
+            self._latest = (stamp_ns, q, q_d, time.monotonic_ns())
             return
         if self.last_stamp_ns is not None and stamp_ns == self.last_stamp_ns:
             # a lockstep plant re-sent a sample: the same answer (zero in the safe state);
@@ -291,18 +312,16 @@ class ControllerNode(FeeddriveNode):
         if self.buffer.empty:
             return                                            # waiting for a reference
         self.last_stamp_ns = stamp_ns
-        t = stamp_ns * 1e-9
-        q = tuple(pos[i] for i in order)
-        q_d = tuple(vel[i] for i in order)
         tic = time.perf_counter()
         with self.lock:
-            self._control(msg.header.stamp, t, q, q_d)
-        self.loop.sample(t, time.perf_counter() - tic)
+            self._control(stamp_ns, q, q_d)
+        self.loop.sample(stamp_ns * 1e-9, time.perf_counter() - tic)
 
-    def _control(self, stamp: Time, t: float, q, q_d) -> None:
-        """One step of the law for the sample at ``t`` [s]; publishes command and error."""
+    def _control(self, stamp_ns: int, q, q_d) -> None:
+        """One step of the law for the sample stamped ``stamp_ns``; publishes the command
+        (serialized by the codec) and the contour error."""
         ctrl = self.ctrl
-        s = self.buffer.sample(t)
+        s = self.buffer.sample(stamp_ns * 1e-9)
         if ctrl.scalar_capable:                   # the one-trial kernel (~10x faster)
             f_x, f_y, e_t, e_n, sat = ctrl.step_scalar(s.p, s.v, s.a, s.j, q, q_d)
             force = (f_x, f_y)
@@ -312,12 +331,11 @@ class ControllerNode(FeeddriveNode):
             e_t, e_n = float(out.e_l[0]), float(out.e_l[1])
         self.steps += 1
         self.saturations += int(sat)
-        cmd = joint_state(0.0, self.axes, effort=force)
-        cmd.header.stamp = stamp
+        cmd = self.command_codec.encode(stamp_ns, effort=force)
         self.last_command = cmd
         self.pub_cmd.publish(cmd)
         err = Vector3Stamped()
-        err.header.stamp = stamp
+        err.header.stamp.sec, err.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         err.vector.x, err.vector.y = e_t, e_n
         err.vector.z = self.polyline.contour_error(q, s.index, self.contour_window)
         self.pub_err.publish(err)
@@ -355,8 +373,7 @@ class ControllerNode(FeeddriveNode):
                 return
             if stamp_ns != self.last_stamp_ns:
                 self.last_stamp_ns = stamp_ns
-                self._control(Time(sec=stamp_ns // 1_000_000_000,
-                                   nanosec=stamp_ns % 1_000_000_000), stamp_ns * 1e-9, q, q_d)
+                self._control(stamp_ns, q, q_d)
             else:
                 self.repeated += 1            # no new sample this period: the same command
                 self.pub_cmd.publish(self.last_command)
@@ -405,9 +422,8 @@ class ControllerNode(FeeddriveNode):
     def _publish_zero(self) -> None:
         """Zero force, stamped with the last answered sample (a lockstep plant that has
         moved on ignores it; a wall-clock drive applies it)."""
-        zero = joint_state(0.0, self.axes, effort=[0.0] * len(self.axes))
-        zero.header.stamp = sec_to_stamp((self.last_stamp_ns or 0) * 1e-9, Time)
-        self.pub_cmd.publish(zero)
+        self.pub_cmd.publish(self.command_codec.encode(self.last_stamp_ns or 0,
+                                                       effort=(0.0,) * len(self.axes)))
 
     def _diagnostics(self) -> None:
         if self.safe:
@@ -459,6 +475,10 @@ class ControllerNode(FeeddriveNode):
             self.get_logger().info(f'control loop: scheduler={self.rt.scheduler}, '
                                    f'{self.rt_loop.summary()}')
         return super().destroy_node()
+
+
+def _finite(values) -> bool:
+    return all(math.isfinite(x) for x in values)
 
 
 def main(args=None) -> int:

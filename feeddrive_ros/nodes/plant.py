@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import math
 import threading
 import time
 
@@ -50,6 +51,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import TransitionCallbackReturn
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -60,6 +62,7 @@ from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
 from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
+from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
                       DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order, check_values,
                       descriptor, run_node, status, validating)
@@ -214,9 +217,14 @@ class PlantNode(FeeddriveLifecycleNode):
         # sim: joint_commands is served by a thread of its own, not by the executor
         # (_datapath); cia402: by the executor (the bus master has threads of its own)
         self.data_path = DataPath(self, 'plant_data') if self.backend == 'sim' else None
-        self.sub_command = (self.data_path.subscribe if self.data_path else
-                            self.create_subscription)(JointState, 'joint_commands',
-                                                      self._on_command, STATE_QOS)
+        self.state_codec = JointStateCodec(self.axes)
+        self.command_codec = JointStateCodec(self.axes, ('effort',))
+        if self.data_path is not None:
+            self.sub_command = self.data_path.subscribe(JointState, 'joint_commands',
+                                                        self._on_command_raw, STATE_QOS, raw=True)
+        else:
+            self.sub_command = self.create_subscription(JointState, 'joint_commands',
+                                                        self._on_command, STATE_QOS)
         self.step_lock = threading.Lock()       # lockstep: data path vs re-send timer
         if self.backend == 'cia402':
             self.create_subscription(JointTrajectory, 'reference', self._on_reference,
@@ -246,13 +254,13 @@ class PlantNode(FeeddriveLifecycleNode):
         self.done = False
         self.first_step_wall: float | None = None
         self.subscribers_ready = False
-        self.command = np.zeros(len(self.axes))
+        self.command = (0.0,) * len(self.axes)
         self.command_rx: float | None = None
         self.timeouts = 0
         self.overruns = 0
         self.in_timeout = False
         self.loop = LoopStats()
-        self.zero_force = np.zeros(len(self.axes))
+        self.zero_force = (0.0,) * len(self.axes)
         self.command_timeout_periods = self._p('command_timeout_periods')
         self.clock_every = max(1, round(self._p('clock_period') * 1e9 / self.period_ns))
         self.next_clock_step = 0
@@ -546,14 +554,28 @@ class PlantNode(FeeddriveLifecycleNode):
                 self.pub_clock.publish(ClockMsg(clock=stamp))
                 self.next_clock_step = steps + self.clock_every
             self.last_publish_step = steps
-        msg = joint_state(0.0, self.axes, m.position, m.velocity, m.effort)
-        msg.header.stamp = stamp
-        self.pub_state.publish(msg)
+        ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        self.pub_state.publish(self.state_codec.encode(
+            ns, m.position.tolist(), m.velocity.tolist(), m.effort.tolist()))
         self.last_publish = time.monotonic()
 
     def _finished(self) -> bool:
         duration = self._p('duration')
         return duration > 0 and self.plant.steps * self.period_ns * 1e-9 >= duration - 1e-12
+
+    def _on_command_raw(self, raw: bytes) -> None:
+        """joint_commands as serialized (sim backend, data path): the controller's own
+        layout is decoded in a few us (JointStateCodec); anything else, and any
+        non-finite value, goes through the message class and :meth:`_on_command`, which
+        names what is wrong."""
+        got = self.command_codec.decode(raw)
+        if got is not None:
+            stamp_ns, v = got
+            force = v['effort']
+            if all(math.isfinite(f) for f in force):
+                self._command(stamp_ns, force)
+                return
+        self._on_command(deserialize_message(raw, JointState))
 
     def _on_command(self, msg: JointState) -> None:
         try:
@@ -562,13 +584,16 @@ class PlantNode(FeeddriveLifecycleNode):
         except ValueError as exc:
             self.drops.drop('invalid_joint_commands', str(exc))
             return
-        force = np.array([effort[i] for i in order])
+        self._command(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                      tuple(effort[i] for i in order))
+
+    def _command(self, stamp_ns: int, force: tuple) -> None:
+        """A valid command (axes in order) for the sample stamped ``stamp_ns``."""
         if not self.active:
             return
         if self.drive is not None:
-            stamp = msg.header.stamp
             self.commands_received += 1
-            self.drive.command(force, stamp.sec * 1_000_000_000 + stamp.nanosec)
+            self.drive.command(np.array(force), stamp_ns)
             return
         if self.mode == 'wallclock':
             self.command, self.command_rx = force, time.monotonic()
@@ -577,8 +602,7 @@ class PlantNode(FeeddriveLifecycleNode):
             plant = self.plant
             if plant is None:
                 return
-            expected = self.t0_ns + plant.steps * self.period_ns
-            if msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec != expected:
+            if stamp_ns != self.t0_ns + plant.steps * self.period_ns:
                 return                          # an answer to another sample: not ours
             if self.done:
                 return

@@ -1,0 +1,81 @@
+"""JointStateCodec against rclpy's own serialization and against rosbags."""
+
+import math
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+
+from feeddrive_ros.io.joint_state_cdr import JointStateCodec
+
+
+def msg(stamp_ns, names, position=(), velocity=(), effort=(), frame_id=''):
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    m.header.frame_id = frame_id
+    m.name = list(names)
+    m.position, m.velocity, m.effort = (list(map(float, x)) for x in (position, velocity, effort))
+    return m
+
+
+@pytest.mark.parametrize('names, fields', [
+    (['x', 'y'], ('position', 'velocity', 'effort')),
+    (['x', 'y'], ('effort',)),
+    (['x', 'y'], ('position', 'effort')),
+    (['axis_long_name', 'y', 'z'], ('position', 'velocity', 'effort')),
+    (['x'], ('velocity',)),
+])
+def test_encode_is_what_rclpy_decodes_and_decode_reads_what_rclpy_writes(names, fields):
+    codec = JointStateCodec(names, fields)
+    n = len(names)
+    vals = {f: [0.1 * (i + 1) + 10 * k for i in range(n)] for k, f in enumerate(fields)}
+    for stamp in (0, 5_000_000, 1_797_087_136_512_201_319):
+        raw = codec.encode(stamp, **vals)
+        back = deserialize_message(raw, JointState)
+        assert back.header.stamp.sec * 1_000_000_000 + back.header.stamp.nanosec == stamp
+        assert back.header.frame_id == '' and list(back.name) == names
+        for f in ('position', 'velocity', 'effort'):
+            assert list(getattr(back, f)) == vals.get(f, [])
+        # rclpy's bytes (with its uninitialised padding and trailing bytes) decode too
+        ours = codec.decode(serialize_message(msg(stamp, names, **vals)))
+        assert ours == (stamp, {f: tuple(vals[f]) for f in fields})
+        assert codec.decode(raw) == ours
+
+
+def test_encode_reads_back_with_rosbags():
+    store = get_typestore(Stores.ROS2_JAZZY)
+    codec = JointStateCodec(['x', 'y'])
+    raw = codec.encode(12_000_000_345, position=(1.5, -2.0), velocity=(0.0, math.inf),
+                       effort=(3.0, 4.0))
+    m = store.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (12, 345)
+    assert list(m.name) == ['x', 'y'] and list(m.velocity) == [0.0, math.inf]
+
+
+@pytest.mark.parametrize('other', [
+    msg(0, ['y', 'x'], (1, 2), (3, 4), (5, 6)),              # the same names, other order
+    msg(0, ['x', 'z'], (1, 2), (3, 4), (5, 6)),              # other names
+    msg(0, ['x', 'y'], (1, 2), (3, 4), (5, 6), frame_id='table'),
+    msg(0, ['x', 'y'], (1, 2), (), (5, 6)),                  # a field missing
+    msg(0, ['x', 'y'], (1, 2, 3), (3, 4), (5, 6)),           # a field too long
+    msg(0, ['x'], (1,), (3,), (5,)),
+])
+def test_other_layouts_are_not_decoded_here(other):
+    codec = JointStateCodec(['x', 'y'])
+    assert codec.decode(serialize_message(other)) is None
+
+
+def test_truncated_and_big_endian_are_refused():
+    codec = JointStateCodec(['x', 'y'])
+    raw = codec.encode(1, (1, 2), (3, 4), (5, 6))
+    assert codec.decode(raw[:-1]) is None
+    assert codec.decode(b'\x00\x00' + raw[2:]) is None       # CDR big endian
+    with pytest.raises(ValueError, match="unknown JointState field 'torque'"):
+        JointStateCodec(['x'], ('torque',))
+
+
+def test_nan_is_decoded_for_the_caller_to_refuse():
+    codec = JointStateCodec(['x', 'y'])
+    _, values = codec.decode(serialize_message(msg(0, ['x', 'y'], (math.nan, 0), (0, 0), (0, 0))))
+    assert math.isnan(values['position'][0])
