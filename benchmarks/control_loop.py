@@ -285,6 +285,46 @@ def _lockstep_run(seconds, logdir, variant, clock_period, traj_sim_time, bare_us
     return out
 
 
+def plot(results: dict, path) -> None:
+    """Missed deadlines and period error per loop and rate; lockstep speeds (PNG)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    loops = results.get('loop', {})
+    names = [('floor', 'loop alone, no work'), ('deadline', 'deadline loop'),
+             ('timer', 'create_timer')]
+    rates = sorted({int(k.split('_')[1]) for k in loops})
+    width = 0.8 / len(names)
+    for j, (key, label) in enumerate(names):
+        x = [i + (j - 1) * width for i in range(len(rates))]
+        fig_m = [100 * float(loops.get(f'{key}_{r}', {}).get('controller', {})
+                             .get('missed_ratio', float('nan'))) for r in rates]
+        fig_p = [float(loops.get(f'{key}_{r}', {}).get('controller', {})
+                       .get('period_error_p99_us', float('nan'))) for r in rates]
+        axes[0].bar(x, fig_m, width, label=label)
+        axes[1].bar(x, fig_p, width, label=label)
+    for ax, title in ((axes[0], 'missed deadlines [%]'), (axes[1], 'period error p99 [us]')):
+        ax.set_xticks(range(len(rates)), [f'{r} Hz' for r in rates])
+        ax.set_title(title)
+        ax.legend(fontsize=8)
+    axes[0].axhline(0.1, color='k', lw=0.8, ls='--')
+    axes[1].axhline(100, color='k', lw=0.8, ls='--')
+    axes[1].set_yscale('log')
+    ls = results.get('lockstep', {})
+    bars = [(v, ls[v]['speed_x']) for v, *_ in LOCKSTEP_VARIANTS if ls.get(v, {}).get('speed_x')]
+    if ls.get('bare_round_trip_speed_x'):
+        bars.append(('bare round trip', ls['bare_round_trip_speed_x']))
+    axes[2].bar([b[0] for b in bars], [b[1] for b in bars], color='tab:green')
+    axes[2].axhline(10, color='k', lw=0.8, ls='--')
+    axes[2].set_title('lockstep speed [x real time], 5 ms period')
+    fig.suptitle('control_loop.py (dashed: the targets)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f'wrote {path}')
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--quick', action='store_true', help='10 s loops, 10 s lockstep')
@@ -292,7 +332,12 @@ def main() -> int:
     ap.add_argument('--rates', default='200,1000')
     ap.add_argument('--lockstep-seconds', type=float, default=30.0)
     ap.add_argument('--only', choices=('loop', 'step', 'lockstep'), action='append')
+    ap.add_argument('--plot', metavar='RESULTS_JSON', help='only plot an earlier run')
     args = ap.parse_args()
+    if args.plot:
+        import json
+        plot(json.loads(open(args.plot).read()), args.plot.replace('.json', '.png'))
+        return 0
     if args.quick:
         args.seconds, args.lockstep_seconds = 10.0, 10.0
     parts = args.only or ['step', 'lockstep', 'loop']
@@ -328,7 +373,8 @@ def main() -> int:
                       f"{c.get('compute_p50_us')} us, latency p50/p99 "
                       f"{c.get('latency_p50_us')}/{c.get('latency_p99_us')} us; plant missed "
                       f"{r['plant'].get('missed_ratio')}", flush=True)
-    _results.save('control_loop', results)
+    path = _results.save('control_loop', results)
+    plot(results, str(path).replace('.json', '.png'))
     return 0
 
 
