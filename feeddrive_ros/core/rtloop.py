@@ -356,8 +356,10 @@ class LoopThread:
     def running(self) -> bool:
         return self._thread.is_alive()
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop after the current tick (at most one period plus the tick's work)."""
+    def stop(self, timeout: float = 2.0) -> bool:
+        """Stop after the current tick (at most one period plus the tick's work); True once
+        the thread has ended."""
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout)
+        return not self._thread.is_alive()

@@ -22,6 +22,7 @@ import threading
 from typing import Callable
 
 from rclpy.callback_groups import CallbackGroup
+from rclpy.event_handler import EventHandler
 from rclpy.guard_condition import GuardCondition
 
 try:                                   # the binding the executors use
@@ -32,13 +33,15 @@ except ImportError:                    # pragma: no cover - another rclpy
 
 
 class DedicatedGroup(CallbackGroup):
-    """A callback group the executor never runs: its entities are served elsewhere."""
+    """A callback group whose subscriptions the executor never runs (they are served by
+    the data path); their QoS event handlers (incompatible QoS, deadline...) it still
+    runs, as for any subscription."""
 
     def can_execute(self, entity) -> bool:
-        return False
+        return isinstance(entity, EventHandler)
 
     def beginning_execution(self, entity) -> bool:
-        return False
+        return isinstance(entity, EventHandler)
 
     def ending_execution(self, entity) -> None:
         pass
@@ -85,8 +88,8 @@ class DataPath:
     def _run(self) -> None:
         subs = self._subs
         guard = self._guard
-        ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.node.context.handle)
         try:
+            ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.node.context.handle)
             while not self._stop.is_set():
                 handles = [s.handle for s, _ in subs]
                 for h in handles:

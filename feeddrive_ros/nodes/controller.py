@@ -147,6 +147,7 @@ class ControllerNode(FeeddriveNode):
         self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
         # joint_states is served by a thread of its own, not by the executor (_datapath)
         self.data_path = DataPath(self, 'controller_data')
+        self._data_path_error_logged = False
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         self.data_path.subscribe(JointState, 'joint_states', self._on_state_raw, STATE_QOS,
@@ -226,14 +227,14 @@ class ControllerNode(FeeddriveNode):
 
     def _apply(self, params) -> None:
         new = self._build({})
-        old = self.ctrl
-        if old.observer is not None and new.observer is not None:
-            new.observer.state[...] = old.observer.state     # keep the disturbance estimate
-        new.theta = old.theta
-        if isinstance(old.friction, LuGreFeedForward) and isinstance(new.friction,
-                                                                     LuGreFeedForward):
-            new.friction.z = old.friction.z           # keep the bristle state
-        with self.lock:
+        with self.lock:                 # no step of the old controller between copy and swap
+            old = self.ctrl
+            if old.observer is not None and new.observer is not None:
+                new.observer.state[...] = old.observer.state  # keep the disturbance estimate
+            new.theta = old.theta
+            if isinstance(old.friction, LuGreFeedForward) and isinstance(new.friction,
+                                                                         LuGreFeedForward):
+                new.friction.z = old.friction.z       # keep the bristle state
             self.ctrl = new
         self.contour_window = self._p('contour_window')
         self.timeout_periods = self._p('feedback_timeout_periods')
@@ -291,6 +292,10 @@ class ControllerNode(FeeddriveNode):
                 return
             self._latest = (stamp_ns, q, q_d, time.monotonic_ns())
             return
+        with self.lock:                 # against the watchdog, reference and parameters
+            self._accept_event(stamp_ns, q, q_d)
+
+    def _accept_event(self, stamp_ns: int, q: tuple, q_d: tuple) -> None:
         if self.last_stamp_ns is not None and stamp_ns == self.last_stamp_ns:
             # a lockstep plant re-sent a sample: the same answer (zero in the safe state);
             # the control law runs once per sample
@@ -313,8 +318,7 @@ class ControllerNode(FeeddriveNode):
             return                                            # waiting for a reference
         self.last_stamp_ns = stamp_ns
         tic = time.perf_counter()
-        with self.lock:
-            self._control(stamp_ns, q, q_d)
+        self._control(stamp_ns, q, q_d)
         self.loop.sample(stamp_ns * 1e-9, time.perf_counter() - tic)
 
     def _control(self, stamp_ns: int, q, q_d) -> None:
@@ -363,8 +367,7 @@ class ControllerNode(FeeddriveNode):
             self.safe = False
             self.events.append((20, 'fresh feedback: leaving the safe state'))
         if self.safe:
-            self.last_stamp_ns = stamp_ns
-            self._publish_zero()
+            self._publish_zero()              # stamped with the last sample answered
             loop.done()
             return
         with self.lock:
@@ -374,6 +377,8 @@ class ControllerNode(FeeddriveNode):
             if stamp_ns != self.last_stamp_ns:
                 self.last_stamp_ns = stamp_ns
                 self._control(stamp_ns, q, q_d)
+            elif self.last_command is None:   # the safe state came between: no old force
+                self._publish_zero()
             else:
                 self.repeated += 1            # no new sample this period: the same command
                 self.pub_cmd.publish(self.last_command)
@@ -381,12 +386,14 @@ class ControllerNode(FeeddriveNode):
 
     def _enter_safe(self, now_ns: int, why: str) -> None:
         self.safe = True
+        self.last_command = None              # never re-sent after the safe state
         self.safe_entries += 1
         self._safe_since_ns = now_ns
         self.events.append((40, f'{why}: safe state, zero force'))
 
     def _drain_events(self) -> None:
         """Wallclock: the loop's events and its rate report, logged from the executor."""
+        self._drain_data_path_error()
         while self.events:
             level, text = self.events.popleft()
             if level >= 40:                  # one call site per severity (rclpy's rule)
@@ -407,17 +414,25 @@ class ControllerNode(FeeddriveNode):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _watchdog(self) -> None:
-        if self.last_rx is None:
-            return
+        self._drain_data_path_error()
         timeout = self._p('feedback_timeout_periods') * self._p('period')
-        age = self._now() - self.last_rx
-        if age > timeout and not self.safe:
-            self.safe = True
-            self.safe_entries += 1
-            self.get_logger().error(f'feedback on joint_states is {age * 1e3:.1f} ms old '
-                                    f'(limit {timeout * 1e3:.1f} ms): safe state, zero force')
-        if self.safe:
-            self._publish_zero()
+        with self.lock:                 # against the data path's _accept
+            if self.last_rx is None:
+                return
+            age = self._now() - self.last_rx
+            if age > timeout and not self.safe:
+                self.safe = True
+                self.safe_entries += 1
+                self.get_logger().error(f'feedback on joint_states is {age * 1e3:.1f} ms old '
+                                        f'(limit {timeout * 1e3:.1f} ms): safe state, zero force')
+            if self.safe:
+                self._publish_zero()
+
+    def _drain_data_path_error(self) -> None:
+        if self.data_path.error is not None and not self._data_path_error_logged:
+            self._data_path_error_logged = True
+            self.get_logger().error(f'joint_states data path failed: {self.data_path.error!r}; '
+                                    'no further feedback is handled')
 
     def _publish_zero(self) -> None:
         """Zero force, stamped with the last answered sample (a lockstep plant that has

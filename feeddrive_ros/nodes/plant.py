@@ -148,7 +148,9 @@ class PlantNode(FeeddriveLifecycleNode):
         self.declare_parameter('clock_period', 0.0, d(
             'lockstep: simulated time between /clock messages [s], rounded to whole periods; '
             '0 = every step. Each /clock wakes every use_sim_time node, which costs more than '
-            'a step here: 0.02 lets the lockstep loop run about twice as fast', 0.0, 3600.0))
+            'a step here: 0.02 lets the lockstep loop run about twice as fast. Keep it well '
+            "below the controller's feedback timeout (feedback_timeout_periods x period, "
+            '50 ms by default), which it measures on this clock', 0.0, 3600.0))
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
@@ -266,6 +268,8 @@ class PlantNode(FeeddriveLifecycleNode):
         self.next_clock_step = 0
         self.last_publish_step = -1
         self.rt_error_logged = False
+        self.data_path_error_logged = getattr(self, 'data_path_error_logged', False)
+        self.dropped_periods = 0
         self.speed = float('nan')
         self.t0_ns = 0 if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
         self.mono_t0 = time.monotonic()
@@ -402,7 +406,8 @@ class PlantNode(FeeddriveLifecycleNode):
         self.get_logger().info(f'active: seed={self._p("sim.seed")} '
                                f'truth={self._p("truth_model")}')
         if self.backend == 'sim' and self.mode == 'lockstep':
-            self._publish()
+            with self.step_lock:
+                self._publish()
         if self.rt is not None:
             quiet_gc()
             self.rt.start()
@@ -410,7 +415,11 @@ class PlantNode(FeeddriveLifecycleNode):
 
     def _stop_loop(self) -> None:
         if self.rt is not None:
-            self.rt.stop()
+            if not self.rt.stop():
+                self.get_logger().error('plant loop thread did not stop within 2 s')
+            if self.rt.error is not None and not self.rt_error_logged:
+                self.rt_error_logged = True
+                self.get_logger().error(f'plant loop thread failed: {self.rt.error!r}')
             self.get_logger().info(f'plant loop: scheduler={self.rt.scheduler}, '
                                    f'{self.rt_loop.summary()}')
             self.rt = None
@@ -430,6 +439,11 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.rt is not None and self.rt.error is not None and not self.rt_error_logged:
             self.rt_error_logged = True
             self.get_logger().error(f'plant loop thread failed: {self.rt.error!r}')
+        dp = self.data_path
+        if dp is not None and dp.error is not None and not self.data_path_error_logged:
+            self.data_path_error_logged = True
+            self.get_logger().error(f'joint_commands data path failed: {dp.error!r}; no '
+                                    'further command is applied')
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
@@ -651,9 +665,10 @@ class PlantNode(FeeddriveLifecycleNode):
             return
         if not self.subscribers_ready:
             if self._subscribers_ready():
-                self.k0 = loop.index                # time starts now
+                # time starts now, continuing the steps of an earlier activation
+                self.k0 = loop.index - plant.steps
                 self.mono_t0 = loop.wake_ns * 1e-9
-                self.t0_ns = self.get_clock().now().nanoseconds
+                self.t0_ns = self.get_clock().now().nanoseconds - plant.steps * self.period_ns
                 self._publish()
             loop.done()
             return
@@ -661,6 +676,12 @@ class PlantNode(FeeddriveLifecycleNode):
         if n <= 0:
             loop.done()
             return
+        if n > 1000:                                # a long stall: 1000 periods at most,
+            dropped = n - 1000                      # the time grid moves on by the rest
+            self.k0 += dropped
+            self.t0_ns += dropped * self.period_ns
+            self.dropped_periods += dropped
+            n = 1000
         self.overruns += n - 1
         now = loop.wake_ns * 1e-9
         timeout = self.command_timeout_periods * self.period_ns * 1e-9
@@ -675,7 +696,7 @@ class PlantNode(FeeddriveLifecycleNode):
             self.in_timeout = False
         force = self.command if fresh else self.zero_force
         step = plant.step_scalar if plant.scalar_capable else plant.step
-        for _ in range(min(n, 1000)):
+        for _ in range(n):
             step(force)
         self._publish()
         loop.done()
@@ -703,6 +724,8 @@ class PlantNode(FeeddriveLifecycleNode):
             return
         if self.config_error is not None:
             level, text = ERROR, f'configure failed: {self.config_error}'
+        elif self.data_path is not None and self.data_path.error is not None:
+            level, text = ERROR, f'joint_commands data path failed: {self.data_path.error!r}'
         elif self.plant is None:
             level, text = OK, state
         elif self.in_timeout:
@@ -715,7 +738,8 @@ class PlantNode(FeeddriveLifecycleNode):
             level, text = OK, 'running' if self.active else state
         if self.plant is not None:
             values += [('t', f'{self.plant.t:.6f}'), ('steps', self.plant.steps),
-                       ('command_timeouts', self.timeouts), ('overruns', self.overruns)]
+                       ('command_timeouts', self.timeouts), ('overruns', self.overruns),
+                       ('dropped_periods', self.dropped_periods)]
         if self.rt is not None:
             values += [('scheduler', self.rt.scheduler)] + self.rt_loop.window()
             if self.rt.error is not None:

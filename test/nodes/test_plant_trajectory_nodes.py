@@ -313,3 +313,32 @@ def test_axis_without_a_shipped_file_comes_from_its_params_file(ros_context, tmp
     with pytest.raises(ConfigError, match="no --params-file defines axis 'v'"):
         ControllerNode(context=ros_context, parameter_overrides=[
             Parameter('axes', value=['v', 'y'])])
+
+
+def test_wallclock_plant_continues_after_deactivate_and_activate(ros_context):
+    """The loop thread stops on deactivate and a new one continues the same time grid on
+    activate: samples resume at once, stamped from now, never ahead of the physics."""
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('mode', value='wallclock')])
+    peer = Peer(ros_context, plant)
+    try:
+        assert spin_until(peer.ex, lambda: len(peer.states) > 100)
+        plant.trigger_deactivate()
+        spin_for(peer.ex, 0.3)
+        assert plant.rt is None
+        n, steps = len(peer.states), plant.plant.steps
+        last = stamp_to_sec(peer.states[-1].header.stamp)
+        t_react = plant.get_clock().now().nanoseconds * 1e-9
+        plant.trigger_activate()            # (a collection of the test process's heap first)
+        t_active = plant.get_clock().now().nanoseconds * 1e-9
+        assert spin_until(peer.ex, lambda: len(peer.states) > n + 20, timeout=3)
+        t = [stamp_to_sec(s.header.stamp) for s in peer.states[n:]]
+        # the first new sample is stamped when the new loop starts: not in the past of the
+        # reactivation, not 0.5 s of earlier steps in the future
+        assert t_react - 1e-3 <= t[0] <= t_active + 0.1 and t[0] > last + 0.25
+        assert all(b > a for a, b in zip(t, t[1:]))
+        assert plant.plant.steps > steps
+        now = plant.get_clock().now().nanoseconds * 1e-9
+        assert t[-1] <= now + 1e-3                      # never ahead of real time
+    finally:
+        peer.close()
