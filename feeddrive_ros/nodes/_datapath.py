@@ -22,7 +22,6 @@ import threading
 from typing import Callable
 
 from rclpy.callback_groups import CallbackGroup
-from rclpy.event_handler import EventHandler
 from rclpy.guard_condition import GuardCondition
 
 try:                                   # the binding the executors use
@@ -33,15 +32,19 @@ except ImportError:                    # pragma: no cover - another rclpy
 
 
 class DedicatedGroup(CallbackGroup):
-    """A callback group whose subscriptions the executor never runs (they are served by
-    the data path); their QoS event handlers (incompatible QoS, deadline...) it still
-    runs, as for any subscription."""
+    """A callback group the executor never runs: its entities are served elsewhere.
+
+    rclpy puts a subscription's QoS event handlers (the incompatible-QoS warning) in the
+    subscription's group, so those are not run either. Letting the executor run them
+    (``can_execute`` true for ``EventHandler``) made it spin without pause in Jazzy's
+    rclpy 7.1 (a lockstep experiment went from 5.6 s to 38 s), so they stay off.
+    """
 
     def can_execute(self, entity) -> bool:
-        return isinstance(entity, EventHandler)
+        return False
 
     def beginning_execution(self, entity) -> bool:
-        return isinstance(entity, EventHandler)
+        return False
 
     def ending_execution(self, entity) -> None:
         pass
