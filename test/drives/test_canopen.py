@@ -175,10 +175,14 @@ def _latency(rig, inject, kind, bound, since=None, lowest=0, stream=True):
 
 
 def _command_stream(rig, seconds):
+    """Commands answering the newest sample for ``seconds``; the cycle of the sample the
+    last one answered."""
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        rig.master.command([1.0, 1.0], rig.feedback[-1].stamp_ns)
+        fb = rig.feedback[-1]
+        rig.master.command([1.0, 1.0], fb.stamp_ns)
         time.sleep(T / 2)
+    return fb.cycle
 
 
 def test_drive_fault_detected_within_two_cycles_and_needs_reset(rig):
@@ -206,9 +210,13 @@ def test_heartbeat_loss_detected_within_its_bound(rig):
 
 
 def test_stale_command_detected_after_the_configured_periods(rig):
-    _command_stream(rig, 0.2)                 # commands flow, then the controller stops
-    lat = _latency(rig, lambda: None, 'command_stale', 10 + 2, stream=False)
-    assert lat >= 9
+    last = _command_stream(rig, 0.2)          # commands flow, then the controller stops
+    # counted from the sample the last command answered (a pause of this VM between that
+    # command and the test's next step would otherwise count against the check): stale
+    # once it is more than 10 periods old
+    lat = _latency(rig, lambda: None, 'command_stale', 10 + 2, since=lambda: last,
+                   lowest=10, stream=False)
+    assert lat >= 10
 
 
 def test_following_error_detected_in_the_cycle_it_occurs():
@@ -241,10 +249,18 @@ def test_a_lost_frame_costs_one_cycle_not_a_fault():
         rig.master.configure()
         rig.master.enable()
         time.sleep(0.2)
-        missed = rig.master.missed_cycles
-        rig.sim.drop_frames(0, 1)
-        time.sleep(0.3)
-        assert rig.master.fault is None
+        for attempt in range(3):
+            # judged on a window the machine did not disturb: a SYNC sent over T/2 late
+            # (a pause of this VM) can cost a cycle of its own on a receive-time bus
+            missed, late = rig.master.missed_cycles, rig.master.late_syncs
+            rig.sim.drop_frames(0, 1)
+            time.sleep(0.3)
+            assert rig.master.fault is None
+            if rig.master.late_syncs == late:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.skip('the machine delayed SYNCs in each of 3 windows of 0.3 s')
         assert rig.master.missed_cycles - missed == 1
         cycles = [fb.cycle for fb in rig.feedback[-40:]]
         assert cycles == list(range(cycles[0], cycles[0] + 40))       # in step again
