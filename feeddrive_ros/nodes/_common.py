@@ -38,6 +38,12 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                            reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: ... and what its subscribers use: the same latching (a late joiner gets the publisher's
+#: last message), but a history of 100 on the reader's side, so that a subscriber held up
+#: for a while (a paused process) loses no chunk of a ``stream``-mode reference.
+REFERENCE_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAG_QOS = QoSProfile(depth=10)
 
 #: The exceptions a bad start-up configuration raises.

@@ -56,9 +56,9 @@ from ..core.metrics import Polyline
 from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
-from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
-                      DropCounter, FeeddriveNode, LoopStats, axis_order, check_values,
-                      descriptor, run_node, status, validating)
+from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
+                      AxisParameters, DropCounter, FeeddriveNode, LoopStats, axis_order,
+                      check_values, descriptor, run_node, status, validating)
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
 
@@ -152,7 +152,8 @@ class ControllerNode(FeeddriveNode):
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         self.data_path.subscribe(JointState, 'joint_states', self._on_state_raw, STATE_QOS,
                                  raw=True)
-        self.create_subscription(JointTrajectory, 'reference', self._on_reference, REFERENCE_QOS)
+        self.create_subscription(JointTrajectory, 'reference', self._on_reference,
+                                 REFERENCE_SUB_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.rt: LoopThread | None = None
         self.events: collections.deque = collections.deque(maxlen=100)   # loop -> log

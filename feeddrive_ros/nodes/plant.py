@@ -63,9 +63,9 @@ from ..core.plant import PlantConfig, SimulatedPlant
 from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
-from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_QOS, STATE_QOS, WARN, AxisParameters,
-                      DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order, check_values,
-                      descriptor, run_node, status, validating)
+from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
+                      AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order,
+                      check_values, descriptor, run_node, status, validating)
 from ._datapath import DataPath
 from ._msgs import joint_state, raw_to_reference
 
@@ -230,7 +230,7 @@ class PlantNode(FeeddriveLifecycleNode):
         self.step_lock = threading.Lock()       # lockstep: data path vs re-send timer
         if self.backend == 'cia402':
             self.create_subscription(JointTrajectory, 'reference', self._on_reference,
-                                     REFERENCE_QOS, raw=True)
+                                     REFERENCE_SUB_QOS, raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.feedback_queue: collections.deque = collections.deque()
         self.feedback_guard = self.create_guard_condition(self._publish_feedback)

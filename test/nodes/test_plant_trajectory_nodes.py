@@ -16,7 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from feeddrive_ros.core.metrics import circle_contour_error
 from feeddrive_ros.core.trajectory import PRESETS, generate
-from feeddrive_ros.nodes._common import REFERENCE_QOS, STATE_QOS, stamp_to_sec
+from feeddrive_ros.nodes._common import REFERENCE_SUB_QOS, STATE_QOS, stamp_to_sec
 from feeddrive_ros.nodes._msgs import joint_state, msg_to_reference
 from feeddrive_ros.nodes.controller import ControllerNode
 from feeddrive_ros.nodes.plant import PlantNode
@@ -36,7 +36,7 @@ class Peer:
         self.node.create_subscription(JointState, 'joint_states', self.states.append, STATE_QOS)
         self.node.create_subscription(Clock, '/clock', self.clock.append, STATE_QOS)
         self.node.create_subscription(JointTrajectory, 'reference', self.refs.append,
-                                      REFERENCE_QOS)
+                                      REFERENCE_SUB_QOS)
         self.cmd = self.node.create_publisher(JointState, 'joint_commands', STATE_QOS)
 
     def close(self):
@@ -162,7 +162,7 @@ def test_trajectory_stream_mode_covers_the_reference(ros_context):
     # before any subscriber can be matched, still arrives
     peer.node.create_subscription(
         JointTrajectory, 'reference', lambda m: got.append(msg_to_reference(m, ['x', 'y'])),
-        REFERENCE_QOS)
+        REFERENCE_SUB_QOS)
     traj = TrajectoryNode(context=ros_context, parameter_overrides=[
         Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.05),
         Parameter('publish_mode', value='stream'), Parameter('start_delay', value=0.0),
