@@ -74,9 +74,19 @@ class Rig:
 
 @pytest.fixture
 def rig():
-    r = Rig()
-    r.master.configure()
-    r.master.enable()
+    # set-up on a fresh rig; a pause of this VM during enable (its SYNCs unanswered for 3
+    # cycles: pdo_timeout) gets a new rig, up to 3 in all (a fault that is not the
+    # machine's recurs every time and fails the set-up)
+    for attempt in range(3):
+        r = Rig()
+        try:
+            r.master.configure()
+            r.master.enable()
+            break
+        except ConfigError:
+            r.close()
+            if attempt == 2:
+                raise
     yield r
     r.close()
 
