@@ -431,3 +431,16 @@ def domain_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, 
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id)
     return env
+
+
+def loop_status(rt, loop, level: int, text: str, who: str) -> tuple[int, str, list]:
+    """Diagnostics of a wall-clock loop thread (controller and plant alike): its window
+    figures, ERROR if the thread failed, WARN if the rate is not held."""
+    values = [('scheduler', rt.scheduler)] + loop.window()
+    if rt.error is not None:
+        level, text = ERROR, f'{who} loop thread failed: {rt.error!r}'
+    elif level == OK and loop.rate_held is False:
+        level, text = WARN, (f'rate not held: {loop.measured_rate:.1f} Hz measured for '
+                             f'{1e9 / loop.period_ns:.1f} Hz requested')
+    return level, text, values
+

@@ -58,7 +58,8 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveNode, LoopStats, axis_order,
-                      check_values, descriptor, run_node, status, validating)
+                      check_values, descriptor, loop_status, run_node, status,
+                      validating)
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
 
@@ -469,12 +470,8 @@ class ControllerNode(FeeddriveNode):
         values.append(('data_path', 'dedicated thread' if self.data_path.dedicated
                        else 'executor'))
         if self.rt is not None:
-            values += [('scheduler', self.rt.scheduler)] + self.rt_loop.window()
-            if self.rt.error is not None:
-                level, text = ERROR, f'control loop thread failed: {self.rt.error!r}'
-            elif level == OK and self.rt_loop.rate_held is False:
-                level, text = WARN, (f'rate not held: {self.rt_loop.measured_rate:.1f} Hz '
-                                     f'measured for {1 / period:.1f} Hz requested')
+            level, text, loop_values = loop_status(self.rt, self.rt_loop, level, text, 'control')
+            values += loop_values
         else:
             values += self.loop.values()
         values += self.drops.values()

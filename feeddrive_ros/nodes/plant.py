@@ -65,7 +65,8 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order,
-                      check_values, descriptor, run_node, status, validating)
+                      check_values, descriptor, loop_status, run_node, status,
+                      validating)
 from ._datapath import DataPath
 from ._msgs import joint_state, raw_to_reference
 
@@ -741,12 +742,8 @@ class PlantNode(FeeddriveLifecycleNode):
                        ('command_timeouts', self.timeouts), ('overruns', self.overruns),
                        ('dropped_periods', self.dropped_periods)]
         if self.rt is not None:
-            values += [('scheduler', self.rt.scheduler)] + self.rt_loop.window()
-            if self.rt.error is not None:
-                level, text = ERROR, f'plant loop thread failed: {self.rt.error!r}'
-            elif level == OK and self.rt_loop.rate_held is False:
-                level, text = WARN, (f'rate not held: {self.rt_loop.measured_rate:.1f} Hz '
-                                     f'measured for {self._p("rate"):.1f} Hz requested')
+            level, text, loop_values = loop_status(self.rt, self.rt_loop, level, text, 'plant')
+            values += loop_values
         else:
             values += self.loop.values()
         values += self.drops.values()
