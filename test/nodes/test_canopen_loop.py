@@ -15,6 +15,14 @@ from feeddrive_ros.experiment import run_experiment
 FINE = ['-p', 'x.drive.newtons_per_permille:=0.01', '-p', 'y.drive.newtons_per_permille:=0.01',
         '-p', 'can.max_force:=300.0']
 
+#: no force noise in either run. The noise is one seeded draw per step from the plant's
+#: start, and the wall-clock run's lead before the motion (discovery, enable) is never the
+#: same length, so each run would see another realisation: the direct simulation's own
+#: maximum over this 4 s path spreads 0.389-0.439 um with the start time alone (measured),
+#: wider than the comparison. Without it both runs are deterministic and what is left of a
+#: difference is CANopen transport and timing.
+QUIET = ['-p', 'sim.force_noise_std:=0.0']
+
 
 #: a run whose SYNC master was held up this long [ms] at some cycle was disturbed by the
 #: machine, not by CANopen: this VM's vCPUs are paused by the host now and then, 16 % of
@@ -26,12 +34,12 @@ DISTURBED_MS = 250.0
 
 def test_canopen_loop_matches_direct_simulation(domain_id):
     direct = run_experiment('F', 'paper_circle_high', 1, cycles=0.3, domain_id=domain_id,
-                            output_root=None, quiet=True)
+                            output_root=None, quiet=True, extra={'plant': QUIET})
     worst = []
     for _ in range(3):                     # a run the machine did not disturb, judged by
         canopen = run_experiment('F', 'paper_circle_high', 1, cycles=0.3,   # timing only
                                  domain_id=domain_id, output_root=None, quiet=True,
-                                 backend='cia402', extra={'plant': FINE})
+                                 backend='cia402', extra={'plant': FINE + QUIET})
         st = canopen.plant_status
         worst.append(float(st['worst_late_ms']))
         if worst[-1] < DISTURBED_MS:
@@ -45,5 +53,9 @@ def test_canopen_loop_matches_direct_simulation(domain_id):
     assert int(st['syncs']) - int(st['first_complete_cycle']) - int(st['cycles_complete']) <= 1
     assert abs(canopen.metrics.samples - direct.metrics.samples) <= 1   # grid phase
     a, b = canopen.metrics.as_um(), direct.metrics.as_um()
+    # what is left: the 0.01 N torque steps and the few commands that missed their SYNC
+    # after a pause (late_commands) move the path by a fraction of an encoder count (25 nm
+    # in both runs), enough to flip single readings by one count, 6 % of this 0.41 um
+    # maximum (20 runs: maximum -6.0 to +6.0 %, RMS -0.3 to +2.6 %)
     for key in ('max_contour_error_um', 'rms_um'):
         assert a[key] == pytest.approx(b[key], rel=0.10), (key, a, b, st)
