@@ -179,8 +179,14 @@ def test_player_replays_bytes_with_timing_rate_and_topic_selection(ros_context, 
         rig.close()
     assert got == [deserialize_message(r, JointState) for r in raws]   # every message
     assert chatter == []                                        # not selected
-    span = t_rx[-1] - t_rx[0]
-    assert span == pytest.approx(1.99 / 2.0, rel=0.1)          # 1.99 s of bag at rate 2
+    # 10 ms of bag take 5 ms at rate 2. Judged on the slope of receipt time over bag time
+    # (median of the slopes of all pairs 0.5 s of bag or more apart) rather than on the
+    # span: a pause of this VM that delays the first or the last message alone moved the
+    # span by 12 % (1.117 s against 0.995 s in a CI run); the player's deadlines are
+    # absolute, so the messages after a pause are back on the line.
+    tr, tb = np.asarray(t_rx), 0.01 * np.arange(len(t_rx))
+    i, j = np.triu_indices(len(tr), k=50)
+    assert np.median((tr[j] - tr[i]) / (tb[j] - tb[i])) == pytest.approx(0.5, rel=0.1)
 
 
 def test_player_offset_loop_clock_and_restamp(ros_context, tmp_path):
