@@ -10,7 +10,7 @@ import math
 import os
 import sys
 import time
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -444,3 +444,45 @@ def loop_status(rt, loop, level: int, text: str, who: str) -> tuple[int, str, li
                              f'{1e9 / loop.period_ns:.1f} Hz requested')
     return level, text, values
 
+
+
+class LoopEvents:
+    """What a wall-clock loop thread has to say, logged from the executor (the thread never
+    logs): the events it queued, its loop's once-only rate report, its failure (once).
+
+    Parameters
+    ----------
+    who : str
+        The loop's name in messages (``control``, ``plant``).
+    maxlen : int
+        Queued events kept; older ones are dropped when the executor falls behind.
+    """
+
+    def __init__(self, who: str, maxlen: int = 100) -> None:
+        self.who = who
+        self.queue: deque = deque(maxlen=maxlen)
+        self.failure_logged = False
+
+    def post(self, level: int, text: str) -> None:
+        """From the loop thread: ``level`` 20 (info) or 40 (error)."""
+        self.queue.append((level, text))
+
+    def drain(self, logger, loop=None, thread=None) -> None:
+        """Log the queued events, ``loop``'s rate report and ``thread``'s failure."""
+        while self.queue:
+            level, text = self.queue.popleft()
+            if level >= 40:                  # one call site per severity (rclpy's rule)
+                logger.error(text)
+            else:
+                logger.info(text)
+        if loop is not None:
+            report = loop.take_report()
+            if report:
+                logger.warning(report)
+        self.log_failure(logger, thread)
+
+    def log_failure(self, logger, thread) -> None:
+        """Log ``thread``'s exception, once."""
+        if thread is not None and thread.error is not None and not self.failure_logged:
+            self.failure_logged = True
+            logger.error(f'{self.who} loop thread failed: {thread.error!r}')

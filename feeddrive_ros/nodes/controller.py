@@ -35,7 +35,6 @@ Modes
 
 from __future__ import annotations
 
-import collections
 import math
 import threading
 import time
@@ -57,8 +56,8 @@ from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
-                      AxisParameters, DropCounter, FeeddriveNode, LoopStats, axis_order,
-                      check_values, descriptor, loop_status, run_node, status,
+                      AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
+                      axis_order, check_values, descriptor, loop_status, run_node, status,
                       validating)
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
@@ -157,7 +156,7 @@ class ControllerNode(FeeddriveNode):
                                  REFERENCE_SUB_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.rt: LoopThread | None = None
-        self.events: collections.deque = collections.deque(maxlen=100)   # loop -> log
+        self.events = LoopEvents('control')   # loop thread -> log
         self._latest = None                   # wallclock: (stamp_ns, q, q_d, rx_ns)
         if self.mode == 'wallclock':
             period = self._p('period')
@@ -367,7 +366,7 @@ class ControllerNode(FeeddriveNode):
                                  f'(limit {timeout_ns * 1e-6:.1f} ms)')
         elif self.safe and rx_ns > self._safe_since_ns:
             self.safe = False
-            self.events.append((20, 'fresh feedback: leaving the safe state'))
+            self.events.post(20, 'fresh feedback: leaving the safe state')
         if self.safe:
             self._publish_zero()              # stamped with the last sample answered
             loop.done()
@@ -391,23 +390,12 @@ class ControllerNode(FeeddriveNode):
         self.last_command = None              # never re-sent after the safe state
         self.safe_entries += 1
         self._safe_since_ns = now_ns
-        self.events.append((40, f'{why}: safe state, zero force'))
+        self.events.post(40, f'{why}: safe state, zero force')
 
     def _drain_events(self) -> None:
         """Wallclock: the loop's events and its rate report, logged from the executor."""
         self._drain_data_path_error()
-        while self.events:
-            level, text = self.events.popleft()
-            if level >= 40:                  # one call site per severity (rclpy's rule)
-                self.get_logger().error(text)
-            else:
-                self.get_logger().info(text)
-        report = self.rt_loop.take_report()
-        if report:
-            self.get_logger().warning(report)
-        if self.rt.error is not None and not getattr(self, '_rt_error_logged', False):
-            self._rt_error_logged = True
-            self.get_logger().error(f'control loop thread failed: {self.rt.error!r}')
+        self.events.drain(self.get_logger(), self.rt_loop, self.rt)
 
     # --- safety and health ----------------------------------------------------------
     def _now(self) -> float:

@@ -64,8 +64,8 @@ from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
-                      AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopStats, axis_order,
-                      check_values, descriptor, loop_status, run_node, status,
+                      AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopEvents, LoopStats,
+                      axis_order, check_values, descriptor, loop_status, run_node, status,
                       validating)
 from ._datapath import DataPath
 from ._msgs import joint_state, raw_to_reference
@@ -237,7 +237,7 @@ class PlantNode(FeeddriveLifecycleNode):
         self.feedback_guard = self.create_guard_condition(self._publish_feedback)
         self.rt: LoopThread | None = None
         self.rt_loop: DeadlineLoop | None = None
-        self.events: collections.deque = collections.deque(maxlen=100)   # loop -> log
+        self.events = LoopEvents('plant')     # loop thread -> log
         self.create_timer(0.1, self._drain_events, clock=self.steady)
         if self.data_path is not None:
             self.data_path.start()
@@ -268,7 +268,6 @@ class PlantNode(FeeddriveLifecycleNode):
         self.clock_every = max(1, round(self._p('clock_period') * 1e9 / self.period_ns))
         self.next_clock_step = 0
         self.last_publish_step = -1
-        self.rt_error_logged = False
         self.data_path_error_logged = getattr(self, 'data_path_error_logged', False)
         self.dropped_periods = 0
         self.speed = float('nan')
@@ -418,28 +417,14 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.rt is not None:
             if not self.rt.stop():
                 self.get_logger().error('plant loop thread did not stop within 2 s')
-            if self.rt.error is not None and not self.rt_error_logged:
-                self.rt_error_logged = True
-                self.get_logger().error(f'plant loop thread failed: {self.rt.error!r}')
+            self.events.log_failure(self.get_logger(), self.rt)
             self.get_logger().info(f'plant loop: scheduler={self.rt.scheduler}, '
                                    f'{self.rt_loop.summary()}')
             self.rt = None
 
     def _drain_events(self) -> None:
         """The loop thread's events and its rate report, logged from the executor."""
-        while self.events:
-            level, text = self.events.popleft()
-            if level >= 40:                  # one call site per severity (rclpy's rule)
-                self.get_logger().error(text)
-            else:
-                self.get_logger().info(text)
-        if self.rt_loop is not None:
-            report = self.rt_loop.take_report()
-            if report:
-                self.get_logger().warning(report)
-        if self.rt is not None and self.rt.error is not None and not self.rt_error_logged:
-            self.rt_error_logged = True
-            self.get_logger().error(f'plant loop thread failed: {self.rt.error!r}')
+        self.events.drain(self.get_logger(), self.rt_loop, self.rt)
         dp = self.data_path
         if dp is not None and dp.error is not None and not self.data_path_error_logged:
             self.data_path_error_logged = True
@@ -638,7 +623,7 @@ class PlantNode(FeeddriveLifecycleNode):
         text = (f'duration reached at t = {self.plant.t:.3f} s '
                 f'({self.plant.steps} steps in {wall:.2f} s wall{speed})')
         if self.rt is not None:
-            self.events.append((20, text))          # from the loop thread: logged later
+            self.events.post(20, text)          # from the loop thread: logged later
         else:
             self.get_logger().info(text)
 
@@ -690,7 +675,7 @@ class PlantNode(FeeddriveLifecycleNode):
         fresh = rx is not None and now - rx <= timeout
         if not fresh and rx is not None:
             if not self.in_timeout:
-                self.events.append((40, 'joint_commands stale: applying zero force'))
+                self.events.post(40, 'joint_commands stale: applying zero force')
             self.in_timeout = True
             self.timeouts += 1
         else:

@@ -1,0 +1,70 @@
+"""LoopEvents: a loop thread's events, rate report and failure reach the log from the
+executor, each failure once (the controller and the plant share it)."""
+
+from __future__ import annotations
+
+from feeddrive_ros.core.rtloop import DeadlineLoop, LoopSpec
+from feeddrive_ros.nodes._common import LoopEvents
+
+
+class Logger:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(('info', text))
+
+    def warning(self, text):
+        self.lines.append(('warning', text))
+
+    def error(self, text):
+        self.lines.append(('error', text))
+
+
+class Thread:
+    error = None
+
+
+def test_events_in_order_with_their_severity_and_the_failure_once():
+    log, thread, ev = Logger(), Thread(), LoopEvents('plant')
+    ev.post(40, 'joint_commands stale: applying zero force')
+    ev.post(20, 'fresh commands')
+    ev.drain(log, None, thread)
+    assert log.lines == [('error', 'joint_commands stale: applying zero force'),
+                         ('info', 'fresh commands')]
+    thread.error = RuntimeError('boom')
+    ev.drain(log, None, thread)
+    ev.log_failure(log, thread)
+    ev.drain(log, None, thread)
+    assert log.lines[2:] == [('error', "plant loop thread failed: RuntimeError('boom')")]
+
+
+def test_the_rate_report_is_logged_once_as_a_warning():
+    now = [1_000_000_000]
+
+    def clock():
+        now[0] += 100                  # each read costs 100 ns (so the spin ends)
+        return now[0]
+
+    def sleep(s):
+        now[0] += int(s * 1e9)
+
+    loop = DeadlineLoop(LoopSpec(period=1e-3, hold_window=0.1), clock=clock, sleep=sleep)
+    loop.start()
+    for _ in range(200):               # every tick takes 1.5 periods: the rate is not held
+        loop.wait()
+        now[0] += 1_500_000
+        loop.done()
+    log, ev = Logger(), LoopEvents('control')
+    ev.drain(log, loop, Thread())
+    ev.drain(log, loop, Thread())
+    assert [lvl for lvl, _ in log.lines] == ['warning']
+    assert log.lines[0][1].startswith('requested rate 1000.0 Hz is not held: measured ')
+
+
+def test_a_full_queue_keeps_the_newest():
+    log, ev = Logger(), LoopEvents('control', maxlen=3)
+    for i in range(5):
+        ev.post(20, f'event {i}')
+    ev.drain(log)
+    assert log.lines == [('info', 'event 2'), ('info', 'event 3'), ('info', 'event 4')]
