@@ -651,10 +651,15 @@ class PlantNode(FeeddriveLifecycleNode):
             return
         if not self.subscribers_ready:
             if self._subscribers_ready():
-                # time starts now, continuing the steps of an earlier activation
+                # time starts at this tick's deadline, continuing the steps of an earlier
+                # activation. The stamp base is the ROS time of the deadline, not of this
+                # line: a pause since the wake-up (the subscriber count above) would
+                # otherwise stamp every later sample ahead of real time (2.8 ms seen in CI)
                 self.k0 = loop.index - plant.steps
                 self.mono_t0 = loop.wake_ns * 1e-9
-                self.t0_ns = self.get_clock().now().nanoseconds - plant.steps * self.period_ns
+                ros_now = self.get_clock().now().nanoseconds
+                since = time.monotonic_ns() - loop.deadline_ns
+                self.t0_ns = ros_now - since - plant.steps * self.period_ns
                 self._publish()
             loop.done()
             return

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -361,5 +362,36 @@ def test_wallclock_plant_continues_after_deactivate_and_activate(ros_context):
         assert plant.plant.steps > steps
         now = plant.get_clock().now().nanoseconds * 1e-9
         assert t[-1] <= now + 1e-3                      # never ahead of real time
+    finally:
+        peer.close()
+
+
+def test_wallclock_stamps_are_never_ahead_of_real_time_after_a_slow_start(ros_context):
+    """The stamp base is the ROS time of the first tick's deadline: a delay between the
+    loop's wake-up and the start of time (here 30 ms added to the subscriber check, as a
+    pause of the machine would) must not stamp the samples ahead of when they are sent."""
+    plant = PlantNode(context=ros_context, parameter_overrides=[   # ready with the peer's
+        Parameter('mode', value='wallclock'), Parameter('wait_for_subscribers', value=1)])
+    ready = plant._subscribers_ready
+
+    def slow_ready():
+        ok = ready()
+        if ok:
+            time.sleep(0.03)
+        return ok
+
+    plant._subscribers_ready = slow_ready
+    ahead = []
+
+    def on_state(msg):
+        now = plant.get_clock().now().nanoseconds * 1e-9
+        ahead.append(stamp_to_sec(msg.header.stamp) - now)
+
+    peer = Peer(ros_context, plant)
+    peer.node.create_subscription(JointState, 'joint_states', on_state, STATE_QOS)
+    try:
+        assert spin_until(peer.ex, lambda: len(ahead) > 50)
+        # received (so sent) after the stamp; the bug stamped them about 30 ms ahead
+        assert max(ahead) < 1e-3, max(ahead)
     finally:
         peer.close()
