@@ -254,26 +254,33 @@ def test_a_stalled_master_is_a_fault():
 
 def test_a_lost_frame_costs_one_cycle_not_a_fault():
     # attribution by receive time, as on a real bus (the virtual bus never loses frames
-    # and defaults to attribution in order)
-    with Rig(attribution='time') as rig:
-        rig.master.configure()
-        rig.master.enable()
-        time.sleep(0.2)
-        for attempt in range(3):
-            # judged on a window the machine did not disturb: a SYNC sent over T/2 late
-            # (a pause of this VM) can cost a cycle of its own on a receive-time bus
+    # and defaults to attribution in order). Judged on a 0.3 s window the machine did not
+    # disturb: a SYNC sent over T/2 late (a pause of this VM) can cost a cycle of its own on
+    # a receive-time bus, and with the lost frame three (pdo_timeout, seen in CI), so a
+    # disturbed window gets a fresh rig, up to 3
+    disturbed = []
+    for attempt in range(3):
+        with Rig(attribution='time') as rig:
+            try:
+                rig.master.configure()
+                rig.master.enable()
+            except ConfigError as exc:                  # a pause during enable (as in rig())
+                disturbed.append(f'enable: {exc}')
+                continue
+            time.sleep(0.2)
             missed, late = rig.master.missed_cycles, rig.master.late_syncs
             rig.sim.drop_frames(0, 1)
             time.sleep(0.3)
+            if rig.master.late_syncs != late:
+                disturbed.append(f'{rig.master.late_syncs - late} late SYNCs, '
+                                 f'fault {rig.master.fault}')
+                continue
             assert rig.master.fault is None
-            if rig.master.late_syncs == late:
-                break
-            time.sleep(0.2)
-        else:
-            pytest.skip('the machine delayed SYNCs in each of 3 windows of 0.3 s')
-        assert rig.master.missed_cycles - missed == 1
-        cycles = [fb.cycle for fb in rig.feedback[-40:]]
-        assert cycles == list(range(cycles[0], cycles[0] + 40))       # in step again
+            assert rig.master.missed_cycles - missed == 1
+            cycles = [fb.cycle for fb in rig.feedback[-40:]]
+            assert cycles == list(range(cycles[0], cycles[0] + 40))   # in step again
+            return
+    pytest.skip(f'the machine disturbed each of 3 windows of 0.3 s: {disturbed}')
 
 
 def test_a_lagging_drive_keeps_its_cycles_in_order(rig):
