@@ -33,9 +33,12 @@ try:
     master.configure()
     master.enable()
     out['enabled'] = [s.name for s in master.states]
+    answered = set()
     for _ in range(200):                               # 1 s of commands
+        answered.add(feedback[-1].stamp_ns)
         master.command([5.0, -5.0], feedback[-1].stamp_ns)
         time.sleep(T)
+    out['samples_answered'] = len(answered)            # distinct samples commanded
     out['effort'] = list(feedback[-1].effort)
     out['velocity'] = list(feedback[-1].velocity)
     # a drive fault injected over SDO into the other process (object 0x2000)
