@@ -43,6 +43,7 @@ import timeit
 import _results  # noqa: F401 - puts the repository on sys.path
 import numpy as np
 
+from feeddrive_ros.core.rtloop import parse_summary
 from feeddrive_ros.nodes._common import domain_env
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -68,19 +69,16 @@ def _stop(procs, timeout=15.0):
 
 
 def _figures(text: str, prefix: str) -> dict:
-    """The ``key=value`` pairs of the last line containing ``prefix``."""
+    """The figures of the last line containing ``prefix`` (numbers as float)."""
     lines = [ln for ln in text.splitlines() if prefix in ln]
     if not lines:
         return {}
-    body = lines[-1].split(prefix, 1)[1]
-    out = {}
-    for item in body.split(', '):
-        if '=' in item:
-            k, v = item.split('=', 1)
-            try:
-                out[k.strip()] = float(v)
-            except ValueError:
-                out[k.strip()] = v.strip()
+    out: dict = {}
+    for k, v in parse_summary(lines[-1].split(prefix, 1)[1]).items():
+        try:
+            out[k] = float(v)
+        except ValueError:
+            out[k] = v
     return out
 
 

@@ -270,7 +270,7 @@ class DeadlineLoop:
         return out
 
     def summary(self) -> str:
-        """One line for the log at shutdown."""
+        """One line for the log at shutdown (read back by :func:`parse_summary`)."""
         return ', '.join(f'{k}={v}' for k, v in self.totals())
 
 
@@ -304,6 +304,35 @@ def quiet_gc() -> None:
     gc.collect()
     gc.freeze()
     gc.set_threshold(20_000, 50, 100)
+
+
+def parse_summary(text: str) -> dict[str, str]:
+    """The figures of a log line written from :meth:`DeadlineLoop.summary`.
+
+    Parameters
+    ----------
+    text : str
+        The ``key=value, key=value`` part of the line (what follows the node's prefix,
+        e.g. ``control loop: `` in the controller's log); other items (a ``scheduler=``
+        value written before the figures) are read alike.
+
+    Returns
+    -------
+    dict of str to str
+        Values as written (numbers in the units their keys name: ``_us``, ``_hz``).
+
+    Raises
+    ------
+    ValueError
+        If an item has no ``=`` (the text is not such a line), naming the item.
+    """
+    out = {}
+    for item in text.strip().split(', '):
+        key, sep, value = item.partition('=')
+        if not sep or not key:
+            raise ValueError(f'not a loop summary: item {item!r} of {text!r} has no key=value')
+        out[key.strip()] = value.strip()
+    return out
 
 
 class LoopThread:

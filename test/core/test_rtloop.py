@@ -8,7 +8,7 @@ import pytest
 
 from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.rtloop import (HIST_US, DeadlineLoop, LoopSpec, LoopThread,
-                                       _percentile_us, configure_realtime_thread)
+                                       _percentile_us, configure_realtime_thread, parse_summary)
 
 
 class FakeClock:
@@ -225,3 +225,19 @@ def test_loop_thread_on_the_real_clock_runs_ticks_and_keeps_the_body_error():
     assert len(ticks) == 20 and ticks == sorted(set(ticks))   # increasing deadline indices
     assert th.scheduler == 'SCHED_OTHER'
     th.stop()
+
+
+def test_a_summary_line_reads_back_as_its_figures():
+    loop, clock = make(period=1e-3)
+    loop.start()
+    for late in (0.0, 2.5e-3, 0.0):
+        loop.wait()
+        clock.work(late + 1e-4)
+        loop.done(latency_ns=300_000)
+    line = loop.summary()
+    assert parse_summary(line) == dict(loop.totals())
+    log = f'scheduler=SCHED_FIFO 50, {line}'             # as the nodes write it
+    assert parse_summary(log)['scheduler'] == 'SCHED_FIFO 50'
+    assert parse_summary(log)['missed_deadlines'] == dict(loop.totals())['missed_deadlines']
+    with pytest.raises(ValueError, match="item 'plant loop stopped' .* has no key=value"):
+        parse_summary('plant loop stopped, ticks=3')

@@ -14,6 +14,7 @@ import time
 
 import pytest
 
+from feeddrive_ros.core.rtloop import parse_summary
 from feeddrive_ros.experiment import node_command
 
 
@@ -32,7 +33,7 @@ def finish(procs, timeout=20):
 
 def figures(text, prefix):
     line = [ln for ln in text.splitlines() if prefix in ln][-1]
-    return dict(item.split('=', 1) for item in line.split(prefix, 1)[1].split(', '))
+    return parse_summary(line.split(prefix, 1)[1])
 
 
 def loop_processes(env, controller_args, rate=200.0):
