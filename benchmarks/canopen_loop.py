@@ -1,7 +1,7 @@
 """CANopen closed loop against the direct simulation, and fault-detection latencies.
 
     .venv/bin/python benchmarks/canopen_loop.py [--cycles 4.5] [--variants fine,shipped,sync]
-        [--repeats 8]
+        [--repeats 8] [--only loop,latencies,match] [--match-runs 20]
 
 1. The same experiment (configuration F, ``paper_circle_high`` at 9.5 mm/s, seed 1) twice:
    ``direct`` (lockstep simulation, no CANopen) is the baseline; each variant runs the plant's
@@ -13,6 +13,14 @@
    bus, cycles from injection (heartbeat: from the last heartbeat's cycle deadline) to the
    latched fault, with limits 3 cycles of missing TPDOs, 0.1 s heartbeat, 10 periods of
    command age.
+
+3. ``match`` (not run by default): the comparison of ``test/nodes/test_canopen_loop.py``
+   repeated. The baseline is the direct simulation over 0.3 turns without force noise
+   (deterministic); ``--match-runs`` CANopen runs (``fine``, no noise) give their maximum
+   and RMS against it, with each run's SYNC lateness and late commands (the test judges
+   runs whose SYNC master was held up less than 250 ms). With noise on, the direct
+   simulation alone is run at several start times: the spread of its maximum with the
+   noise realisation.
 
 Results go to ``benchmarks/results/canopen_loop_<time>.json``.
 """
@@ -39,6 +47,9 @@ T = 0.005
 FINE = ['-p', 'x.drive.newtons_per_permille:=0.01', '-p', 'y.drive.newtons_per_permille:=0.01',
         '-p', 'can.max_force:=300.0']
 VARIANTS = {'fine': FINE, 'shipped': [], 'sync': FINE + ['-p', 'can.rpdo_transmission:=1']}
+QUIET = ['-p', 'sim.force_noise_std:=0.0']
+DISTURBED_MS = 250.0          # as in test/nodes/test_canopen_loop.py
+START_TIMES = (0.5, 1.0, 2.0, 8.0, 8.005)
 STATUS = ('syncs', 'cycles_complete', 'first_complete_cycle', 'cycles_missed', 'late_syncs',
           'worst_late_ms', 'late_commands', 'fault', 'round_trip_p50_ms', 'round_trip_p99_ms',
           'round_trip_max_ms')
@@ -59,6 +70,44 @@ def loop(cycles: float, variants: list[str]) -> dict:
     base = out['direct']['metrics_um']
     for v in variants:
         out[v]['vs_direct'] = {k: out[v]['metrics_um'][k] / base[k] - 1.0 for k in base}
+    return out
+
+
+def match(runs: int) -> dict:
+    def um(r):
+        m = r.metrics.as_um()
+        return {'max_um': m['max_contour_error_um'], 'rms_um': m['rms_um']}
+
+    kw = dict(cycles=0.3, output_root=None, quiet=True)
+    noisy = {}
+    for t in START_TIMES:
+        noisy[t] = um(run_experiment('F', 'paper_circle_high', 1, start_time=t, **kw))
+        print(f'direct, noise on, start_time {t}: {noisy[t]}', flush=True)
+    base = um(run_experiment('F', 'paper_circle_high', 1, extra={'plant': QUIET}, **kw))
+    print(f'direct, noise off (baseline): {base}', flush=True)
+    got = []
+    for i in range(runs):
+        r = run_experiment('F', 'paper_circle_high', 1, backend='cia402',
+                           extra={'plant': FINE + QUIET}, **kw)
+        st = r.plant_status
+        row = {**um(r), 'worst_late_ms': float(st['worst_late_ms']),
+               'late_commands': int(st['late_commands']), 'fault': st['fault']}
+        row['vs_direct'] = {k: row[k] / base[k] - 1.0 for k in base}
+        got.append(row)
+        print(f'CANopen run {i + 1}/{runs}: {row}', flush=True)
+    judged = [g for g in got if g['worst_late_ms'] < DISTURBED_MS]
+
+    def span(rows, key):
+        v = [g['vs_direct'][key] for g in rows]
+        return [min(v), max(v)] if v else None
+
+    out = {'noise_on_direct_max_um': {str(t): v['max_um'] for t, v in noisy.items()},
+           'direct_noise_off': base, 'runs': got, 'judged_runs': len(judged),
+           'judged_max_vs_direct': span(judged, 'max_um'),
+           'judged_rms_vs_direct': span(judged, 'rms_um'),
+           'all_max_vs_direct': span(got, 'max_um'), 'all_rms_vs_direct': span(got, 'rms_um'),
+           'late_commands': [g['late_commands'] for g in got]}
+    print({k: v for k, v in out.items() if k != 'runs'}, flush=True)
     return out
 
 
@@ -132,13 +181,25 @@ def main() -> None:
     ap.add_argument('--cycles', type=float, default=4.5, help='turns (4.5 = 59.5 s of motion)')
     ap.add_argument('--variants', default='fine', help='comma-separated: fine, shipped, sync')
     ap.add_argument('--repeats', type=int, default=8)
+    ap.add_argument('--only', default='latencies,loop',
+                    help='comma-separated parts: latencies, loop, match')
+    ap.add_argument('--match-runs', type=int, default=20, help='CANopen runs of the match part')
     a = ap.parse_args()
     variants = [v for v in a.variants.split(',') if v]
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:
         ap.error(f'--variants: unknown {unknown} (known: {", ".join(VARIANTS)})')
-    results = {'cycles': a.cycles, 'latencies_cycles': latencies(a.repeats),
-               'loop': loop(a.cycles, variants)}
+    parts = [p for p in a.only.split(',') if p]
+    unknown = sorted(set(parts) - {'latencies', 'loop', 'match'})
+    if unknown:
+        ap.error(f'--only: unknown {unknown} (known: latencies, loop, match)')
+    results = {'cycles': a.cycles}
+    if 'latencies' in parts:
+        results['latencies_cycles'] = latencies(a.repeats)
+    if 'loop' in parts:
+        results['loop'] = loop(a.cycles, variants)
+    if 'match' in parts:
+        results['match'] = match(a.match_runs)
     _results.save('canopen_loop', results)
 
 
