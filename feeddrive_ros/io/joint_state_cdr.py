@@ -17,6 +17,7 @@ the field that is wrong.
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Sequence
 
@@ -117,3 +118,15 @@ class JointStateCodec:
         sec, nsec = self._stamp.unpack_from(raw, 4)
         unpack = self._doubles.unpack_from
         return sec * 1_000_000_000 + nsec, {f: unpack(raw, off) for off, f in self._pack}
+
+    def decode_finite(self, raw: bytes):
+        """:meth:`decode`, and None as well when a value is not finite: the caller's
+        general path then refuses the message and names the field."""
+        got = self.decode(raw)
+        if got is None:
+            return None
+        for values in got[1].values():
+            for x in values:
+                if not math.isfinite(x):
+                    return None
+        return got

@@ -433,22 +433,10 @@ def domain_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, 
     return env
 
 
-def loop_status(rt, loop, level: int, text: str, who: str) -> tuple[int, str, list]:
-    """Diagnostics of a wall-clock loop thread (controller and plant alike): its window
-    figures, ERROR if the thread failed, WARN if the rate is not held."""
-    values = [('scheduler', rt.scheduler)] + loop.window()
-    if rt.error is not None:
-        level, text = ERROR, f'{who} loop thread failed: {rt.error!r}'
-    elif level == OK and loop.rate_held is False:
-        level, text = WARN, (f'rate not held: {loop.measured_rate:.1f} Hz measured for '
-                             f'{1e9 / loop.period_ns:.1f} Hz requested')
-    return level, text, values
-
-
-
 class LoopEvents:
     """What a wall-clock loop thread has to say, logged from the executor (the thread never
-    logs): the events it queued, its loop's once-only rate report, its failure (once).
+    logs): the events it queued, its loop's once-only rate report, its failure (once), and
+    the loop's part of the node's diagnostics (:meth:`status`).
 
     Parameters
     ----------
@@ -481,8 +469,22 @@ class LoopEvents:
                 logger.warning(report)
         self.log_failure(logger, thread)
 
+    def failure_text(self, thread) -> str:
+        return f'{self.who} loop thread failed: {thread.error!r}'
+
     def log_failure(self, logger, thread) -> None:
         """Log ``thread``'s exception, once."""
         if thread is not None and thread.error is not None and not self.failure_logged:
             self.failure_logged = True
-            logger.error(f'{self.who} loop thread failed: {thread.error!r}')
+            logger.error(self.failure_text(thread))
+
+    def status(self, thread, loop, level: int, text: str) -> tuple[int, str, list]:
+        """Diagnostics of the loop: ``loop``'s window figures with ``thread``'s scheduler;
+        ERROR if the thread failed, WARN if the rate is not held, else ``level, text``."""
+        values = [('scheduler', thread.scheduler)] + loop.window()
+        if thread.error is not None:
+            level, text = ERROR, self.failure_text(thread)
+        elif level == OK and loop.rate_held is False:
+            level, text = WARN, (f'rate not held: {loop.measured_rate:.1f} Hz measured for '
+                                 f'{1e9 / loop.period_ns:.1f} Hz requested')
+        return level, text, values

@@ -37,7 +37,7 @@ class DedicatedGroup(CallbackGroup):
     rclpy puts a subscription's QoS event handlers (the incompatible-QoS warning) in the
     subscription's group, so those are not run either. Letting the executor run them
     (``can_execute`` true for ``EventHandler``) made it spin without pause in Jazzy's
-    rclpy 7.1 (a lockstep experiment went from 5.6 s to 38 s), so they stay off.
+    rclpy 7.1 (the lockstep experiment ran several times slower), so they stay off.
     """
 
     def can_execute(self, entity) -> bool:
@@ -62,7 +62,8 @@ class DataPath:
     Create the subscriptions with :meth:`subscribe` (instead of
     ``node.create_subscription``), then :meth:`start`; :meth:`stop` before the node
     is destroyed. An exception in a callback ends the thread and is kept in
-    :attr:`error` for the owner to report.
+    :attr:`error`; the owner reports it with :meth:`failure_text` (diagnostics) and
+    :meth:`log_failure` (its log, once).
     """
 
     def __init__(self, node, name: str = 'data_path') -> None:
@@ -76,13 +77,30 @@ class DataPath:
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.error: BaseException | None = None
         self.messages = 0
+        self._topics: list[str] = []
+        self._failure_logged = False
 
     def subscribe(self, msg_type, topic: str, callback: Callable, qos, raw: bool = False):
         """``node.create_subscription`` served by this data path."""
         sub = self.node.create_subscription(msg_type, topic, callback, qos, raw=raw,
                                             callback_group=self.group)
         self._subs.append((sub, callback))
+        self._topics.append(topic)
         return sub
+
+    def failure_text(self) -> str | None:
+        """``'<topics> data path failed: <exception>'`` once the thread has failed, else
+        None."""
+        if self.error is None:
+            return None
+        return f'{", ".join(self._topics)} data path failed: {self.error!r}'
+
+    def log_failure(self, logger, consequence: str) -> None:
+        """Log the failure and its ``consequence`` once (from the executor)."""
+        text = self.failure_text()
+        if text is not None and not self._failure_logged:
+            self._failure_logged = True
+            logger.error(f'{text}; {consequence}')
 
     def start(self) -> None:
         if self.dedicated and self._subs:

@@ -35,7 +35,6 @@ Modes
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 
@@ -57,7 +56,7 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, loop_status, run_node, status,
+                      axis_order, check_values, descriptor, run_node, status,
                       validating)
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
@@ -147,7 +146,6 @@ class ControllerNode(FeeddriveNode):
         self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
         # joint_states is served by a thread of its own, not by the executor (_datapath)
         self.data_path = DataPath(self, 'controller_data')
-        self._data_path_error_logged = False
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         self.data_path.subscribe(JointState, 'joint_states', self._on_state_raw, STATE_QOS,
@@ -263,13 +261,11 @@ class ControllerNode(FeeddriveNode):
         """joint_states as serialized: the plant's own layout is decoded in a few us
         (JointStateCodec); anything else, and any non-finite value, goes through the
         message class and :meth:`_on_state`, which names what is wrong."""
-        got = self.state_codec.decode(raw)
+        got = self.state_codec.decode_finite(raw)
         if got is not None:
             stamp_ns, v = got
-            q, q_d = v['position'], v['velocity']
-            if _finite(q) and _finite(q_d):
-                self._accept(stamp_ns, q, q_d)
-                return
+            self._accept(stamp_ns, v['position'], v['velocity'])
+            return
         self._on_state(deserialize_message(raw, JointState))
 
     def _on_state(self, msg: JointState) -> None:
@@ -394,7 +390,7 @@ class ControllerNode(FeeddriveNode):
 
     def _drain_events(self) -> None:
         """Wallclock: the loop's events and its rate report, logged from the executor."""
-        self._drain_data_path_error()
+        self._log_data_path_failure()
         self.events.drain(self.get_logger(), self.rt_loop, self.rt)
 
     # --- safety and health ----------------------------------------------------------
@@ -404,7 +400,7 @@ class ControllerNode(FeeddriveNode):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _watchdog(self) -> None:
-        self._drain_data_path_error()
+        self._log_data_path_failure()
         timeout = self._p('feedback_timeout_periods') * self._p('period')
         with self.lock:                 # against the data path's _accept
             if self.last_rx is None:
@@ -418,11 +414,8 @@ class ControllerNode(FeeddriveNode):
             if self.safe:
                 self._publish_zero()
 
-    def _drain_data_path_error(self) -> None:
-        if self.data_path.error is not None and not self._data_path_error_logged:
-            self._data_path_error_logged = True
-            self.get_logger().error(f'joint_states data path failed: {self.data_path.error!r}; '
-                                    'no further feedback is handled')
+    def _log_data_path_failure(self) -> None:
+        self.data_path.log_failure(self.get_logger(), 'no further feedback is handled')
 
     def _publish_zero(self) -> None:
         """Zero force, stamped with the last answered sample (a lockstep plant that has
@@ -454,11 +447,11 @@ class ControllerNode(FeeddriveNode):
                   ('saturated_steps', self.saturations), ('safe_state_entries', self.safe_entries),
                   ('repeated_samples', self.repeated)]
         if self.data_path.error is not None:
-            level, text = ERROR, f'joint_states data path failed: {self.data_path.error!r}'
+            level, text = ERROR, self.data_path.failure_text()
         values.append(('data_path', 'dedicated thread' if self.data_path.dedicated
                        else 'executor'))
         if self.rt is not None:
-            level, text, loop_values = loop_status(self.rt, self.rt_loop, level, text, 'control')
+            level, text, loop_values = self.events.status(self.rt, self.rt_loop, level, text)
             values += loop_values
         else:
             values += self.loop.values()
@@ -476,10 +469,6 @@ class ControllerNode(FeeddriveNode):
             self.get_logger().info(f'control loop: scheduler={self.rt.scheduler}, '
                                    f'{self.rt_loop.summary()}')
         return super().destroy_node()
-
-
-def _finite(values) -> bool:
-    return all(math.isfinite(x) for x in values)
 
 
 def main(args=None) -> int:

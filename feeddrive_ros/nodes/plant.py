@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import math
 import threading
 import time
 
@@ -65,10 +64,10 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, loop_status, run_node, status,
+                      axis_order, check_values, descriptor, run_node, status,
                       validating)
 from ._datapath import DataPath
-from ._msgs import joint_state, raw_to_reference
+from ._msgs import raw_to_reference
 
 MODES = ('lockstep', 'wallclock')
 BACKENDS = ('sim', 'cia402')
@@ -268,7 +267,6 @@ class PlantNode(FeeddriveLifecycleNode):
         self.clock_every = max(1, round(self._p('clock_period') * 1e9 / self.period_ns))
         self.next_clock_step = 0
         self.last_publish_step = -1
-        self.data_path_error_logged = getattr(self, 'data_path_error_logged', False)
         self.dropped_periods = 0
         self.speed = float('nan')
         self.t0_ns = 0 if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
@@ -425,11 +423,8 @@ class PlantNode(FeeddriveLifecycleNode):
     def _drain_events(self) -> None:
         """The loop thread's events and its rate report, logged from the executor."""
         self.events.drain(self.get_logger(), self.rt_loop, self.rt)
-        dp = self.data_path
-        if dp is not None and dp.error is not None and not self.data_path_error_logged:
-            self.data_path_error_logged = True
-            self.get_logger().error(f'joint_commands data path failed: {dp.error!r}; no '
-                                    'further command is applied')
+        if self.data_path is not None:
+            self.data_path.log_failure(self.get_logger(), 'no further command is applied')
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
@@ -521,10 +516,8 @@ class PlantNode(FeeddriveLifecycleNode):
     def _publish_cycle(self, fb) -> None:
         if not self.active or self.done:
             return
-        stamp = Time(sec=fb.stamp_ns // 1_000_000_000, nanosec=fb.stamp_ns % 1_000_000_000)
-        msg = joint_state(0.0, self.axes, fb.position, fb.velocity, fb.effort)
-        msg.header.stamp = stamp
-        self.pub_state.publish(msg)
+        self.pub_state.publish(self.state_codec.encode(fb.stamp_ns, fb.position, fb.velocity,
+                                                       fb.effort))
         self.published += 1
         now = time.monotonic()
         self.loop.sample(now, 0.0)
@@ -539,22 +532,18 @@ class PlantNode(FeeddriveLifecycleNode):
                                 f'~/reset to re-enable')
 
     # --- sim backend loop -----------------------------------------------------------
-    def _stamp(self) -> Time:
-        """t_k = k T (lockstep) or start time + k T (wall clock): stamps and physics agree."""
-        ns = self.t0_ns + self.plant.steps * self.period_ns
-        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
     def _publish(self) -> None:
         m = self.plant.measure()
-        stamp = self._stamp()
+        # t_k = k T (lockstep) or start time + k T (wall clock): stamps and physics agree
+        ns = self.t0_ns + self.plant.steps * self.period_ns
         if self.pub_clock is not None:
             steps = self.plant.steps
             if steps == 0 or steps >= self.next_clock_step or self.last_publish_step == steps:
                 # every clock_period (and a re-sent sample's time again)
-                self.pub_clock.publish(ClockMsg(clock=stamp))
+                self.pub_clock.publish(ClockMsg(clock=Time(sec=ns // 1_000_000_000,
+                                                           nanosec=ns % 1_000_000_000)))
                 self.next_clock_step = steps + self.clock_every
             self.last_publish_step = steps
-        ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         self.pub_state.publish(self.state_codec.encode(
             ns, m.position.tolist(), m.velocity.tolist(), m.effort.tolist()))
         self.last_publish = time.monotonic()
@@ -568,13 +557,10 @@ class PlantNode(FeeddriveLifecycleNode):
         layout is decoded in a few us (JointStateCodec); anything else, and any
         non-finite value, goes through the message class and :meth:`_on_command`, which
         names what is wrong."""
-        got = self.command_codec.decode(raw)
+        got = self.command_codec.decode_finite(raw)
         if got is not None:
-            stamp_ns, v = got
-            force = v['effort']
-            if all(math.isfinite(f) for f in force):
-                self._command(stamp_ns, force)
-                return
+            self._command(got[0], got[1]['effort'])
+            return
         self._on_command(deserialize_message(raw, JointState))
 
     def _on_command(self, msg: JointState) -> None:
@@ -716,7 +702,7 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.config_error is not None:
             level, text = ERROR, f'configure failed: {self.config_error}'
         elif self.data_path is not None and self.data_path.error is not None:
-            level, text = ERROR, f'joint_commands data path failed: {self.data_path.error!r}'
+            level, text = ERROR, self.data_path.failure_text()
         elif self.plant is None:
             level, text = OK, state
         elif self.in_timeout:
@@ -732,7 +718,7 @@ class PlantNode(FeeddriveLifecycleNode):
                        ('command_timeouts', self.timeouts), ('overruns', self.overruns),
                        ('dropped_periods', self.dropped_periods)]
         if self.rt is not None:
-            level, text, loop_values = loop_status(self.rt, self.rt_loop, level, text, 'plant')
+            level, text, loop_values = self.events.status(self.rt, self.rt_loop, level, text)
             values += loop_values
         else:
             values += self.loop.values()

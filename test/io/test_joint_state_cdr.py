@@ -79,3 +79,14 @@ def test_nan_is_decoded_for_the_caller_to_refuse():
     codec = JointStateCodec(['x', 'y'])
     _, values = codec.decode(serialize_message(msg(0, ['x', 'y'], (math.nan, 0), (0, 0), (0, 0))))
     assert math.isnan(values['position'][0])
+
+
+def test_decode_finite_leaves_a_non_finite_value_to_the_general_path():
+    codec = JointStateCodec(['x', 'y'])
+    good = serialize_message(msg(5, ['x', 'y'], (1.0, 2.0), (0, 0), (0, 0)))
+    assert codec.decode_finite(good) == codec.decode(good)
+    for bad in (math.nan, math.inf, -math.inf):
+        raw = serialize_message(msg(5, ['x', 'y'], (1.0, 2.0), (0, bad), (0, 0)))
+        assert codec.decode(raw) is not None and codec.decode_finite(raw) is None
+    other = serialize_message(msg(5, ['y', 'x'], (1.0, 2.0), (0, 0), (0, 0)))
+    assert codec.decode_finite(other) is None

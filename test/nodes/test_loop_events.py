@@ -4,7 +4,7 @@ executor, each failure once (the controller and the plant share it)."""
 from __future__ import annotations
 
 from feeddrive_ros.core.rtloop import DeadlineLoop, LoopSpec
-from feeddrive_ros.nodes._common import LoopEvents
+from feeddrive_ros.nodes._common import ERROR, OK, WARN, LoopEvents
 
 
 class Logger:
@@ -68,3 +68,32 @@ def test_a_full_queue_keeps_the_newest():
         ev.post(20, f'event {i}')
     ev.drain(log)
     assert log.lines == [('info', 'event 2'), ('info', 'event 3'), ('info', 'event 4')]
+
+
+def test_status_adds_the_loop_figures_and_raises_the_level():
+    now = [1_000_000_000]
+
+    def clock():
+        now[0] += 100
+        return now[0]
+
+    def sleep(s):
+        now[0] += int(s * 1e9)
+
+    loop = DeadlineLoop(LoopSpec(period=1e-3, hold_window=0.1), clock=clock, sleep=sleep)
+    loop.start()
+    for _ in range(200):               # every tick takes 1.5 periods: the rate is not held
+        loop.wait()
+        now[0] += 1_500_000
+        loop.done()
+    thread, ev = Thread(), LoopEvents('plant')
+    thread.scheduler = 'SCHED_OTHER (SCHED_FIFO refused)'
+    level, text, values = ev.status(thread, loop, OK, 'running')
+    assert (level, values[0]) == (WARN, ('scheduler', 'SCHED_OTHER (SCHED_FIFO refused)'))
+    assert text.startswith('rate not held: ') and text.endswith(' Hz measured for 1000.0 Hz '
+                                                                'requested')
+    assert {'rate_measured_hz', 'missed_deadlines', 'period_error_p99_us'} <= dict(values).keys()
+    assert ev.status(thread, loop, ERROR, 'stale')[:2] == (ERROR, 'stale')   # a worse level stays
+    thread.error = OSError('gone')
+    assert ev.status(thread, loop, OK, 'running')[:2] == (ERROR, "plant loop thread failed: "
+                                                            "OSError('gone')")
