@@ -47,3 +47,24 @@ def node_env(domain_id) -> dict:
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id)
     return env
+
+
+@pytest.fixture
+def first_undisturbed():
+    """``first_undisturbed(attempt, disturbance, tries=3)``: run ``attempt()`` up to
+    ``tries`` times and return the first result in which ``disturbance(result)`` finds
+    nothing (it returns a reason, or a false value); else skip the test with the reasons.
+
+    For checks that a pause of this VM can spoil: ``disturbance`` judges a timing figure
+    of the run (how late a loop was), never the result the test then asserts on.
+    """
+    def run(attempt, disturbance, tries: int = 3):
+        reasons = []
+        for _ in range(tries):
+            result = attempt()
+            why = disturbance(result)
+            if not why:
+                return result
+            reasons.append(why)
+        pytest.skip(f'the machine disturbed each of {tries} runs: {reasons}')
+    return run

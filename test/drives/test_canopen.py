@@ -252,35 +252,33 @@ def test_a_stalled_master_is_a_fault():
         assert r.master.fault.kind == 'sync_lost'
 
 
-def test_a_lost_frame_costs_one_cycle_not_a_fault():
+def test_a_lost_frame_costs_one_cycle_not_a_fault(first_undisturbed):
     # attribution by receive time, as on a real bus (the virtual bus never loses frames
     # and defaults to attribution in order). Judged on a 0.3 s window the machine did not
     # disturb: a SYNC sent over T/2 late (a pause of this VM) can cost a cycle of its own on
     # a receive-time bus, and with the lost frame three (pdo_timeout, seen in CI), so a
     # disturbed window gets a fresh rig, up to 3
-    disturbed = []
-    for attempt in range(3):
+    def window():
         with Rig(attribution='time') as rig:
             try:
                 rig.master.configure()
                 rig.master.enable()
             except ConfigError as exc:                  # a pause during enable (as in rig())
-                disturbed.append(f'enable: {exc}')
-                continue
+                return {'disturbed': f'enable: {exc}'}
             time.sleep(0.2)
             missed, late = rig.master.missed_cycles, rig.master.late_syncs
             rig.sim.drop_frames(0, 1)
             time.sleep(0.3)
-            if rig.master.late_syncs != late:
-                disturbed.append(f'{rig.master.late_syncs - late} late SYNCs, '
-                                 f'fault {rig.master.fault}')
-                continue
-            assert rig.master.fault is None
-            assert rig.master.missed_cycles - missed == 1
-            cycles = [fb.cycle for fb in rig.feedback[-40:]]
-            assert cycles == list(range(cycles[0], cycles[0] + 40))   # in step again
-            return
-    pytest.skip(f'the machine disturbed each of 3 windows of 0.3 s: {disturbed}')
+            late = rig.master.late_syncs - late
+            return {'disturbed': late and f'{late} late SYNCs, fault {rig.master.fault}',
+                    'fault': rig.master.fault, 'missed': rig.master.missed_cycles - missed,
+                    'cycles': [fb.cycle for fb in rig.feedback[-40:]]}
+
+    w = first_undisturbed(window, lambda w: w['disturbed'])
+    assert w['fault'] is None
+    assert w['missed'] == 1
+    cycles = w['cycles']
+    assert cycles == list(range(cycles[0], cycles[0] + 40))           # in step again
 
 
 def test_a_lagging_drive_keeps_its_cycles_in_order(rig):

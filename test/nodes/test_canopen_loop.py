@@ -32,21 +32,19 @@ QUIET = ['-p', 'sim.force_noise_std:=0.0']
 DISTURBED_MS = 250.0
 
 
-def test_canopen_loop_matches_direct_simulation(domain_id):
+def test_canopen_loop_matches_direct_simulation(domain_id, first_undisturbed):
     direct = run_experiment('F', 'paper_circle_high', 1, cycles=0.3, domain_id=domain_id,
                             output_root=None, quiet=True, extra={'plant': QUIET})
-    worst = []
-    for _ in range(3):                     # a run the machine did not disturb, judged by
-        canopen = run_experiment('F', 'paper_circle_high', 1, cycles=0.3,   # timing only
-                                 domain_id=domain_id, output_root=None, quiet=True,
-                                 backend='cia402', extra={'plant': FINE + QUIET})
-        st = canopen.plant_status
-        worst.append(float(st['worst_late_ms']))
-        if worst[-1] < DISTURBED_MS:
-            break
-    else:
-        pytest.skip(f'the machine held the SYNC master up by {worst} ms in 3 runs '
-                    f'(>= {DISTURBED_MS} ms): no undisturbed run to compare')
+
+    def late(run):                             # a run the machine did not disturb, judged by
+        worst = float(run.plant_status['worst_late_ms'])                    # timing only
+        return worst >= DISTURBED_MS and f'SYNC master held up {worst} ms'
+
+    canopen = first_undisturbed(
+        lambda: run_experiment('F', 'paper_circle_high', 1, cycles=0.3, domain_id=domain_id,
+                               output_root=None, quiet=True, backend='cia402',
+                               extra={'plant': FINE + QUIET}), late)
+    st = canopen.plant_status
     assert st['fault'] == 'none'
     # every SYNC completed (the last one may be in flight when the status was taken)
     assert int(st['cycles_missed']) == 0 and int(st['syncs']) > 1500
@@ -56,6 +54,6 @@ def test_canopen_loop_matches_direct_simulation(domain_id):
     # what is left: the 0.01 N torque steps and the few commands that missed their SYNC
     # after a pause (late_commands) move the path by a fraction of an encoder count (25 nm
     # in both runs), enough to flip single readings by one count, 6 % of this 0.41 um
-    # maximum (20 runs: maximum -6.0 to +6.0 %, RMS -0.3 to +2.6 %)
+    # maximum (benchmarks/canopen_loop.py --only match; README, "CiA 402 drives")
     for key in ('max_contour_error_um', 'rms_um'):
         assert a[key] == pytest.approx(b[key], rel=0.10), (key, a, b, st)

@@ -246,7 +246,7 @@ def _wallclock_run(ctx):
         peer.close()
 
 
-def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context):
+def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, first_undisturbed):
     """Wall clock: the plant ticks at 200 Hz on its own, the controller follows."""
     # The plant ticks in a loop thread of its own, but the controller shares the test's
     # executor and the whole process can be paused; the plant then advances every missed
@@ -255,17 +255,11 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context):
     # deadlines (the benchmark's empty loop misses 6.4-7.2 % on this VM): in one CI run the
     # machine took 12.9 % (17.2 % in the first 2 s) and the median error was 6.8 um; 10
     # runs here at 1.8-8.5 % gave medians of 0.10-0.28 um, 6 at 11-28 % 0.15-2.64 um.
-    figures = []
-    for _ in range(3):
-        e_c, held_up = _wallclock_run(ros_context)
-        figures.append(held_up)
-        if held_up['missed_percent'] <= 10.0:
-            break
-    else:
-        pytest.skip(f'the machine held the plant loop up in 3 runs ({figures}; > 10 % of '
-                    'the deadlines missed): no undisturbed run to judge tracking on')
+    e_c, held_up = first_undisturbed(
+        lambda: _wallclock_run(ros_context),
+        lambda run: run[1]['missed_percent'] > 10.0 and f'plant loop held up: {run[1]}')
     # most samples must still be tracked to microns
-    assert np.percentile(e_c, 50) < 2e-6 and np.percentile(e_c, 90) < 10e-6, figures
+    assert np.percentile(e_c, 50) < 2e-6 and np.percentile(e_c, 90) < 10e-6, held_up
 
 
 def test_plant_diagnostics_report_drops_timing_and_timeouts(ros_context):
