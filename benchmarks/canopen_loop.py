@@ -90,7 +90,7 @@ def match(runs: int) -> dict:
         r = run_experiment('F', 'paper_circle_high', 1, backend='cia402',
                            extra={'plant': FINE + QUIET}, **kw)
         st = r.plant_status
-        row = {**um(r), 'worst_late_ms': float(st['worst_late_ms']),
+        row = {**um(r), 'samples': r.metrics.samples, 'worst_late_ms': float(st['worst_late_ms']),
                'late_commands': int(st['late_commands']), 'fault': st['fault']}
         row['vs_direct'] = {k: row[k] / base[k] - 1.0 for k in base}
         got.append(row)
