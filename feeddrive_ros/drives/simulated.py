@@ -33,6 +33,7 @@ from __future__ import annotations
 import logging
 import struct
 import threading
+import time
 from pathlib import Path
 from typing import Sequence
 
@@ -286,6 +287,11 @@ class SimulatedDrives:
         self.drives = [_Drive(s, eds, ok) for s, ok in zip(scalings, cst)]
         self.lock = threading.Lock()
         self.syncs = 0
+        # how late this process got to each SYNC (receive time minus the frame's bus
+        # timestamp): a timing figure of the machine, not of the drives' answers
+        self.late_answers = 0           # SYNCs handled over half a period after they came
+        self.worst_answer_late = 0.0    # [s]
+        self._half_period = 0.5 * config.period
         for d in self.drives:
             network.add_node(d.node)
             network.subscribe(0, lambda cid, data, ts, d=d: self._on_nmt(d, data))
@@ -353,6 +359,11 @@ class SimulatedDrives:
         frames = []
         with self.lock:
             self.syncs += 1
+            if ts is not None:
+                late = time.time() - ts
+                if late > self._half_period:
+                    self.late_answers += 1
+                self.worst_answer_late = max(self.worst_answer_late, late)
             force = np.zeros(len(self.drives))
             for i, d in enumerate(self.drives):
                 d.applied = d.held if d.state is State.OPERATION_ENABLED and \

@@ -72,21 +72,38 @@ class Rig:
         self.drive_net.disconnect()
 
 
-@pytest.fixture
-def rig():
-    # set-up on a fresh rig; a pause of this VM during enable (its SYNCs unanswered for 3
-    # cycles: pdo_timeout) gets a new rig, up to 3 in all (a fault that is not the
-    # machine's recurs every time and fails the set-up)
-    for attempt in range(3):
-        r = Rig()
+def enabled_rig(settle: float = 0.0, **rig) -> Rig:
+    """A configured and enabled :class:`Rig` with no fault ``settle`` s later.
+
+    A pause of this VM during enable or the settling time (a drive's SYNCs unanswered for
+    3 cycles: pdo_timeout) gets a fresh rig, up to 3 in all, else the test skips with what
+    disturbed each. Disturbed means a timing figure of the run: a SYNC sent, or handled by
+    the drives, over half a period late. A failure without one is not the machine's and
+    fails at once."""
+    reasons = []
+    for _ in range(3):
+        r = Rig(**rig)
         try:
             r.master.configure()
             r.master.enable()
-            break
-        except ConfigError:
-            r.close()
-            if attempt == 2:
-                raise
+            time.sleep(settle)
+            failure = None if r.master.fault is None else f'fault {r.master.fault}'
+        except ConfigError as exc:
+            failure = f'{exc}'
+        if failure is None:
+            return r
+        late = (r.master.late_syncs, r.sim.late_answers, r.sim.worst_answer_late * 1e3)
+        r.close()
+        if not (late[0] or late[1]):
+            pytest.fail(f'{failure}, with no SYNC sent or handled late')
+        reasons.append(f'{failure} ({late[0]} SYNCs sent and {late[1]} handled late, '
+                       f'worst handled {late[2]:.1f} ms late)')
+    pytest.skip(f'the machine disturbed each of 3 rigs: {reasons}')
+
+
+@pytest.fixture
+def rig():
+    r = enabled_rig()
     yield r
     r.close()
 
@@ -231,11 +248,8 @@ def test_stale_command_detected_after_the_configured_periods(rig):
 
 def test_following_error_detected_in_the_cycle_it_occurs():
     offset = {'v': 0.0}
-    with Rig(reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02])) as r:
-        r.master.configure()
-        r.master.enable()
-        time.sleep(0.1)
-        assert r.master.fault is None
+    with enabled_rig(0.1, reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02])
+                     ) as r:
         # the sample in flight when the reference jumps may already show it (-1)
         _latency(r, lambda: offset.update(v=2e-3), 'following_error', 2, lowest=-1,
                  stream=False)
@@ -243,9 +257,8 @@ def test_following_error_detected_in_the_cycle_it_occurs():
 
 
 def test_a_stalled_master_is_a_fault():
-    with Rig(limits=SafetyLimits(period=T, stall_timeout=0.05, heartbeat_timeout=1.0)) as r:
-        r.master.configure()
-        r.master.enable()
+    with enabled_rig(limits=SafetyLimits(period=T, stall_timeout=0.05,
+                                         heartbeat_timeout=1.0)) as r:
         with r.master.lock:                       # the SYNC thread cannot run: a stall
             time.sleep(0.3)
         assert r.wait(lambda: r.master.fault is not None)
@@ -266,11 +279,13 @@ def test_a_lost_frame_costs_one_cycle_not_a_fault(first_undisturbed):
             except ConfigError as exc:                  # a pause during enable (as in rig())
                 return {'disturbed': f'enable: {exc}'}
             time.sleep(0.2)
-            missed, late = rig.master.missed_cycles, rig.master.late_syncs
+            missed = rig.master.missed_cycles
+            late = rig.master.late_syncs, rig.sim.late_answers
             rig.sim.drop_frames(0, 1)
             time.sleep(0.3)
-            late = rig.master.late_syncs - late
-            return {'disturbed': late and f'{late} late SYNCs, fault {rig.master.fault}',
+            sent, handled = rig.master.late_syncs - late[0], rig.sim.late_answers - late[1]
+            return {'disturbed': (sent or handled) and f'{sent} late SYNCs, {handled} '
+                                 f'handled late, fault {rig.master.fault}',
                     'fault': rig.master.fault, 'missed': rig.master.missed_cycles - missed,
                     'cycles': [fb.cycle for fb in rig.feedback[-40:]]}
 
@@ -286,10 +301,14 @@ def test_a_lagging_drive_keeps_its_cycles_in_order(rig):
     # (their thread blocked, the SYNCs queued) lose no cycle and keep their stamps
     assert rig.master.attribution == 'order'
     time.sleep(0.1)
+    before = rig.sim.late_answers
     with rig.sim.lock:
         time.sleep(2.2 * T)
     time.sleep(0.2)
     assert rig.master.missed_cycles == 0 and rig.master.fault is None
+    # the drives' own lateness figure saw it: the SYNC that came during the hold waited
+    # at least 2.2 T - T for the lock
+    assert rig.sim.late_answers > before and rig.sim.worst_answer_late >= 1.2 * T
     cycles = [fb.cycle for fb in rig.feedback]
     assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))
 
@@ -320,9 +339,8 @@ def test_supervision_goes_on_after_a_reset(rig):
 def test_a_drive_leaving_operational_is_a_fault():
     # its TPDOs stop too: a PDO timeout longer than the heartbeat period lets the
     # heartbeat's NMT state be the one reported
-    with Rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50, heartbeat_timeout=0.5)) as r:
-        r.master.configure()
-        r.master.enable()
+    with enabled_rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50,
+                                         heartbeat_timeout=0.5)) as r:
         r.sim.drives[1].node.nmt.send_command(128)          # drops to pre-operational
         assert r.wait(lambda: r.master.fault is not None)
         assert r.master.fault.kind == 'drive_fault'
