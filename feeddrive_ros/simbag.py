@@ -1,8 +1,9 @@
 """Identification experiments on the simulated plant, written straight to rosbag2 bags.
 
 The same closed loop as the nodes (:func:`~feeddrive_ros.core.simulation.run_closed_loop`:
-plant, reference, the PD + observer controller of Sec. 3.4), without DDS: a bag of the
-80 s sine experiment takes seconds instead of a minute. The bag holds what the recorder
+plant, reference, the PD + observer controller of Sec. 3.4, on the nodes' one-trial
+``step_scalar`` kernels), without DDS: a bag of the 80 s sine experiment takes seconds
+instead of a minute. The bag holds what the recorder
 would store: ``/joint_states`` (stamp t_k, position, velocity, effort = the force held
 over the period that ended at t_k) and ``/reference`` (one JointTrajectory with every
 point, as the trajectory node sends it in batch mode, or one point per message as in
@@ -52,7 +53,9 @@ def simulate(spec: TrajectorySpec | str, truth: Sequence[AxisParams],
     ctl = ContouringController(cfg, None)
     sim = SimulatedPlant(mass, FrictionMap.for_axes(truth_model, truth), plant,
                          initial_position=ref.p[0])
-    return run_closed_loop(ref, ctl, sim)
+    # the nodes' one-trial kernels where they apply (two axes, a FrictionMap truth)
+    kernels = 'scalar' if ctl.scalar_capable and sim.scalar_capable else 'array'
+    return run_closed_loop(ref, ctl, sim, kernels=kernels)
 
 
 REFERENCE_MODES = ('batch', 'stream', 'none')

@@ -31,22 +31,57 @@ class RunLog:
     e_l: np.ndarray
 
 
+KERNELS = ('array', 'scalar')
+
+
 def run_closed_loop(reference: Reference, controller: ContouringController,
-                    plant: SimulatedPlant, steps: int | None = None) -> RunLog:
-    """Run ``steps`` samples (default: to the end of ``reference``) from plant time 0."""
+                    plant: SimulatedPlant, steps: int | None = None,
+                    kernels: str = 'array') -> RunLog:
+    """Run ``steps`` samples (default: to the end of ``reference``) from plant time 0.
+
+    Parameters
+    ----------
+    kernels : {'array', 'scalar'}
+        ``'array'``: the vectorised :meth:`ContouringController.step` and
+        :meth:`SimulatedPlant.step` (any batch shape; what the batch engine runs, so a
+        batch row equals the one-trial run bit for bit). ``'scalar'``: their one-trial
+        kernels ``step_scalar``, which the nodes run (about 10x faster, the same numbers
+        to round-off); both must be ``scalar_capable``.
+
+    Raises
+    ------
+    ValueError
+        If ``kernels`` is not one of :data:`KERNELS`, or is ``'scalar'`` for a controller
+        or plant that is not ``scalar_capable`` (the message says why).
+    """
+    if kernels not in KERNELS:
+        raise ValueError(f"kernels: must be one of {', '.join(KERNELS)}, got {kernels!r}")
+    scalar = kernels == 'scalar'
+    if scalar and not controller.scalar_capable:
+        raise ValueError('kernels: scalar needs a scalar_capable controller: '
+                         f'{controller._scalar_reason}')
+    if scalar and not plant.scalar_capable:
+        raise ValueError('kernels: scalar needs a scalar_capable plant: '
+                         f'{plant._scalar_unavailable()}')
     buf = ReferenceBuffer(reference.p.shape[1])
     buf.insert(reference)
     period = plant.config.period
     if steps is None:
         steps = int(round(reference.t[-1] / period)) + 1
     logs: dict[str, list] = {k: [] for k in RunLog.__dataclass_fields__}
+    meas = plant.measure()
     for _ in range(steps):
-        meas = plant.measure()
         s = buf.sample(meas.t)
-        out = controller.step(s.p, s.v, s.a, s.j, meas.position, meas.velocity)
+        if scalar:
+            f_x, f_y, e_t, e_n, _sat = controller.step_scalar(
+                s.p, s.v, s.a, s.j, meas.position, meas.velocity)
+            force, e_l = (f_x, f_y), (e_t, e_n)
+        else:
+            out = controller.step(s.p, s.v, s.a, s.j, meas.position, meas.velocity)
+            force, e_l = out.force, out.e_l
         for k, v in (('t', meas.t), ('position', meas.position), ('velocity', meas.velocity),
-                     ('effort', meas.effort), ('command', out.force), ('ref_p', s.p),
-                     ('ref_v', s.v), ('ref_a', s.a), ('e_l', out.e_l)):
+                     ('effort', meas.effort), ('command', force), ('ref_p', s.p),
+                     ('ref_v', s.v), ('ref_a', s.a), ('e_l', e_l)):
             logs[k].append(v)
-        plant.step(out.force)
+        meas = plant.step_scalar(force) if scalar else plant.step(force)
     return RunLog(**{k: np.asarray(v) for k, v in logs.items()})

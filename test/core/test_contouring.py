@@ -412,3 +412,37 @@ def test_closed_loop_on_the_simulated_table_orders_the_configurations():
     assert rms['C'] < 0.25 * rms['A'] and peak['C'] < 0.5 * peak['A']
     assert rms['F'] < 0.25 * rms['A']
     assert peak['A'] < 20e-6                       # microns: the loop is closed
+
+
+def test_closed_loop_on_the_scalar_kernels_is_the_array_loop_to_an_encoder_count():
+    """run_closed_loop(kernels='scalar') (the nodes' step_scalar kernels) against the
+    vectorised steps, configuration F with noise and ripple on: the same samples, the
+    positions within one 25 nm encoder count (round-off can flip a reading; on this
+    half turn none flips here), and the forces the same to round-off wherever no
+    reading flipped; refusals name the kernels and why."""
+    from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
+    from feeddrive_ros.core.simulation import run_closed_loop
+    from feeddrive_ros.core.trajectory import PRESETS, generate, spec_with
+    axes, maps = _table1_maps()
+    ref = generate(spec_with(PRESETS['paper_circle_high'], cycles=0.5))
+    logs = {}
+    for kernels in ('array', 'scalar'):
+        ctrl = ContouringController(ControllerConfig(friction_compensation='gaussian',
+                                                     disturbance_observer=True),
+                                    maps['gaussian'])
+        plant = SimulatedPlant((57.65, 58.93), maps['gaussian'], PlantConfig(seed=3),
+                               initial_position=ref.p[0])
+        logs[kernels] = run_closed_loop(ref, ctrl, plant, kernels=kernels)
+    a, s = logs['array'], logs['scalar']
+    assert_allclose(s.t, a.t, rtol=0, atol=1e-12)
+    assert_allclose(s.ref_p, a.ref_p, rtol=0, atol=0)
+    assert np.abs(s.position - a.position).max() <= 25e-9 * (1 + 1e-6)
+    assert np.mean(np.all(s.position == a.position, axis=1)) > 0.99
+    assert np.median(np.abs(s.command - a.command)) < 1e-9
+    with pytest.raises(ValueError, match=r"kernels: must be one of array, scalar, got 'fast'"):
+        run_closed_loop(ref, ctrl, plant, kernels='fast')
+    batch = SimulatedPlant((57.65, 58.93), maps['gaussian'], PlantConfig(seed=3),
+                           initial_position=ref.p[0], batch_shape=(2,))
+    with pytest.raises(ValueError, match=r'kernels: scalar needs a scalar_capable plant: '
+                                         r'batch_shape is \(2,\)'):
+        run_closed_loop(ref, ctrl, batch, kernels='scalar')
