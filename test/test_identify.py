@@ -73,6 +73,11 @@ def relative_errors(fitted: dict[str, AxisParams], truth, v_min=5e-4) -> dict:
     return out
 
 
+#: for the tests of files and options, not of fits: one Gaussian per direction, no LuGre
+#: bristles (0.8 s instead of 14 s on the sine bag)
+FILES_ONLY = identify.Options(n_gaussians=1, lugre=False)
+
+
 def run(tmp_path, bags, **kw):
     out = tmp_path / 'out'
     results = identify.run([str(b) for b in bags], out, MASS, **kw)
@@ -228,7 +233,8 @@ def test_existing_output_is_not_overwritten(tmp_path, two_on_one_bags):
         identify.run([str(two_on_one_bags / 'sine')], out, MASS, plot=False)
     assert sorted(p.name for p in out.iterdir()) == ['axis_y.yaml']     # nothing else
     assert (out / 'axis_y.yaml').read_text() == 'keep me'
-    identify.run([str(two_on_one_bags / 'sine')], out, MASS, plot=False, overwrite=True)
+    identify.run([str(two_on_one_bags / 'sine')], out, MASS, FILES_ONLY, plot=False,
+                 overwrite=True)
     doc = yaml.safe_load((out / 'axis_y.yaml').read_text())
     assert doc['/**']['ros__parameters']['y']['friction']['model'] in ('gaussian',
                                                                         'conventional')
@@ -257,8 +263,8 @@ def test_forced_n_is_written(tmp_path, two_on_one_bags):
 
 def test_axes_selects_a_subset(tmp_path, two_on_one_bags):
     out = tmp_path / 'out'
-    (res,) = identify.run([str(two_on_one_bags / 'sine')], out, {'y': 58.93}, axes=['y'],
-                          plot=False)
+    (res,) = identify.run([str(two_on_one_bags / 'sine')], out, {'y': 58.93}, FILES_ONLY,
+                          axes=['y'], plot=False)
     assert res.params.name == 'y' and [p.name for p in out.iterdir()] == ['axis_y.yaml']
     with pytest.raises(identify.IdentificationError, match=r'axis z: not in the joint_states'):
         identify.run([str(two_on_one_bags / 'sine')], tmp_path / 'o2', {'z': 1.0}, axes=['z'])
@@ -277,7 +283,7 @@ def test_overwrite_failure_keeps_the_old_files(tmp_path, two_on_one_bags, monkey
         return real(result, path)
     monkeypatch.setattr(identify, 'plot_axis', fail_for_y)
     with pytest.raises(OSError, match='disk full'):
-        identify.run([str(two_on_one_bags / 'sine')], out, MASS, overwrite=True)
+        identify.run([str(two_on_one_bags / 'sine')], out, MASS, FILES_ONLY, overwrite=True)
     assert sorted(p.name for p in out.iterdir()) == ['axis_x.yaml', 'axis_y.yaml']
     assert [(out / f'axis_{n}.yaml').read_text() for n in 'xy'] == ['old x', 'old y']
 

@@ -427,8 +427,11 @@ class _Problem:
         return A
 
     def in_bounds(self, speed_b, c) -> bool:
-        return (speed_b.min() >= self.b_lo and speed_b.max() <= self.b_hi
-                and c.min() >= self.c_lo and c.max() <= self.c_hi)
+        # on Python floats (the search calls this ~10^5 times on 1-4 values); a NaN is
+        # out of bounds, as with the array reductions
+        b_lo, b_hi, c_lo, c_hi = self.b_lo, self.b_hi, self.c_lo, self.c_hi
+        return (all(b_lo <= x <= b_hi for x in speed_b.tolist())
+                and all(c_lo <= x <= c_hi for x in c.tolist()))
 
     def projected_cost(self, x) -> float:
         """MSE for the scaled centres/log-widths ``x`` (see :meth:`unscale`)."""
