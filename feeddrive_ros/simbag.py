@@ -32,7 +32,8 @@ IDENTIFICATION_GAINS = {'k_v': (80.0, 80.0), 'k_p': (1600.0, 1600.0)}
 
 
 def simulate(spec: TrajectorySpec | str, truth: Sequence[AxisParams],
-             plant: PlantConfig = PlantConfig(), truth_model: str = 'gaussian') -> RunLog:
+             plant: PlantConfig = PlantConfig(), truth_model: str = 'gaussian',
+             kernels: str | None = None) -> RunLog:
     """Run the identification controller on the simulated plant with ``truth``.
 
     Parameters
@@ -41,6 +42,9 @@ def simulate(spec: TrajectorySpec | str, truth: Sequence[AxisParams],
         The experiment (a preset name such as ``paper_sine`` or ``paper_sweep``).
     truth : sequence of AxisParams
         Per axis: nominal mass and the plant's friction curve (``truth_model`` of it).
+    kernels : {'array', 'scalar'}, optional
+        As for :func:`~feeddrive_ros.core.simulation.run_closed_loop`; by default the
+        nodes' one-trial kernels where they apply (two axes, a FrictionMap truth).
     """
     spec = PRESETS[spec] if isinstance(spec, str) else spec
     ref = generate(spec)
@@ -53,8 +57,8 @@ def simulate(spec: TrajectorySpec | str, truth: Sequence[AxisParams],
     ctl = ContouringController(cfg, None)
     sim = SimulatedPlant(mass, FrictionMap.for_axes(truth_model, truth), plant,
                          initial_position=ref.p[0])
-    # the nodes' one-trial kernels where they apply (two axes, a FrictionMap truth)
-    kernels = 'scalar' if ctl.scalar_capable and sim.scalar_capable else 'array'
+    if kernels is None:
+        kernels = 'scalar' if ctl.scalar_capable and sim.scalar_capable else 'array'
     return run_closed_loop(ref, ctl, sim, kernels=kernels)
 
 

@@ -287,6 +287,11 @@ class ContouringController:
         no ``variants``, a static feed-forward map or none)."""
         return self._scalar is not None
 
+    @property
+    def scalar_unavailable(self) -> str | None:
+        """Why :meth:`step_scalar` may not be used (None when it may)."""
+        return self._scalar_reason
+
     def reset(self, velocity=0.0) -> None:
         """Clear the observer and the path-frame memory."""
         if self.observer is not None:

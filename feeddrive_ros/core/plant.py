@@ -239,9 +239,11 @@ class SimulatedPlant:
     def scalar_capable(self) -> bool:
         """Whether :meth:`step_scalar` may be used: one trial (``batch_shape == ()``) and
         a plain :class:`FrictionMap` truth, whose parameters it reads as floats."""
-        return self._scalar_unavailable() is None
+        return self.scalar_unavailable is None
 
-    def _scalar_unavailable(self) -> str | None:
+    @property
+    def scalar_unavailable(self) -> str | None:
+        """Why :meth:`step_scalar` may not be used (None when it may)."""
         if self.x.ndim != 1:
             return f'batch_shape is {self.x.shape[:-1]}, not ()'
         if type(self.truth) is not FrictionMap:
@@ -383,7 +385,7 @@ class SimulatedPlant:
 
     def _scalar_constants(self) -> tuple:
         """The constants of :meth:`step_scalar` for the current physics (floats)."""
-        reason = self._scalar_unavailable()
+        reason = self.scalar_unavailable
         if reason is not None:
             raise ValueError(f'step_scalar is not available for this plant: {reason}; '
                              'use step')

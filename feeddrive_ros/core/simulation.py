@@ -57,12 +57,10 @@ def run_closed_loop(reference: Reference, controller: ContouringController,
     if kernels not in KERNELS:
         raise ValueError(f"kernels: must be one of {', '.join(KERNELS)}, got {kernels!r}")
     scalar = kernels == 'scalar'
-    if scalar and not controller.scalar_capable:
-        raise ValueError('kernels: scalar needs a scalar_capable controller: '
-                         f'{controller._scalar_reason}')
-    if scalar and not plant.scalar_capable:
-        raise ValueError('kernels: scalar needs a scalar_capable plant: '
-                         f'{plant._scalar_unavailable()}')
+    for what, part in (('controller', controller), ('plant', plant)):
+        if scalar and part.scalar_unavailable is not None:
+            raise ValueError(f'kernels: scalar needs a scalar_capable {what}: '
+                             f'{part.scalar_unavailable}')
     buf = ReferenceBuffer(reference.p.shape[1])
     buf.insert(reference)
     period = plant.config.period
