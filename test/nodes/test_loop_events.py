@@ -25,21 +25,9 @@ class Thread:
     error = None
 
 
-def test_events_in_order_with_their_severity_and_the_failure_once():
-    log, thread, ev = Logger(), Thread(), LoopEvents('plant')
-    ev.post(40, 'joint_commands stale: applying zero force')
-    ev.post(20, 'fresh commands')
-    ev.drain(log, None, thread)
-    assert log.lines == [('error', 'joint_commands stale: applying zero force'),
-                         ('info', 'fresh commands')]
-    thread.error = RuntimeError('boom')
-    ev.drain(log, None, thread)
-    ev.log_failure(log, thread)
-    ev.drain(log, None, thread)
-    assert log.lines[2:] == [('error', "plant loop thread failed: RuntimeError('boom')")]
-
-
-def test_the_rate_report_is_logged_once_as_a_warning():
+def overrun_loop() -> DeadlineLoop:
+    """A 1 kHz DeadlineLoop on a fake clock whose 200 ticks each take 1.5 periods: the
+    rate is not held over its 0.1 s hold window."""
     now = [1_000_000_000]
 
     def clock():
@@ -55,6 +43,25 @@ def test_the_rate_report_is_logged_once_as_a_warning():
         loop.wait()
         now[0] += 1_500_000
         loop.done()
+    return loop
+
+
+def test_events_in_order_with_their_severity_and_the_failure_once():
+    log, thread, ev = Logger(), Thread(), LoopEvents('plant')
+    ev.post(40, 'joint_commands stale: applying zero force')
+    ev.post(20, 'fresh commands')
+    ev.drain(log, None, thread)
+    assert log.lines == [('error', 'joint_commands stale: applying zero force'),
+                         ('info', 'fresh commands')]
+    thread.error = RuntimeError('boom')
+    ev.drain(log, None, thread)
+    ev.log_failure(log, thread)
+    ev.drain(log, None, thread)
+    assert log.lines[2:] == [('error', "plant loop thread failed: RuntimeError('boom')")]
+
+
+def test_the_rate_report_is_logged_once_as_a_warning():
+    loop = overrun_loop()
     log, ev = Logger(), LoopEvents('control')
     ev.drain(log, loop, Thread())
     ev.drain(log, loop, Thread())
@@ -71,21 +78,7 @@ def test_a_full_queue_keeps_the_newest():
 
 
 def test_status_adds_the_loop_figures_and_raises_the_level():
-    now = [1_000_000_000]
-
-    def clock():
-        now[0] += 100
-        return now[0]
-
-    def sleep(s):
-        now[0] += int(s * 1e9)
-
-    loop = DeadlineLoop(LoopSpec(period=1e-3, hold_window=0.1), clock=clock, sleep=sleep)
-    loop.start()
-    for _ in range(200):               # every tick takes 1.5 periods: the rate is not held
-        loop.wait()
-        now[0] += 1_500_000
-        loop.done()
+    loop = overrun_loop()
     thread, ev = Thread(), LoopEvents('plant')
     thread.scheduler = 'SCHED_OTHER (SCHED_FIFO refused)'
     level, text, values = ev.status(thread, loop, OK, 'running')
