@@ -50,6 +50,11 @@ class Rig:
             boot_timeout=0.5, on_feedback=self.feedback.append, on_fault=self.faults.append,
             reference=reference, **backend)
 
+    def late(self) -> tuple[int, int]:
+        """SYNCs so far sent over T/2 late by the master and handled over T/2 late by the
+        drives: timing figures of the machine."""
+        return self.master.late_syncs, self.sim.late_answers
+
     def wait(self, predicate, timeout=5.0):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -72,16 +77,17 @@ class Rig:
         self.drive_net.disconnect()
 
 
-def enabled_rig(settle: float = 0.0, **rig) -> Rig:
-    """A configured and enabled :class:`Rig` with no fault ``settle`` s later.
+@pytest.fixture
+def enabled_rig(first_undisturbed):
+    """``enabled_rig(settle=0.0, **rig)``: a configured and enabled :class:`Rig` with no
+    fault ``settle`` s later.
 
     A pause of this VM during enable or the settling time (a drive's SYNCs unanswered for
-    3 cycles: pdo_timeout) gets a fresh rig, up to 3 in all, else the test skips with what
-    disturbed each. Disturbed means a timing figure of the run: a SYNC sent, or handled by
-    the drives, over half a period late. A failure without one is not the machine's and
-    fails at once."""
-    reasons = []
-    for _ in range(3):
+    3 cycles: pdo_timeout) gets a fresh rig (``first_undisturbed``: up to 3, else the test
+    skips with what disturbed each). Disturbed means a timing figure of the run
+    (:meth:`Rig.late`): a SYNC sent, or handled by the drives, over half a period late. A
+    failure without one is not the machine's and fails at once."""
+    def attempt(settle, rig):
         r = Rig(**rig)
         try:
             r.master.configure()
@@ -90,19 +96,26 @@ def enabled_rig(settle: float = 0.0, **rig) -> Rig:
             failure = None if r.master.fault is None else f'fault {r.master.fault}'
         except ConfigError as exc:
             failure = f'{exc}'
+        return r, failure
+
+    def disturbance(run):
+        r, failure = run
         if failure is None:
-            return r
-        late = (r.master.late_syncs, r.sim.late_answers, r.sim.worst_answer_late * 1e3)
+            return None
+        (sent, handled), worst = r.late(), r.sim.worst_answer_late * 1e3
         r.close()
-        if not (late[0] or late[1]):
+        if not (sent or handled):
             pytest.fail(f'{failure}, with no SYNC sent or handled late')
-        reasons.append(f'{failure} ({late[0]} SYNCs sent and {late[1]} handled late, '
-                       f'worst handled {late[2]:.1f} ms late)')
-    pytest.skip(f'the machine disturbed each of 3 rigs: {reasons}')
+        return (f'{failure} ({sent} SYNCs sent and {handled} handled late, worst handled '
+                f'{worst:.1f} ms late)')
+
+    def make(settle: float = 0.0, **rig) -> Rig:
+        return first_undisturbed(lambda: attempt(settle, rig), disturbance)[0]
+    return make
 
 
 @pytest.fixture
-def rig():
+def rig(enabled_rig):
     r = enabled_rig()
     yield r
     r.close()
@@ -246,7 +259,7 @@ def test_stale_command_detected_after_the_configured_periods(rig):
     assert lat >= 10
 
 
-def test_following_error_detected_in_the_cycle_it_occurs():
+def test_following_error_detected_in_the_cycle_it_occurs(enabled_rig):
     offset = {'v': 0.0}
     with enabled_rig(0.1, reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02])
                      ) as r:
@@ -256,7 +269,7 @@ def test_following_error_detected_in_the_cycle_it_occurs():
         assert 'x (node 1)' in str(r.master.fault)
 
 
-def test_a_stalled_master_is_a_fault():
+def test_a_stalled_master_is_a_fault(enabled_rig):
     with enabled_rig(limits=SafetyLimits(period=T, stall_timeout=0.05,
                                          heartbeat_timeout=1.0)) as r:
         with r.master.lock:                       # the SYNC thread cannot run: a stall
@@ -279,11 +292,10 @@ def test_a_lost_frame_costs_one_cycle_not_a_fault(first_undisturbed):
             except ConfigError as exc:                  # a pause during enable (as in rig())
                 return {'disturbed': f'enable: {exc}'}
             time.sleep(0.2)
-            missed = rig.master.missed_cycles
-            late = rig.master.late_syncs, rig.sim.late_answers
+            missed, late = rig.master.missed_cycles, rig.late()
             rig.sim.drop_frames(0, 1)
             time.sleep(0.3)
-            sent, handled = rig.master.late_syncs - late[0], rig.sim.late_answers - late[1]
+            sent, handled = (a - b for a, b in zip(rig.late(), late))
             return {'disturbed': (sent or handled) and f'{sent} late SYNCs, {handled} '
                                  f'handled late, fault {rig.master.fault}',
                     'fault': rig.master.fault, 'missed': rig.master.missed_cycles - missed,
@@ -296,20 +308,40 @@ def test_a_lost_frame_costs_one_cycle_not_a_fault(first_undisturbed):
     assert cycles == list(range(cycles[0], cycles[0] + 40))           # in step again
 
 
-def test_a_lagging_drive_keeps_its_cycles_in_order(rig):
+def test_a_lagging_drive_keeps_its_cycles_in_order(enabled_rig, first_undisturbed):
     # on the virtual bus frames are matched in order: drives that answer two SYNCs late
-    # (their thread blocked, the SYNCs queued) lose no cycle and keep their stamps
-    assert rig.master.attribution == 'order'
-    time.sleep(0.1)
-    before = rig.sim.late_answers
-    with rig.sim.lock:
-        time.sleep(2.2 * T)
-    time.sleep(0.2)
-    assert rig.master.missed_cycles == 0 and rig.master.fault is None
+    # (their thread blocked, the SYNCs queued) lose no cycle and keep their stamps. The
+    # margin to the 3-cycle PDO timeout is 0.8 T (4 ms), which a pause of this VM can take
+    # (pdo_timeout seen here), so a window the machine disturbed gets a fresh rig, up to 3:
+    # the hold overslept by T/2, the master sent a SYNC over T/2 late during it (then the
+    # SYNCs queued behind the hold are fewer and waited less), or the drives were still
+    # over T/2 behind after it
+    def window():
+        with enabled_rig() as rig:
+            assert rig.master.attribution == 'order'
+            time.sleep(0.1)
+            before, sent = rig.sim.late_answers, rig.master.late_syncs
+            t0 = time.monotonic()
+            with rig.sim.lock:
+                time.sleep(2.2 * T)
+                sent = rig.master.late_syncs - sent
+            hold = time.monotonic() - t0
+            time.sleep(0.2)
+            behind = rig.sim.worst_answer_late - hold
+            disturbed = (hold > 2.7 * T or sent or behind > 0.5 * T) and (
+                f'hold {hold * 1e3:.1f} ms, {sent} late SYNCs in it, drives '
+                f'{behind * 1e3:.1f} ms behind after it, fault {rig.master.fault}')
+            return {'disturbed': disturbed, 'missed': rig.master.missed_cycles,
+                    'fault': rig.master.fault, 'late_answers': rig.sim.late_answers - before,
+                    'worst': rig.sim.worst_answer_late,
+                    'cycles': [fb.cycle for fb in rig.feedback]}
+
+    w = first_undisturbed(window, lambda w: w['disturbed'])
+    assert w['missed'] == 0 and w['fault'] is None
     # the drives' own lateness figure saw it: the SYNC that came during the hold waited
     # at least 2.2 T - T for the lock
-    assert rig.sim.late_answers > before and rig.sim.worst_answer_late >= 1.2 * T
-    cycles = [fb.cycle for fb in rig.feedback]
+    assert w['late_answers'] > 0 and w['worst'] >= 1.2 * T
+    cycles = w['cycles']
     assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))
 
 
@@ -336,7 +368,7 @@ def test_supervision_goes_on_after_a_reset(rig):
     assert rig.master.fault.kind == 'pdo_timeout' and rig.master.fault.cycle - k <= 3 + 2
 
 
-def test_a_drive_leaving_operational_is_a_fault():
+def test_a_drive_leaving_operational_is_a_fault(enabled_rig):
     # its TPDOs stop too: a PDO timeout longer than the heartbeat period lets the
     # heartbeat's NMT state be the one reported
     with enabled_rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50,
