@@ -40,15 +40,13 @@ from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
 from feeddrive_ros.drives.master import BusConfig, Cia402Backend, open_network
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
-from feeddrive_ros.experiment import run_experiment
+from feeddrive_ros.experiment import (CANOPEN_DISTURBED_MS, CANOPEN_FINE,
+                                      NO_FORCE_NOISE, run_experiment)
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 
 T = 0.005
-FINE = ['-p', 'x.drive.newtons_per_permille:=0.01', '-p', 'y.drive.newtons_per_permille:=0.01',
-        '-p', 'can.max_force:=300.0']
+FINE, QUIET, DISTURBED_MS = CANOPEN_FINE, NO_FORCE_NOISE, CANOPEN_DISTURBED_MS  # the test's
 VARIANTS = {'fine': FINE, 'shipped': [], 'sync': FINE + ['-p', 'can.rpdo_transmission:=1']}
-QUIET = ['-p', 'sim.force_noise_std:=0.0']
-DISTURBED_MS = 250.0          # as in test/nodes/test_canopen_loop.py
 START_TIMES = (0.5, 1.0, 2.0, 8.0, 8.005)
 STATUS = ('syncs', 'cycles_complete', 'first_complete_cycle', 'cycles_missed', 'late_syncs',
           'worst_late_ms', 'late_commands', 'fault', 'round_trip_p50_ms', 'round_trip_p99_ms',

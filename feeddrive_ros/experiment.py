@@ -40,6 +40,32 @@ from .io.axis_yaml import write_text_atomic
 
 NODES = ('plant', 'controller', 'trajectory')
 
+# --- the CANopen-vs-direct comparison (test/nodes/test_canopen_loop.py and
+# benchmarks/canopen_loop.py): plant arguments and the judgement of a run ----------
+
+#: a drive whose torque set-point resolution (0x6071 in per mille of rated torque) is fine
+#: enough not to limit the sub-micron contour: the comparison isolates CANopen transport
+#: and timing. With the shipped 400 W ball-screw drive (0.8 N per unit) the quantisation
+#: dominates (README, "CiA 402 drives").
+CANOPEN_FINE = ['-p', 'x.drive.newtons_per_permille:=0.01',
+                '-p', 'y.drive.newtons_per_permille:=0.01', '-p', 'can.max_force:=300.0']
+
+#: no force noise in either run. The noise is one seeded draw per step from the plant's
+#: start, and the wall-clock run's lead before the motion (discovery, enable) is never the
+#: same length, so each run would see another realisation: the direct simulation's own
+#: maximum over this 4 s path spreads 0.389-0.439 um with the start time alone
+#: (benchmarks/canopen_loop.py --only match),
+#: wider than the comparison. Without it both runs are deterministic and what is left of a
+#: difference is CANopen transport and timing.
+NO_FORCE_NOISE = ['-p', 'sim.force_noise_std:=0.0']
+
+#: a cia402 run whose SYNC master was held up this long [ms] at some cycle was disturbed by
+#: the machine, not by CANopen: this VM's vCPUs are paused by the host now and then (the
+#: empty loop of benchmarks/control_loop.py misses 6-7 % of its deadlines). A good run shows up to
+#: ~160 ms; disturbed runs 340-700 ms (then the table drifts with a held torque, and the
+#: safety checks rightly trip: following_error, sync_lost)
+CANOPEN_DISTURBED_MS = 250.0
+
 
 def node_command(name: str) -> list[str]:
     """The console script next to this interpreter, else ``python -m`` of the node module."""

@@ -6,30 +6,11 @@ from __future__ import annotations
 
 import pytest
 
+from feeddrive_ros.experiment import CANOPEN_DISTURBED_MS as DISTURBED_MS
+from feeddrive_ros.experiment import CANOPEN_FINE as FINE
+from feeddrive_ros.experiment import NO_FORCE_NOISE as QUIET
 from feeddrive_ros.experiment import run_experiment
 
-#: a drive whose torque set-point resolution (0x6071 in per mille of rated torque) is fine
-#: enough not to limit the sub-micron contour: the comparison isolates CANopen transport
-#: and timing. With the shipped 400 W ball-screw drive (0.8 N per unit) the quantisation
-#: dominates (README, "CiA 402 drives").
-FINE = ['-p', 'x.drive.newtons_per_permille:=0.01', '-p', 'y.drive.newtons_per_permille:=0.01',
-        '-p', 'can.max_force:=300.0']
-
-#: no force noise in either run. The noise is one seeded draw per step from the plant's
-#: start, and the wall-clock run's lead before the motion (discovery, enable) is never the
-#: same length, so each run would see another realisation: the direct simulation's own
-#: maximum over this 4 s path spreads 0.389-0.439 um with the start time alone (measured),
-#: wider than the comparison. Without it both runs are deterministic and what is left of a
-#: difference is CANopen transport and timing.
-QUIET = ['-p', 'sim.force_noise_std:=0.0']
-
-
-#: a run whose SYNC master was held up this long [ms] at some cycle was disturbed by the
-#: machine, not by CANopen: this VM's vCPUs are paused by the host now and then, 16 % of
-#: the wall time in gaps of up to 150 ms when it is busy. A good run here shows up to
-#: ~160 ms; disturbed runs 340-700 ms (then the table drifts with a held torque, and the
-#: safety checks rightly trip: following_error, sync_lost)
-DISTURBED_MS = 250.0
 
 
 def test_canopen_loop_matches_direct_simulation(domain_id, first_undisturbed):
