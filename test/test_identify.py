@@ -74,7 +74,7 @@ def relative_errors(fitted: dict[str, AxisParams], truth, v_min=5e-4) -> dict:
 
 
 #: for the tests of files and options, not of fits: one Gaussian per direction, no LuGre
-#: bristles (0.8 s instead of 14 s on the sine bag)
+#: bristles (the searches over n = 2..4 and the bristle fit are most of an identification)
 FILES_ONLY = identify.Options(n_gaussians=1, lugre=False)
 
 

@@ -238,9 +238,8 @@ def _wallclock_run(ctx):
         assert (last_ns - plant.t0_ns) % 5_000_000 == 0
         assert 0 < last_ns - plant.t0_ns <= plant.plant.steps * 5_000_000
         assert np.hypot(*(q[active][-1] - q[active][0])) > 1e-3      # it really moved
-        loop = plant.rt_loop
-        held_up = {'missed_percent': round(100 * loop.missed / (loop.ticks + loop.missed), 2),
-                   'stale_command_ticks': plant.timeouts}
+        missed = float(dict(plant.rt_loop.totals())['missed_ratio'])
+        held_up = {'missed_percent': round(100 * missed, 2), 'stale_command_ticks': plant.timeouts}
         return circle_contour_error(q[active], (0.0, 0.0), 0.02), held_up
     finally:
         peer.close()
