@@ -15,7 +15,9 @@ from pathlib import Path
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-_BASE = os.getpid() % 100
+# FEEDDRIVE_TEST_DOMAIN_BASE (0-99) pins the offset, so several suites run side by side
+# on one machine (each with its own base) never share a domain.
+_BASE = int(os.environ.get('FEEDDRIVE_TEST_DOMAIN_BASE', os.getpid())) % 100
 _IDS = (120 + (_BASE + k) % 100 for k in itertools.count())
 os.environ['ROS_DOMAIN_ID'] = str(next(_IDS))
 
