@@ -26,6 +26,7 @@ import yaml
 
 from ..core.axis import AxisParams
 from ..core.errors import ConfigError
+from ..core.feed import AxisLimits
 
 
 PACKAGE = 'feeddrive_ros'
@@ -89,6 +90,7 @@ def load_axis_file(path: str | os.PathLike, require: bool = True) -> list[AxisPa
             if isinstance(body, Mapping) and ('mass' in body or 'friction' in body):
                 try:
                     axes.append(AxisParams.from_mapping(str(name), body))
+                    AxisLimits.from_axis(axes[-1])      # <axis>.limits.*, when present
                 except ConfigError as exc:
                     raise exc.with_source(source) from None
     if not axes and require:

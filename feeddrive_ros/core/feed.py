@@ -1,0 +1,602 @@
+"""Feed planning of a part program: blended path, jerk-limited speed, sampled reference.
+
+A :class:`~feeddrive_ros.core.gcode.Program` becomes the same :class:`Reference`
+(positions, velocities, accelerations on a uniform grid) the presets give, so the
+controller (eq. 10 needs theta', theta'': a reference continuous in position, velocity
+and acceleration) and the batch engine run it unchanged.
+
+1. **Path.** At a join of two segments that is not already smooth (same tangent and
+   curvature), G64 inserts a quintic blend: it leaves the first segment at arc length L
+   before the join and rejoins the second L after it, matching position, unit tangent
+   and curvature vector at both ends (G2 continuity), with L as large as half of each
+   neighbouring segment allows and shrunk until the blend stays within the G64 P
+   tolerance of the programmed path (lines and arcs as written). G61, G64 P0, a turn
+   sharper than :data:`SHARP_TURN` or a blend that cannot be made within P stop there
+   (exact stop: speed and acceleration zero).
+2. **Speed caps** per piece: the programmed feed (times ``feed_override``; G0: none),
+   the per-axis velocity limit along the piece's direction (lines) or the smallest of
+   them (curved pieces); on curved pieces the centripetal acceleration ``v^2 kappa`` is
+   held to half of the acceleration limit and the geometric jerk
+   ``v^3 (|kappa'| + kappa^2)`` to a third of the jerk limit, which leaves the other half
+   (third) to the tangential acceleration (jerk) and to the ``3 v s'' kappa`` term, so
+   that every axis stays within its limits (``a = s'' T + s'^2 kappa N``,
+   ``j = s''' T + 3 s' s'' kappa N + s'^3 (kappa' N - kappa^2 T)``).
+3. **Speed law** s(t): pieces of equal cap are merged into intervals; boundary speeds
+   come from a forward and a backward pass (the largest speed a jerk-limited change can
+   reach in the interval's length); each interval is an S-curve: a jerk-limited rise
+   (constant +j, optional constant acceleration, -j) to its peak, cruise, and the mirror
+   fall, with zero acceleration at both ends, so s'' is continuous everywhere. For a
+   single straight line this is the time-optimal rest-to-rest profile under the limits.
+4. **Sampling** on ``k T``: s, s', s'' in closed form per constant-jerk phase, then the
+   geometry (blends by their arc-length table and Newton steps):
+   ``p = C(s)``, ``v = s' T``, ``a = s'' T + s'^2 kappa N``.
+
+Units: m, m/s, m/s^2, m/s^3, s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from scipy.ndimage import minimum_filter1d
+
+from .errors import ConfigError
+from .gcode import ARC, LINE, Program
+from .trajectory import Reference
+
+BLEND = 2
+#: turns sharper than this (between the two tangents) stop instead of blending [rad]
+SHARP_TURN = math.radians(135.0)
+#: samples per blend for its deviation and curvature bounds
+_NB = 17
+#: Gauss-Legendre nodes per sub-interval of a blend's arc-length table, and sub-intervals
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+_TABLE = 8
+#: pieces on each side whose smallest speed cap a piece takes
+_CAP_WINDOW = 8
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """One axis' limits for the planner (``<axis>.limits.*`` of the per-axis file)."""
+
+    velocity: float = 0.05          # m/s
+    acceleration: float = 1.0       # m/s^2
+    jerk: float = 20.0              # m/s^3
+
+    KEYS = ('velocity', 'acceleration', 'jerk')
+
+    @classmethod
+    def from_mapping(cls, m: Any, key: str = 'limits') -> 'AxisLimits':
+        """Validate a ``limits`` mapping (any subset of the keys; the rest default)."""
+        if not isinstance(m, Mapping):
+            raise ConfigError(key, 'must be a mapping with velocity, acceleration, jerk', m)
+        vals = {}
+        for k, v in m.items():
+            if k not in cls.KEYS:
+                raise ConfigError(f'{key}.{k}', f'is not a limit (one of {", ".join(cls.KEYS)})')
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise ConfigError(f'{key}.{k}', 'must be a number', v)
+            v = float(v)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f'{key}.{k}', 'must be > 0 and finite', v)
+            vals[k] = v
+        return cls(**vals)
+
+    @classmethod
+    def from_axis(cls, axis) -> 'AxisLimits | None':
+        """The limits of an :class:`~feeddrive_ros.core.axis.AxisParams`, None when absent."""
+        sec = (axis.extra or {}).get('limits')
+        return None if sec is None else cls.from_mapping(sec, f'{axis.name}.limits')
+
+
+DEFAULT_LIMITS = AxisLimits()
+
+
+def _as_limits(limits: Sequence[AxisLimits]):
+    if len(limits) != 2:
+        raise ValueError(f'limits: need 2 axes (x, y), got {len(limits)}')
+    v = np.array([lim.velocity for lim in limits])
+    a = np.array([lim.acceleration for lim in limits])
+    j = np.array([lim.jerk for lim in limits])
+    return v, a, j
+
+
+# --- geometry of lines and arcs at local arc length --------------------------------------
+
+def _seg_eval(prog: Program, idx, s):
+    """Position, unit tangent and curvature vector of segments ``idx`` at arc length ``s``."""
+    idx = np.asarray(idx)
+    s = np.asarray(s, dtype=float)
+    kind = prog.kind[idx]
+    p0, p1 = prog.p0[idx], prog.p1[idx]
+    chord = p1 - p0
+    ln = np.hypot(chord[..., 0], chord[..., 1])
+    t_line = chord / np.where(ln > 0, ln, 1.0)[..., None]
+    r = np.where(kind == ARC, prog.radius[idx], 1.0)
+    sg = np.sign(prog.sweep[idx])
+    ang = prog.phi0[idx] + sg * s / r
+    c, sn = np.cos(ang), np.sin(ang)
+    arc = (kind == ARC)[..., None]
+    cen = np.where(arc, prog.center[idx], 0.0)
+    pos = np.where(arc, cen + r[..., None] * np.stack([c, sn], -1), p0 + t_line * s[..., None])
+    tan = np.where(arc, sg[..., None] * np.stack([-sn, c], -1), t_line)
+    kn = np.where(arc, -np.stack([c, sn], -1) / r[..., None], 0.0)
+    return pos, tan, kn
+
+
+def _dist_to_segments(q, prog: Program, idx, s_lo, s_hi):
+    """Distance from points q (..., m, 2) to the parts [s_lo, s_hi] of segments idx (...)."""
+    idx = np.asarray(idx)
+    a, _, _ = _seg_eval(prog, idx, s_lo)
+    b, _, _ = _seg_eval(prog, idx, s_hi)
+    a, b = a[..., None, :], b[..., None, :]
+    ab = b - a
+    l2 = np.maximum((ab * ab).sum(-1), 1e-300)
+    w = np.clip(((q - a) * ab).sum(-1) / l2, 0.0, 1.0)
+    r_ = q - a - w[..., None] * ab
+    d_line = np.hypot(r_[..., 0], r_[..., 1])
+    kind = prog.kind[idx]
+    if not (kind == ARC).any():
+        return d_line
+    cen = np.where((kind == ARC)[..., None], prog.center[idx], 0.0)[..., None, :]
+    r = np.where(kind == ARC, prog.radius[idx], 1.0)[..., None]
+    sg = np.sign(prog.sweep[idx])[..., None]
+    a0 = (prog.phi0[idx] + np.sign(prog.sweep[idx]) * s_lo / np.where(kind == ARC, prog.radius[idx],
+                                                                      1.0))[..., None]
+    span = ((s_hi - s_lo) / np.where(kind == ARC, prog.radius[idx], 1.0))[..., None]
+    dq = q - cen
+    rel = ((np.arctan2(dq[..., 1], dq[..., 0]) - a0) * sg) % (2 * np.pi)
+    d_arc = np.where(rel <= span, np.abs(np.hypot(dq[..., 0], dq[..., 1]) - r),
+                     np.minimum(np.hypot(*np.moveaxis(q - a, -1, 0)),
+                                np.hypot(*np.moveaxis(q - b, -1, 0))))
+    return np.where((kind == ARC)[..., None], d_arc, d_line)
+
+
+def distance_to_program(q, prog: Program, seg=None, window: int = 2) -> np.ndarray:
+    """Shortest distance [m] from points q (N, 2) to the programmed path (lines and arcs as
+    written); with ``seg`` (N,) only the segments within ``window`` of each point's own."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    n = len(prog)
+    length = prog.length
+    if seg is None:
+        cand = np.broadcast_to(np.arange(n), (q.shape[0], n))
+    else:
+        cand = np.clip(np.asarray(seg)[:, None] + np.arange(-window, window + 1), 0, n - 1)
+    out = np.empty(q.shape[0])
+    for lo in range(0, q.shape[0], 2048):
+        c = cand[lo:lo + 2048]
+        d = _dist_to_segments(q[lo:lo + 2048, None, None, :], prog, c, np.zeros(c.shape),
+                              length[c])[..., 0]
+        out[lo:lo + 2048] = d.min(axis=1)
+    return out
+
+
+# --- quintic blends ------------------------------------------------------------------------
+
+_H = np.array([  # quintic Hermite basis in monomials u^0..u^5: p0, v0, a0, a1, v1, p1
+    [1, 0, 0, -10, 15, -6], [0, 1, 0, -6, 8, -3], [0, 0, 0.5, -1.5, 1.5, -0.5],
+    [0, 0, 0, 0.5, -1, 0.5], [0, 0, 0, -4, 7, -3], [0, 0, 0, 10, -15, 6]], dtype=float)
+
+
+def _blend_coeffs(P0, T0, K0, P1, T1, K1):
+    """Monomial coefficients (n, 6, 2) of the G2 quintic from (P0, T0, K0) to (P1, T1, K1)."""
+    D = np.hypot(*(P1 - P0).T)[:, None]
+    cols = np.stack([P0, D * T0, D * D * K0, D * D * K1, D * T1, P1], 1)   # (n, 6, 2)
+    return np.einsum('bm,nbd->nmd', _H, cols)
+
+
+def _poly(c, u):
+    """C(u) for monomial coefficients c (n, 6, 2) and u (n, m): shape (n, m, 2) (Horner,
+    per coordinate, in place)."""
+    out = np.empty(u.shape + (2,))
+    for d in (0, 1):
+        cd = c[..., :, d]
+        acc = np.empty(u.shape)
+        acc[...] = cd[..., 5:6]
+        for m in range(4, -1, -1):
+            acc *= u
+            acc += cd[..., m:m + 1]
+        out[..., d] = acc
+    return out
+
+
+#: factor of coefficient m in the der-th derivative
+_DER = [np.ones(6)]
+for _d in (1, 2, 3):
+    _DER.append(np.array([math.factorial(m) / math.factorial(m - _d) if m >= _d else 0.0
+                          for m in range(6)]))
+
+
+def _shifted(c, der):
+    """Coefficients of the der-th derivative as a polynomial in u (index m -> m - der)."""
+    out = np.zeros_like(c)
+    for m in range(der, 6):
+        out[..., m - der, :] = c[..., m, :] * _DER[der][m]
+    return out
+
+
+def _blend_frame(c, u):
+    d1 = _poly(_shifted(c, 1), u)
+    d2 = _poly(_shifted(c, 2), u)
+    sp = np.hypot(d1[..., 0], d1[..., 1])
+    tan = d1 / sp[..., None]
+    kn = (d2 - (d2 * tan).sum(-1)[..., None] * tan) / (sp * sp)[..., None]
+    return tan, kn, sp
+
+
+def _curvature_bounds(c, u):
+    """Largest |kappa| and |d kappa / ds| of blends c at samples u (analytic)."""
+    d1 = _poly(_shifted(c, 1), u)
+    d2 = _poly(_shifted(c, 2), u)
+    d3 = _poly(_shifted(c, 3), u)
+    sp = np.hypot(d1[..., 0], d1[..., 1])
+    cr12 = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
+    cr13 = d1[..., 0] * d3[..., 1] - d1[..., 1] * d3[..., 0]
+    k = cr12 / sp ** 3
+    dk_du = cr13 / sp ** 3 - 3 * k * (d1 * d2).sum(-1) / sp ** 2
+    return np.abs(k).max(-1), np.abs(dk_du / sp).max(-1)
+
+
+def _speed(c, u):
+    d1 = _poly(_shifted(c, 1), u)
+    return np.hypot(d1[..., 0], d1[..., 1])
+
+
+@dataclass
+class Plan:
+    """A planned program: pieces of the blended path and the constant-jerk phases of s(t)."""
+
+    program: Program
+    # pieces: kind (LINE/ARC: part of a segment; BLEND), start arc length on the path, length
+    kind: np.ndarray
+    s0: np.ndarray
+    length: np.ndarray
+    seg: np.ndarray             # the programmed segment (for a blend: the one it leaves)
+    seg_from: np.ndarray        # offset of the piece in its segment [m]
+    blend_idx: np.ndarray       # index into the blend arrays (-1 for segment pieces)
+    coeffs: np.ndarray          # (n_blends, 6, 2)
+    table: np.ndarray           # (n_blends, _TABLE + 1) arc length at u = k / _TABLE
+    blend_deviation: np.ndarray  # (n_blends,) largest distance to the programmed path [m]
+    # speed law: phases (start time, duration, jerk, s, s', s'' at the phase start)
+    t0: np.ndarray
+    dur: np.ndarray
+    jerk: np.ndarray
+    ps: np.ndarray
+    pv: np.ndarray
+    pa: np.ndarray
+    stops: int
+    blends: int
+
+    @property
+    def duration(self) -> float:
+        return float(self.t0[-1] + self.dur[-1]) if self.t0.size else 0.0
+
+    @property
+    def path_length(self) -> float:
+        return float(self.s0[-1] + self.length[-1]) if self.s0.size else 0.0
+
+
+def _qdown(v):
+    """v rounded down to a step of 2^(1/32) (about 2 %): pieces whose limits differ by
+    less merge into one interval of one speed instead of many small speed changes."""
+    v = np.asarray(v, dtype=float)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        q = np.exp2(np.floor(np.log2(v) * 32) / 32)
+    return np.where(np.isfinite(v), np.minimum(q, v), v)
+
+
+def _reach(v0, L, a, j):
+    """Largest speed an S-curve from v0 (zero accelerations at both ends) reaches in L."""
+    # case a reached (dv >= a^2/j): (2 v0 + dv) (dv/a + a/j) = 2 L
+    b = a / j + 2 * v0 / a
+    c = 2 * v0 * a / j - 2 * L
+    dv = (-b + math.sqrt(b * b - 4 * c / a)) / (2 / a)
+    if dv >= a * a / j:
+        return v0 + dv
+    # case not reached: (2 v0 + x^2) x = L sqrt(j), x = sqrt(dv) (Cardano, one real root)
+    p, q = 2 * v0, L * math.sqrt(j)
+    r = math.sqrt(q * q / 4 + p ** 3 / 27)
+    x = np.cbrt(q / 2 + r) + np.cbrt(q / 2 - r)
+    return v0 + x * x
+
+
+def _rise(dv, a, j):
+    """(jerk time, total time) of a rise by dv >= 0 with zero end accelerations (arrays)."""
+    full = dv >= a * a / j
+    tj = np.where(full, a / j, np.sqrt(np.maximum(dv, 0) / j))
+    ta = np.where(full, dv / a + a / j, 2 * tj)
+    return tj, ta
+
+
+def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_LIMITS),
+         feed_override: float = 1.0) -> Plan:
+    """Blend, cap and time ``prog`` under per-axis ``limits`` (see the module text)."""
+    if not (math.isfinite(feed_override) and feed_override > 0):
+        raise ValueError(f'feed_override: must be > 0 (got {feed_override!r})')
+    if len(prog) == 0:
+        raise ValueError(f'{prog.source}: the program has no motion')
+    V, A, J = _as_limits(limits)
+    n = len(prog)
+    seglen = prog.length
+    # --- joins: smooth, stop or blend ---------------------------------------------------
+    _, t_end, k_end = _seg_eval(prog, np.arange(n - 1), seglen[:-1])
+    _, t_beg, k_beg = _seg_eval(prog, np.arange(1, n), np.zeros(n - 1))
+    tol = prog.blend[:-1]
+    cosang = np.clip((t_end * t_beg).sum(1), -1, 1)
+    smooth = (cosang > 1 - 1e-12) & (np.hypot(*(k_end - k_beg).T) <= 1e-9 * (
+        1 + np.hypot(*k_end.T)))
+    stop = ~smooth & (np.isnan(tol) | (tol <= 0) | (np.arccos(cosang) > SHARP_TURN))
+    want = ~smooth & ~stop
+    jb = np.flatnonzero(want)                       # join k: between segment k and k + 1
+    Lb = 0.5 * np.minimum(seglen[jb], seglen[jb + 1])
+    ptol = tol[jb]
+    u = np.linspace(0, 1, _NB)
+
+    def blends(Lb):
+        P0, T0, K0 = _seg_eval(prog, jb, seglen[jb] - Lb)
+        P1, T1, K1 = _seg_eval(prog, jb + 1, Lb)
+        c = _blend_coeffs(P0, T0, K0, P1, T1, K1)
+        pts = _poly(c, np.broadcast_to(u, (jb.size, _NB)))                 # (b, m, 2)
+        d_a = _dist_to_segments(pts, prog, jb, seglen[jb] - Lb, seglen[jb])
+        d_b = _dist_to_segments(pts, prog, jb + 1, np.zeros(jb.size), Lb)
+        return c, np.minimum(d_a, d_b).max(axis=1)
+
+    coeffs, dev = blends(Lb)
+    for _ in range(12):                # the deviation scales about linearly with L
+        over = dev > ptol
+        if not over.any():
+            break
+        Lb = np.where(over, Lb * np.minimum(0.9, 0.9 * ptol / np.maximum(dev, 1e-300)), Lb)
+        coeffs, dev = blends(Lb)
+    if jb.size:
+        sp = _speed(coeffs, np.broadcast_to(u, (jb.size, _NB)))
+        D = np.hypot(*(coeffs[:, 0] - _poly(coeffs, np.ones((jb.size, 1)))[:, 0]).T)
+        ok = (dev <= ptol) & (sp.min(axis=1) > 0.05 * D) & (Lb > 1e-12)
+        stop[jb[~ok]] = True
+        jb, Lb, coeffs, dev = jb[ok], Lb[ok], coeffs[ok], dev[ok]
+    nbl = jb.size
+    trim_start = np.zeros(n)
+    trim_end = np.zeros(n)
+    trim_end[jb] = Lb
+    trim_start[jb + 1] = Lb
+    # --- pieces: [segment part, blend after it] for every segment ----------------------
+    seg_part = seglen - trim_start - trim_end
+    blend_after = np.full(n, -1)
+    blend_after[jb] = np.arange(nbl)
+    slot_kind = np.empty(2 * n, np.int8)
+    slot_kind[0::2] = prog.kind
+    slot_kind[1::2] = BLEND
+    slot_seg = np.repeat(np.arange(n), 2)
+    slot_from = np.zeros(2 * n)
+    slot_from[0::2] = trim_start
+    slot_bidx = np.full(2 * n, -1)
+    slot_bidx[1::2] = blend_after
+    # blend arc-length tables
+    if nbl:
+        h = 1.0 / _TABLE
+        uu = (np.arange(_TABLE)[:, None] + 0.5 + 0.5 * _GL_X[None, :]) * h     # (T, 5)
+        spd = _speed(coeffs, np.broadcast_to(uu.ravel(), (nbl, uu.size))).reshape(nbl, _TABLE, _GL_X.size)
+        table = np.concatenate([np.zeros((nbl, 1)),
+                                np.cumsum((spd * _GL_W).sum(-1) * 0.5 * h, axis=1)], axis=1)
+        blen = table[:, -1]
+    else:
+        table = np.zeros((0, _TABLE + 1))
+        blen = np.zeros(0)
+    slot_len = np.zeros(2 * n)
+    slot_len[0::2] = seg_part
+    slot_len[1::2] = np.where(blend_after >= 0, blen[np.maximum(blend_after, 0)] if nbl else 0,
+                              0.0)
+    keep = np.where(slot_kind == BLEND, slot_bidx >= 0, slot_len > 1e-15)
+    kind, seg, sfrom, bidx, plen = (x[keep] for x in (slot_kind, slot_seg, slot_from, slot_bidx,
+                                                      slot_len))
+    npc = kind.size
+    s0 = np.concatenate([[0.0], np.cumsum(plen)[:-1]])
+    # a stop after segment k is at the end of its last piece (the blend never follows a stop)
+    stop_after_seg = np.zeros(n, bool)
+    stop_after_seg[:-1] = stop
+    last_of_seg = np.zeros(npc, bool)
+    last_of_seg[:-1] = seg[1:] != seg[:-1]
+    last_of_seg[-1] = True
+    piece_stop = last_of_seg & stop_after_seg[seg] & (kind != BLEND)
+    piece_stop[-1] = True
+    # --- caps per piece -----------------------------------------------------------------
+    feed = prog.feed * feed_override
+    feed = np.where(np.isnan(feed), np.inf, feed)
+    pfeed = feed[seg].copy()
+    isb = kind == BLEND
+    pfeed[isb] = np.minimum(feed[seg[isb]], feed[np.minimum(seg[isb] + 1, n - 1)])
+    Vi, Ai, Ji = V.min(), A.min(), J.min()
+    cap = np.minimum(pfeed, _qdown(Vi))
+    alim = np.full(npc, Ai)
+    jlim = np.full(npc, Ji)
+    lines = kind == LINE
+    if lines.any():
+        _, tl, _ = _seg_eval(prog, seg[lines], sfrom[lines])
+        at = np.abs(tl)
+        with np.errstate(divide='ignore'):
+            cap[lines] = np.minimum(pfeed[lines], _qdown((V / at).min(1)))
+            alim[lines] = (A / at).min(1)
+            jlim[lines] = (J / at).min(1)
+    curved = ~lines
+    if curved.any():
+        kmax = np.zeros(npc)
+        kdot = np.zeros(npc)
+        arcs = kind == ARC
+        kmax[arcs] = 1.0 / prog.radius[seg[arcs]]
+        if nbl:
+            kb, kdb = _curvature_bounds(coeffs, np.broadcast_to(u, (nbl, _NB)))
+            bi = bidx[isb]
+            # sampled bounds, with a margin for what falls between the samples
+            kmax[isb] = 1.1 * kb[bi]
+            kdot[isb] = 1.2 * kdb[bi]
+        k, kd = kmax[curved], kdot[curved]
+        with np.errstate(divide='ignore'):
+            vc = np.minimum(np.sqrt(0.5 * Ai / k), np.cbrt(Ji / (3 * (kd + k * k))))
+        cap[curved] = np.minimum(cap[curved], _qdown(vc))
+        with np.errstate(divide='ignore', invalid='ignore'):
+            across = np.where(k > 0, Ji / (9 * cap[curved] * k), np.inf)
+        alim[curved] = np.minimum(0.5 * Ai, across)
+        jlim[curved] = Ji / 3
+    # --- intervals: runs of equal cap inside sections -------------------------------------
+    # the smallest cap of the nearest pieces (a noisy CAM polyline's blends differ by more
+    # than the quantisation): fewer, longer intervals, never a higher speed
+    cap = minimum_filter1d(cap, 2 * _CAP_WINDOW + 1, mode='nearest')
+    new = np.ones(npc, bool)
+    new[1:] = (cap[1:] != cap[:-1]) | piece_stop[:-1]
+    starts = np.flatnonzero(new)
+    iv_len = np.add.reduceat(plen, starts)
+    iv_cap = cap[starts]
+    iv_a = np.minimum.reduceat(alim, starts)
+    iv_j = np.minimum.reduceat(jlim, starts)
+    ends = np.append(starts[1:], npc) - 1
+    iv_stop = piece_stop[ends]                       # the interval ends at rest
+    m = starts.size
+    w = np.empty(m + 1)                              # boundary speeds
+    w[0] = 0.0
+    w[1:] = np.where(iv_stop, 0.0, np.minimum(iv_cap, np.append(iv_cap[1:], 0.0)))
+    lens, caps, aa, jj = iv_len.tolist(), iv_cap.tolist(), iv_a.tolist(), iv_j.tolist()
+    wl = w.tolist()
+    for i in range(m):                               # forward: what a rise can reach
+        if wl[i + 1] > wl[i]:
+            wl[i + 1] = min(wl[i + 1], _reach(wl[i], lens[i], aa[i], jj[i]))
+    for i in range(m - 1, -1, -1):                   # backward: what a fall can reach
+        if wl[i] > wl[i + 1]:
+            wl[i] = min(wl[i], _reach(wl[i + 1], lens[i], aa[i], jj[i]))
+    w = np.array(wl)
+    win, wout = w[:-1], w[1:]
+    lo = np.maximum(win, wout)
+
+    def needed(vp):
+        _, t1 = _rise(vp - win, iv_a, iv_j)
+        _, t2 = _rise(vp - wout, iv_a, iv_j)
+        return 0.5 * (win + vp) * t1 + 0.5 * (vp + wout) * t2
+
+    vp = iv_cap.copy()
+    short = needed(vp) > iv_len
+    if short.any():
+        a_, b_ = lo.copy(), iv_cap.copy()
+        for _ in range(60):
+            mid = 0.5 * (a_ + b_)
+            big = needed(mid) > iv_len
+            b_ = np.where(big, mid, b_)
+            a_ = np.where(big, a_, mid)
+        vp = np.where(short, a_, vp)
+    tj1, ta1 = _rise(vp - win, iv_a, iv_j)
+    tj2, ta2 = _rise(vp - wout, iv_a, iv_j)
+    cruise = np.maximum(iv_len - 0.5 * (win + vp) * ta1 - 0.5 * (vp + wout) * ta2, 0.0)
+    tc = np.where(vp > 0, cruise / np.where(vp > 0, vp, 1.0), 0.0)
+    # 7 phases per interval: +j, 0, -j, cruise, -j, 0, +j
+    dur = np.stack([tj1, ta1 - 2 * tj1, tj1, tc, tj2, ta2 - 2 * tj2, tj2], 1)
+    dur = np.maximum(dur, 0.0)
+    jrk = np.stack([iv_j, 0 * iv_j, -iv_j, 0 * iv_j, -iv_j, 0 * iv_j, iv_j], 1)
+    ps = np.empty((m, 7))
+    pv = np.empty((m, 7))
+    pa = np.empty((m, 7))
+    s_iv = np.concatenate([[0.0], np.cumsum(iv_len)[:-1]])
+    ps[:, 0], pv[:, 0], pa[:, 0] = s_iv, win, 0.0
+    for k in range(6):
+        d, jk = dur[:, k], jrk[:, k]
+        pa[:, k + 1] = pa[:, k] + jk * d
+        pv[:, k + 1] = pv[:, k] + pa[:, k] * d + 0.5 * jk * d * d
+        ps[:, k + 1] = ps[:, k] + pv[:, k] * d + 0.5 * pa[:, k] * d * d + jk * d ** 3 / 6
+    t0 = np.concatenate([[0.0], np.cumsum(dur.ravel())[:-1]])
+    return Plan(prog, kind, s0, plen, seg, sfrom, bidx, coeffs, table, dev, t0, dur.ravel(),
+                jrk.ravel(), ps.ravel(), pv.ravel(), pa.ravel(), int(stop.sum()), nbl)
+
+
+@dataclass
+class PlannedReference:
+    """A sampled plan: the reference and, per sample, where on the program it is."""
+
+    reference: Reference
+    plan: Plan
+    s: np.ndarray               # path arc length [m]
+    segment: np.ndarray         # programmed segment index
+    on_blend: np.ndarray        # bool: the reference is on a blend
+
+
+def sample(pl: Plan, sample_period: float = 0.005, start_time: float = 0.0
+           ) -> PlannedReference:
+    """The plan on ``start_time + k T``, k = 0 .. ceil(duration / T) (the last sample at
+    or after the end, at rest on the last point)."""
+    if not (math.isfinite(sample_period) and sample_period > 0):
+        raise ValueError(f'sample_period: must be > 0 (got {sample_period!r})')
+    nt = int(math.ceil(pl.duration / sample_period - 1e-9)) + 1
+    tau = np.arange(nt) * sample_period
+    k = np.clip(np.searchsorted(pl.t0, tau, side='right') - 1, 0, pl.t0.size - 1)
+    dt = np.clip(tau - pl.t0[k], 0.0, pl.dur[k])
+    jk = pl.jerk[k]
+    s = pl.ps[k] + pl.pv[k] * dt + 0.5 * pl.pa[k] * dt * dt + jk * dt ** 3 / 6
+    sd = pl.pv[k] + pl.pa[k] * dt + 0.5 * jk * dt * dt
+    sdd = pl.pa[k] + jk * dt
+    end = tau >= pl.duration
+    s = np.clip(np.where(end, pl.path_length, s), 0.0, pl.path_length)
+    sd = np.where(end, 0.0, np.maximum(sd, 0.0))
+    sdd = np.where(end, 0.0, sdd)
+    pc = np.clip(np.searchsorted(pl.s0, s, side='right') - 1, 0, pl.s0.size - 1)
+    ls = np.clip(s - pl.s0[pc], 0.0, pl.length[pc])
+    pos = np.empty((nt, 2))
+    tan = np.empty((nt, 2))
+    kn = np.empty((nt, 2))
+    isb = pl.kind[pc] == BLEND
+    nb = ~isb
+    if nb.any():
+        pos[nb], tan[nb], kn[nb] = _seg_eval(pl.program, pl.seg[pc[nb]],
+                                             pl.seg_from[pc[nb]] + ls[nb])
+    if isb.any():
+        b = pl.blend_idx[pc[isb]]
+        u = _blend_u(pl, b, ls[isb])
+        c = pl.coeffs[b]
+        pos[isb] = _poly(c, u[:, None])[:, 0]
+        tb, kb, _ = _blend_frame(c, u[:, None])
+        tan[isb], kn[isb] = tb[:, 0], kb[:, 0]
+    v = sd[:, None] * tan
+    a = sdd[:, None] * tan + (sd * sd)[:, None] * kn
+    ref = Reference(tau + start_time, pos, v, a)
+    return PlannedReference(ref, pl, s, pl.seg[pc], isb)
+
+
+def _blend_u(pl: Plan, b, ls):
+    """u on blends ``b`` at arc lengths ``ls``: table interpolation, then Newton steps."""
+    tab = pl.table[b]
+    k = np.clip((tab <= ls[:, None]).sum(1) - 1, 0, _TABLE - 1)
+    h = 1.0 / _TABLE
+    s_lo, s_hi = tab[np.arange(b.size), k], tab[np.arange(b.size), k + 1]
+    u_lo = k * h
+    u = u_lo + h * np.clip((ls - s_lo) / np.maximum(s_hi - s_lo, 1e-300), 0, 1)
+    c = pl.coeffs[b]
+    for _ in range(3):
+        half = 0.5 * (u - u_lo)
+        nodes = (u_lo + half)[:, None] + half[:, None] * _GL_X[None, :]
+        sp = _speed(c, nodes)
+        s_u = s_lo + half * (sp * _GL_W).sum(1)
+        u = np.clip(u - (s_u - ls) / _speed(c, u[:, None])[:, 0], 0.0, 1.0)
+    return u
+
+
+def program_reference(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS,
+                                                                     DEFAULT_LIMITS),
+                      sample_period: float = 0.005, start_time: float = 0.0,
+                      feed_override: float = 1.0, scale: float = 1.0,
+                      offset=(0.0, 0.0)) -> PlannedReference:
+    """Transform, plan and sample a program: what the trajectory node publishes."""
+    if scale != 1.0 or tuple(offset) != (0.0, 0.0):
+        prog = prog.transformed(scale, offset)
+    return sample(plan(prog, limits, feed_override), sample_period, start_time)
+
+
+def limits_from_axes(axes, n: int = 2) -> list[AxisLimits]:
+    """Per-axis limits of ``axes`` (AxisParams), :data:`DEFAULT_LIMITS` where absent."""
+    out = []
+    for a in axes[:n]:
+        lim = AxisLimits.from_axis(a)
+        out.append(lim if lim is not None else DEFAULT_LIMITS)
+    return out
+
+
+__all__ = ['AxisLimits', 'BLEND', 'DEFAULT_LIMITS', 'Plan', 'PlannedReference',
+           'distance_to_program', 'limits_from_axes', 'plan', 'program_reference', 'sample']
