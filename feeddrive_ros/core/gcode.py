@@ -191,6 +191,9 @@ class _Reader:
         for m in _TOKEN.finditer(raw):
             letter, num, _paren, _semi, other = m.groups()
             if letter is not None:
+                if letter in 'Oo':
+                    raise self.error(lineno, m.start(1) + 1, m.group(0).strip(),
+                                     'O-word subroutines are not supported')
                 out.append((letter.upper(), num, m.start(1) + 1, m.group(0).strip()))
             elif other is not None:
                 col = m.start(5) + 1
@@ -203,6 +206,10 @@ class _Reader:
                 if other == '%':
                     raise self.error(lineno, col, '%', 'a % delimiter must be alone on its line')
                 if other.isalpha():
+                    nxt = raw[m.end(5):].lstrip()
+                    if nxt.startswith('#'):
+                        raise self.error(lineno, len(raw) - len(nxt) + 1, '#',
+                                         'parameters (#) are not supported')
                     if other.upper() == 'O':
                         raise self.error(lineno, col, raw[m.start(5):].split()[0],
                                          'O-word subroutines are not supported')
@@ -224,6 +231,8 @@ class _Reader:
             if letter == 'G':
                 gs.append((round(float(num) * 10), col, text))
             elif letter == 'M':
+                if float(num) not in (2.0, 30.0):
+                    raise self.error(lineno, col, text, 'M code is not supported')
                 ms.append((float(num), col, text))
             elif letter == 'N':
                 continue
