@@ -261,6 +261,7 @@ class Plan:
     coeffs: np.ndarray          # (n_blends, 6, 2)
     table: np.ndarray           # (n_blends, _TABLE + 1) arc length at u = k / _TABLE
     blend_deviation: np.ndarray  # (n_blends,) largest distance to the programmed path [m]
+    blend_join: np.ndarray      # (n_blends,) join k of each blend: between segment k and k+1
     # speed law: phases (start time, duration, jerk, s, s', s'' at the phase start)
     t0: np.ndarray
     dur: np.ndarray
@@ -410,7 +411,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     isb = kind == BLEND
     pfeed[isb] = np.minimum(feed[seg[isb]], feed[np.minimum(seg[isb] + 1, n - 1)])
     Vi, Ai, Ji = V.min(), A.min(), J.min()
-    cap = np.minimum(pfeed, _qdown(Vi))
+    cap = np.minimum(pfeed, Vi)
     alim = np.full(npc, Ai)
     jlim = np.full(npc, Ji)
     lines = kind == LINE
@@ -418,7 +419,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
         _, tl, _ = _seg_eval(prog, seg[lines], sfrom[lines])
         at = np.abs(tl)
         with np.errstate(divide='ignore'):
-            cap[lines] = np.minimum(pfeed[lines], _qdown((V / at).min(1)))
+            cap[lines] = np.minimum(pfeed[lines], (V / at).min(1))
             alim[lines] = (A / at).min(1)
             jlim[lines] = (J / at).min(1)
     curved = ~lines
@@ -442,9 +443,12 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
         alim[curved] = np.minimum(0.5 * Ai, across)
         jlim[curved] = Ji / 3
     # --- intervals: runs of equal cap inside sections -------------------------------------
-    # the smallest cap of the nearest pieces (a noisy CAM polyline's blends differ by more
-    # than the quantisation): fewer, longer intervals, never a higher speed
-    cap = minimum_filter1d(cap, 2 * _CAP_WINDOW + 1, mode='nearest')
+    # a short piece (shorter than one jerk phase a/j at its cap) takes the smallest cap of
+    # its nearest pieces: a noisy CAM polyline's blends, whose caps differ by more than the
+    # quantisation, make fewer, longer intervals; never a higher speed
+    short = plen < cap * alim / jlim
+    cap = np.where(short, np.minimum(cap, minimum_filter1d(cap, 2 * _CAP_WINDOW + 1,
+                                                           mode='nearest')), cap)
     new = np.ones(npc, bool)
     new[1:] = (cap[1:] != cap[:-1]) | piece_stop[:-1]
     starts = np.flatnonzero(new)
@@ -504,7 +508,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
         pv[:, k + 1] = pv[:, k] + pa[:, k] * d + 0.5 * jk * d * d
         ps[:, k + 1] = ps[:, k] + pv[:, k] * d + 0.5 * pa[:, k] * d * d + jk * d ** 3 / 6
     t0 = np.concatenate([[0.0], np.cumsum(dur.ravel())[:-1]])
-    return Plan(prog, kind, s0, plen, seg, sfrom, bidx, coeffs, table, dev, t0, dur.ravel(),
+    return Plan(prog, kind, s0, plen, seg, sfrom, bidx, coeffs, table, dev, jb, t0, dur.ravel(),
                 jrk.ravel(), ps.ravel(), pv.ravel(), pa.ravel(), int(stop.sum()), nbl)
 
 
