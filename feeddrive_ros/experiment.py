@@ -34,7 +34,7 @@ import numpy as np
 
 from .core.contouring import ALL_CONFIGURATIONS
 from .core.batch import contour_samples
-from .core.metrics import ContourMetrics, summarize
+from .core.metrics import ContourMetrics, ProgramMetrics, summarize
 from .core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
 from .io.axis_yaml import write_text_atomic
 
@@ -117,6 +117,7 @@ class ExperimentResult:
     plant_status: dict = field(default_factory=dict)   # the plant's last diagnostics values
     controller_status: dict = field(default_factory=dict)
     outputs: dict = field(default_factory=dict)        # each node's console output
+    program: ProgramMetrics | None = None              # a part program's figures
 
 
 class Monitor:
@@ -243,8 +244,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                    output_root: Path | None = Path('runs'), timeout: float | None = None,
                    quiet: bool = False, glitch_window: float = 0.5,
                    cycles: float | None = None, record: str | None = None,
-                   record_args: tuple[str, ...] = (), backend: str = 'sim'
-                   ) -> ExperimentResult:
+                   record_args: tuple[str, ...] = (), backend: str = 'sim',
+                   program: str | None = None) -> ExperimentResult:
     """Run one experiment over DDS and return its metrics.
 
     Parameters
@@ -272,12 +273,16 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         plant's process) at the rate in wall-clock time: SYNC, PDOs, the drive state
         machine and the safety checks all run; ``start_time`` is then the lead [s] from
         when the nodes are up to the start of the reference.
+    program : str, optional
+        Run this RS274/NGC part program instead of ``preset`` (planned under the
+        ``<axis>.limits.*`` of ``params_files``); the metrics then also hold the contour
+        error against the programmed path (:func:`~feeddrive_ros.core.batch.evaluate_program`).
     """
     from .nodes._common import config_dir, domain_env
 
     if configuration and configuration not in ALL_CONFIGURATIONS:
         raise ValueError(f"configuration must be one of A-G or '' (got {configuration!r})")
-    if preset not in PRESETS:
+    if not program and preset not in PRESETS:
         raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
     if backend not in ('sim', 'cia402'):
         raise ValueError(f"backend must be sim or cia402 (got {backend!r})")
@@ -285,15 +290,32 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         raise ValueError('record is for the lockstep (sim) backend')
     wall_clock = backend == 'cia402'
     log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
-    spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
-    ref = generate(spec, start_time)
-    end_time = start_time + spec.duration + tail
-    domain_id = pick_domain_id() if domain_id is None else domain_id
-    env = domain_env(domain_id)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # read by this process's rmw
     cfg = config_dir()
     files = params_files or (str(cfg / 'axis_x.yaml'), str(cfg / 'axis_y.yaml'))
     pf = [a for f in files for a in ('--params-file', f)]
+    planned = None
+    if program:
+        # the trajectory node plans the same program with the same files: same reference
+        from .core.feed import program_reference
+        from .core.gcode import read
+        from .io.axis_yaml import limits_from_files
+        program = str(Path(program).resolve())
+        planned = program_reference(read(program), limits_from_files(files), 0.005,
+                                    start_time)
+        ref = planned.reference
+        duration = planned.plan.duration
+        preset = Path(program).stem
+        source = ['-p', f'program:={program}', *pf]
+    else:
+        spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
+        ref = generate(spec, start_time)
+        duration = spec.duration
+        source = ['-p', f'preset:={preset}'] + (['-p', f'cycles:={float(cycles)!r}']
+                                                if cycles is not None else [])
+    end_time = start_time + duration + tail
+    domain_id = pick_domain_id() if domain_id is None else domain_id
+    env = domain_env(domain_id)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # read by this process's rmw
     extra = extra or {}
     x0 = ','.join(repr(float(v)) for v in ref.p[0])
     args = {
@@ -305,9 +327,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                   f'sim.seed:={seed}', *pf],
         'controller': ['-p', f"configuration:='{configuration}'", '-p', 'use_sim_time:=true',
                        *pf],
-        'trajectory': ['-p', f'preset:={preset}', '-p', f'start_time:={start_time!r}', '-p',
-                       'use_sim_time:=true'] + (['-p', f'cycles:={float(cycles)!r}']
-                                                if cycles is not None else []),
+        'trajectory': [*source, '-p', f'start_time:={start_time!r}', '-p',
+                       'use_sim_time:=true'],
     }
     if wall_clock:
         args['plant'] = ['-p', 'backend:=cia402', '-p', 'mode:=wallclock', '-p',
@@ -323,12 +344,11 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         args['controller'] = ['-p', f"configuration:='{configuration}'", '-p',
                               'feedback_timeout_periods:=60', '-p', 'diagnostics_period:=0.2',
                               *pf]
-        args['trajectory'] = ['-p', f'preset:={preset}'] + (
-            ['-p', f'cycles:={float(cycles)!r}'] if cycles is not None else [])
+        args['trajectory'] = list(source)
     timeout = timeout or 120.0 + 5.0 * end_time
     log(f'experiment: configuration {configuration}, {preset}, seed {seed}, '
         f'ROS_DOMAIN_ID={domain_id}; ' + (f'{end_time:.2f} s simulated in lockstep' if not
-                                          wall_clock else f'{spec.duration + start_time:.2f} s '
+                                          wall_clock else f'{duration + start_time:.2f} s '
                                           'in wall-clock time over CANopen (cia402 backend, '
                                           'simulated drives)'))
     procs: dict[str, subprocess.Popen] = {}
@@ -363,11 +383,11 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                 monitor.executor.spin_once(timeout_sec=0.05)
             if not rec.t:
                 raise _SetupError('the plant published no joint_states within 60 s')
-            period = spec.sample_period                 # = the plant's period (200 Hz)
+            period = float(ref.t[1] - ref.t[0])         # = the plant's period (200 Hz)
             t_start = rec.t[0] + period * math.ceil(
                 (time.time() + max(start_time, 8.0) - rec.t[0]) / period)
             args['trajectory'] += ['-p', f'start_time:={t_start!r}']
-            end_time = t_start + spec.duration + tail
+            end_time = t_start + duration + tail
             launch('trajectory')
         # the reference (and so the motion) starts only once this monitor is matched
         monitor.wait_for_publishers(('joint_states', 'contour_error'), procs, 60.0)
@@ -420,7 +440,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         raise RuntimeError(f'experiment failed: exit codes {codes}, '
                            f'{len(rec.t)} joint_states received\n{detail}')
     result = _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
-                       glitch_window)
+                       glitch_window, planned)
     result.plant_status = dict(rec.plant)
     result.controller_status = dict(rec.controller)
     result.outputs = outputs
@@ -428,7 +448,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
 
 
 def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
-              glitch_window) -> ExperimentResult:
+              glitch_window, planned=None) -> ExperimentResult:
     # a lockstep plant re-sends a sample nobody answered yet: keep the first of each stamp
     t_all = np.asarray(rec.t)
     _, first = np.unique(np.round(t_all * 1e9).astype(np.int64), return_index=True)
@@ -468,6 +488,23 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
     log(f'  max quadrant glitch  {um["max_quadrant_glitch_um"]:8.3f} um')
     log(f'  RMS contour error    {um["rms_um"]:8.3f} um')
     log(f'  standard deviation   {um["std_um"]:8.3f} um')
+    prog_metrics, prog_um = None, {}
+    if planned is not None:
+        from dataclasses import replace
+
+        from .core.batch import evaluate_program
+        if len(planned.reference) != len(ref) or not np.array_equal(planned.reference.p, ref.p):
+            raise RuntimeError('the reference received over DDS is not the planned program '
+                               f'({len(ref)} points received, {len(planned.reference)} planned)')
+        planned = replace(planned, reference=ref)       # the received times (wall clock)
+        prog_metrics = evaluate_program(t, q, planned, glitch_window)
+        prog_um = prog_metrics.as_um()
+        log(f'  against the program  {prog_um["program_max_contour_error_um"]:8.3f} um max, '
+            f'{prog_um["program_rms_um"]:.3f} um RMS; at blends '
+            f'{prog_um["blend_max_contour_error_um"]:.3f} um (reference '
+            f'{prog_um["reference_blend_deviation_um"]:.3f} um); time taken '
+            f'{prog_metrics.time_taken:.3f} s ({prog_metrics.segments} segments, '
+            f'{prog_metrics.blends} blends, {prog_metrics.stops} stops)')
     if output_root is not None:
         out_dir = _new_dir(Path(output_root), f'{configuration}_{preset}_seed{seed}')
         write_text_atomic(out_dir / 'metrics.json', json.dumps({
@@ -475,12 +512,59 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
             'samples': metrics.samples, 'wall_time_s': wall, **um,
             'glitches': [{'axis': 'xy'[a], 'time_s': tr, 'glitch_um': g * 1e6}
                          for a, tr, g in metrics.glitches],
-            'controller_topic_max_difference_um': diff * 1e6}, indent=2) + '\n')
-        _plot(out_dir / 'contour_error.png', ts, qs, ref, e_c, configuration, preset, metrics)
+            'controller_topic_max_difference_um': diff * 1e6,
+            **({'program': {'path': planned.plan.program.source, **prog_um}}
+               if planned is not None else {})}, indent=2) + '\n')
+        if planned is None:
+            _plot(out_dir / 'contour_error.png', ts, qs, ref, e_c, configuration, preset,
+                  metrics)
+        else:
+            _plot_program(out_dir / 'contour_error.png', ts, qs, planned, e_c, configuration,
+                          prog_metrics)
         log(f'  written: {out_dir}/metrics.json, contour_error.png')
     raw = {'t': t, 'position': q, 'velocity': np.asarray(rec.velocity)[first],
            'effort': np.asarray(rec.effort)[first]}
-    return ExperimentResult(metrics, ts, qs, e_c, diff, wall, codes, out_dir, raw)
+    return ExperimentResult(metrics, ts, qs, e_c, diff, wall, codes, out_dir, raw,
+                            program=prog_metrics)
+
+
+def _plot_program(path: Path, t, q, planned, e_c, configuration, pm) -> None:
+    """A program run: the path (programmed, measured) and the contour errors over time."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from .core.feed import distance_to_program
+    ref = planned.reference
+    idx = np.clip(np.round((t - ref.t[0]) / (ref.t[1] - ref.t[0])).astype(int), 0, len(ref) - 1)
+    e_p = distance_to_program(q, planned.plan.program, planned.segment[idx])
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    pts = planned.plan.program.points()
+    ax1.plot(pts[:, 0] * 1e3, pts[:, 1] * 1e3, 'k-', lw=0.6, label='programmed')
+    sc = ax1.scatter(q[:, 0] * 1e3, q[:, 1] * 1e3, c=e_p * 1e6, s=2, cmap='viridis')
+    fig.colorbar(sc, ax=ax1, label='contour error to the program [um]')
+    ax1.set_aspect('equal')
+    ax1.set_xlabel('x [mm]')
+    ax1.set_ylabel('y [mm]')
+    ax1.legend(fontsize=8)
+    ax2.plot(t - ref.t[0], e_p * 1e6, lw=0.8, label='to the programmed path')
+    ax2.plot(t - ref.t[0], e_c * 1e6, lw=0.8, alpha=0.7, label='to the reference')
+    blend = planned.on_blend[idx]
+    ax2.plot((t - ref.t[0])[blend], e_p[blend] * 1e6, '.', ms=2, label='on a blend')
+    ax2.set_xlabel('time from the program start [s]')
+    ax2.set_ylabel('contour error [um]')
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8)
+    um = pm.as_um()
+    fig.suptitle(f'{Path(planned.plan.program.source).name}, configuration {configuration}: '
+                 f'max {um["program_max_contour_error_um"]:.2f} um to the program, '
+                 f'{um["reference_max_contour_error_um"]:.2f} um to the reference, '
+                 f'{pm.time_taken:.2f} s')
+    fig.tight_layout()
+    tmp = path.with_suffix('.tmp.png')
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
 
 
 def _new_dir(root: Path, name: str) -> Path:
@@ -538,6 +622,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--configuration', default='F', choices=sorted(ALL_CONFIGURATIONS))
     ap.add_argument('--preset', default='paper_circle_high', choices=sorted(PRESETS))
+    ap.add_argument('--program', default=None, metavar='PART.ngc',
+                    help='run this RS274/NGC part program instead of the preset')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--cycles', type=float, default=None,
                     help="length in turns of the path (the paper's runs: 2)")
@@ -556,7 +642,8 @@ def main(argv=None) -> int:
         r = run_experiment(a.configuration, a.preset, a.seed, domain_id=a.domain_id,
                            params_files=tuple(a.params_file) if a.params_file else None,
                            output_root=Path(a.output) if a.output else None, cycles=a.cycles,
-                           backend=a.backend, extra={'plant': a.plant_arg})
+                           backend=a.backend, extra={'plant': a.plant_arg},
+                           program=a.program)
         if a.backend == 'cia402':
             st = r.plant_status
             print(f'  CANopen: {st.get("syncs")} SYNC cycles, {st.get("cycles_complete")} '

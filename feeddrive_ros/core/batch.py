@@ -20,7 +20,7 @@ import numpy as np
 from .contouring import ALL_CONFIGURATIONS, ContouringController, ControllerConfig, Variants
 from .friction import FrictionMap
 from .lugre import LuGreFeedForward, bristle_parameters
-from .metrics import ContourMetrics, contour_error, summarize
+from .metrics import ContourMetrics, ProgramMetrics, contour_error, summarize
 from .plant import PlantConfig, SimulatedPlant
 from .trajectory import PRESETS, Reference, ReferenceBuffer, generate, spec_with
 
@@ -67,6 +67,30 @@ def evaluate(t, q, ref: Reference, glitch_window: float = 0.5,
     """Tables 2-3 metrics of one run (the node experiment and the batch both use this)."""
     ts, e_c, idx = contour_samples(t, q, ref, window)
     return summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window)
+
+
+def evaluate_program(t, q, planned, glitch_window: float = 0.5,
+                     window: int = EVAL_WINDOW) -> ProgramMetrics:
+    """A program run's metrics: :func:`evaluate` against the reference, plus the contour
+    error against the programmed path (each sample against the segments next to its
+    reference point's), at the blends, and the time the program takes.
+
+    ``planned`` is the :class:`~feeddrive_ros.core.feed.PlannedReference` the run followed.
+    """
+    from .feed import distance_to_program
+    ref = planned.reference
+    ts, e_c, idx = contour_samples(t, q, ref, window)
+    sel = (np.asarray(t) >= ref.t[0] - 1e-9) & (np.asarray(t) <= ref.t[-1] + 1e-9)
+    e_p = distance_to_program(np.asarray(q, dtype=float)[sel], planned.plan.program,
+                              planned.segment[idx])
+    blend = planned.on_blend[idx]
+    pl = planned.plan
+    return ProgramMetrics(
+        reference=summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window),
+        max_error=float(e_p.max()), rms=float(np.sqrt(np.mean(e_p ** 2))),
+        blend_max_error=float(e_p[blend].max()) if blend.any() else 0.0,
+        reference_blend_deviation=float(pl.blend_deviation.max()) if pl.blends else 0.0,
+        time_taken=pl.duration, segments=len(pl.program), blends=pl.blends, stops=pl.stops)
 
 
 @dataclass

@@ -192,3 +192,29 @@ def summarize(t, e_c, v_ref, glitch_window: float = 0.5, skip: float = 0.0) -> C
                           max_glitch=max((g for _, _, g in glitches), default=0.0),
                           rms=float(np.sqrt(np.mean(ee ** 2))), std=float(np.std(ee)),
                           samples=int(ee.size), glitches=tuple(glitches))
+
+
+@dataclass(frozen=True)
+class ProgramMetrics:
+    """A part program's run: contour error against the programmed path (lines and arcs
+    as written) and against the (blended) reference [m], the time taken [s] and the
+    largest deviations at the blends."""
+
+    reference: ContourMetrics          # against the reference polyline (Tables 2-3 style)
+    max_error: float                   # against the programmed path
+    rms: float
+    blend_max_error: float             # measured, at samples whose reference is on a blend
+    reference_blend_deviation: float   # the planned reference's own, largest over blends
+    time_taken: float                  # the program's planned duration
+    segments: int
+    blends: int
+    stops: int
+
+    def as_um(self) -> dict[str, float]:
+        return {'program_max_contour_error_um': self.max_error * 1e6,
+                'program_rms_um': self.rms * 1e6,
+                'blend_max_contour_error_um': self.blend_max_error * 1e6,
+                'reference_blend_deviation_um': self.reference_blend_deviation * 1e6,
+                'time_taken_s': self.time_taken, 'segments': self.segments,
+                'blends': self.blends, 'stops': self.stops,
+                **{f'reference_{k}': v for k, v in self.reference.as_um().items()}}

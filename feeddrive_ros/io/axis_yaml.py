@@ -152,3 +152,14 @@ def save_axis_file(path: str | os.PathLike, axis: AxisParams, overwrite: bool = 
     """Write ``axis`` as a per-axis parameter file (atomic, no silent overwrite)."""
     AxisParams.from_mapping(axis.name, axis.to_mapping())      # refuse to write invalid values
     return write_text_atomic(path, axis_document(axis, header), overwrite)
+
+
+def limits_from_files(paths, axes=('x', 'y')):
+    """The feed planner's per-axis limits (``<axis>.limits.*``) from per-axis files: the last
+    file defining an axis wins; an axis without limits gets the planner's defaults."""
+    from ..core.feed import DEFAULT_LIMITS
+    found = {}
+    for path in paths:
+        for axis in load_axis_file(path, require=False):
+            found[axis.name] = AxisLimits.from_axis(axis)
+    return [found.get(a) or DEFAULT_LIMITS for a in axes]

@@ -9,6 +9,13 @@ Timing: the trajectory starts at ``start_time`` [s] on the node's clock (sim tim
 with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
 ``publish_mode``:
 
+``program`` (a path; '' = the preset) runs an RS274/NGC part program instead
+(:mod:`feeddrive_ros.core.gcode`, planned by :mod:`feeddrive_ros.core.feed` under the
+``<axis>.limits.*`` of the ``--params-file`` files): ``scale`` and ``offset`` place it
+(``scale * p + offset``), ``feed_override`` scales its feeds, ``sample_period`` is the
+point spacing. The whole program is read, checked and planned before anything is
+published; a program that is refused keeps the old reference (at start-up: exit 2).
+
 ``batch`` (default)
     the whole trajectory in one latched message (``TRANSIENT_LOCAL``), so a
     controller started later still gets it; re-published when a parameter changes.
@@ -81,6 +88,7 @@ class TrajectoryNode(FeeddriveNode):
                                                    1e-3, 3600.0))
         self.declare_parameter('stream_period', 0.05, d('stream: publish period [s]', 1e-3, 60.0))
         self.declare_parameter('frame_id', '', d('header.frame_id of the reference'))
+        self._declare_program(params_files)
 
         self.ref, self.spec = self._build({})
         self.add_on_set_parameters_callback(validating(self._build))
@@ -110,8 +118,54 @@ class TrajectoryNode(FeeddriveNode):
             # paced by sim time could fall behind it: use batch there
             raise ConfigError('publish_mode', 'stream is for wall-clock operation; with '
                               'use_sim_time (lockstep) use batch', mode)
+        if self._p('program', changes):
+            return self._program(changes)
         spec.validate()
         return generate(spec), spec
+
+    # --- part programs (G-code) -------------------------------------------------------------
+    def _declare_program(self, params_files) -> None:
+        from ..io.axis_yaml import limits_from_files
+        d = descriptor
+        self.declare_parameter('program', '', d("RS274/NGC part program to run; '' = preset"))
+        self.declare_parameter('scale', math.nan, d('program: scale of its coordinates; '
+                                                    'unset = 1'))
+        self.declare_parameter('feed_override', math.nan, d('program: factor on its feeds; '
+                                                            'unset = 1'))
+        self.limits = limits_from_files(params_files, self.axes)
+
+    def _program(self, changes: dict):
+        from types import SimpleNamespace
+
+        from ..core.feed import program_reference
+        from ..core.gcode import read
+
+        def factor(name):
+            value = self._p(name, changes)
+            if math.isnan(value):
+                return 1.0
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(name, 'must be > 0', value)
+            return value
+        path = self._p('program', changes)
+        scale, override = factor('scale'), factor('feed_override')
+        offset = list(self._p('offset', changes)) or [0.0, 0.0]
+        if len(offset) != 2 or not all(math.isfinite(float(v)) for v in offset):
+            raise ConfigError('offset', 'must be 2 finite values (x, y) [m]', offset)
+        ts = self._p('sample_period', changes)
+        ts = 0.005 if math.isnan(ts) else ts
+        if not (math.isfinite(ts) and ts > 0):
+            raise ConfigError('sample_period', 'must be > 0', ts)
+        try:
+            prog = read(path)
+            planned = program_reference(prog, self.limits, ts, feed_override=override,
+                                        scale=scale, offset=[float(v) for v in offset])
+        except ValueError as exc:
+            raise ConfigError('program', f'refused: {exc}', path) from None
+        for w in prog.warnings:
+            self.get_logger().warning(w)
+        return planned.reference, SimpleNamespace(shape='program',
+                                                  duration=planned.plan.duration)
 
     def _apply(self, params) -> None:
         if all(p.name in ('lookahead', 'stream_period', 'frame_id') for p in params):
@@ -156,7 +210,8 @@ class TrajectoryNode(FeeddriveNode):
 
     def _diagnostics(self) -> None:
         self.pub_diag.publish(status(self, 'reference', OK, 'publishing', [
-            ('preset', self._p('preset')), ('shape', self.spec.shape),
+            ('preset', self._p('preset')), ('program', self._p('program')),
+            ('shape', self.spec.shape),
             ('points', len(self.ref)), ('start_time', f'{self.ref.t[0]:.6f}'),
             ('duration', f'{self.spec.duration:.6f}'), ('messages', self.published)]))
 
