@@ -1,0 +1,106 @@
+"""Part programs through the nodes over DDS: trajectory (program), controller F, plant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import spin_for, spin_until
+from rclpy.parameter import Parameter
+from test_plant_trajectory_nodes import Peer
+
+from feeddrive_ros.core.errors import ConfigError
+from feeddrive_ros.core.feed import AxisLimits, distance_to_program, program_reference
+from feeddrive_ros.core.gcode import read
+from feeddrive_ros.nodes._common import config_dir, stamp_to_sec
+from feeddrive_ros.nodes._msgs import msg_to_reference
+from feeddrive_ros.nodes.controller import ControllerNode
+from feeddrive_ros.nodes.plant import PlantNode
+from feeddrive_ros.nodes.trajectory import TrajectoryNode
+
+#: lines, a tangent arc, a blended corner and an exact stop: about 1.5 s of motion
+PROGRAM = """G17 G21 G90 G64 P0.002 F570
+G1 X3 Y0
+G3 X5 Y2 R2
+G1 X5 Y4
+G61
+G1 X3 Y5 (blended into from X5 Y4; exact stop at its end)
+G1 X2 Y5
+M2
+"""
+
+
+def _files(tmp_path, vx=0.008):
+    """Per-axis files: the shipped ones, x with a velocity limit below the feed."""
+    text = (config_dir() / 'axis_x.yaml').read_text()
+    fx = tmp_path / 'axis_x.yaml'
+    fx.write_text(text.replace('      drive:', f'      limits: {{velocity: {vx}}}\n      drive:'))
+    return [str(fx), str(config_dir() / 'axis_y.yaml')]
+
+
+def test_a_program_closes_the_loop_and_follows_the_programmed_path(ros_context, tmp_path):
+    part = tmp_path / 'part.ngc'
+    part.write_text(PROGRAM)
+    files = _files(tmp_path)
+    limits = [AxisLimits(velocity=0.008), AxisLimits()]
+    planned = program_reference(read(part), limits, 0.005, 0.2)
+    dur = planned.plan.duration
+    assert planned.plan.blends == 3 and planned.plan.stops == 1
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('initial_position', value=[0.0, 0.0]), Parameter('duration', value=dur + 0.5)])
+    ctrl = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('configuration', value='F'), Parameter('use_sim_time', value=True)])
+    traj = TrajectoryNode(context=ros_context, params_files=files, parameter_overrides=[
+        Parameter('program', value=str(part)), Parameter('start_time', value=0.2)])
+    peer = Peer(ros_context, plant, ctrl, traj)
+    try:
+        assert spin_until(peer.ex, lambda: plant.done, timeout=60)
+        spin_for(peer.ex, 0.2)
+        # the reference that crossed DDS is the planned program, under the files' limits
+        ref = msg_to_reference(peer.refs[-1], ['x', 'y'])
+        np.testing.assert_allclose(ref.t, planned.reference.t, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(ref.p, planned.reference.p)
+        np.testing.assert_array_equal(ref.a, planned.reference.a)
+        assert np.abs(ref.v[:, 0]).max() <= 0.008 * (1 + 1e-12)
+        assert np.abs(ref.v[:, 0]).max() > 0.99 * 0.008        # the x limit, not the feed
+        t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
+        q = np.array([s.position for s in peer.states])
+        steps = np.round(t / 0.005).astype(int)
+        assert np.array_equal(np.unique(steps), np.arange(steps.max() + 1))   # nothing lost
+        active = (t >= 0.2) & (t <= 0.2 + dur)
+        e_p = distance_to_program(q[active], planned.plan.program)
+        assert e_p.max() < 5e-6                          # microns against lines and arcs
+        print(f'contour error against the program: max {e_p.max() * 1e6:.3f} um')
+        # the whole program was run: the table settles at its end point (tangential lag)
+        assert np.hypot(*(q[-1] - [0.002, 0.005])) < 10e-6
+    finally:
+        peer.close()
+
+
+def test_a_refused_program_names_line_and_word_and_keeps_the_old_reference(ros_context,
+                                                                              tmp_path):
+    bad = tmp_path / 'bad.ngc'
+    bad.write_text('G21 F600\nG1 X1\nG41 X2\n')
+    with pytest.raises(ConfigError, match=r"'program' refused: .*bad.ngc:3:1: G41: cutter "
+                       'compensation is not supported'):
+        TrajectoryNode(context=ros_context, parameter_overrides=[
+            Parameter('program', value=str(bad))])
+    good = tmp_path / 'good.ngc'
+    good.write_text('G21 F600\nG1 X1\n')
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('program', value=str(good)), Parameter('start_time', value=0.0)])
+    try:
+        n = len(traj.ref)
+        for name, value, word in [('program', str(bad), 'bad.ngc:3:1: G41'),
+                                  ('program', str(tmp_path / 'none.ngc'), 'cannot be read'),
+                                  ('feed_override', -1.0, 'feed_override'),
+                                  ('scale', 0.0, 'scale')]:
+            r = traj.set_parameters([Parameter(name, value=value)])[0]
+            assert not r.successful and word in r.reason, r.reason
+        assert len(traj.ref) == n
+        assert traj.set_parameters([Parameter('feed_override', value=0.5)])[0].successful
+        assert np.hypot(*traj.ref.v.T).max() == pytest.approx(0.005)
+        assert traj.set_parameters([Parameter('scale', value=2.0),
+                                    Parameter('offset', value=[0.1, 0.0])])[0].successful
+        np.testing.assert_allclose(traj.ref.p[-1], [0.102, 0.0])
+    finally:
+        traj.destroy_node()
