@@ -218,3 +218,100 @@ class ProgramMetrics:
                 'time_taken_s': self.time_taken, 'segments': self.segments,
                 'blends': self.blends, 'stops': self.stops,
                 **{f'reference_{k}': v for k, v in self.reference.as_um().items()}}
+
+
+# --- ISO 230-4 circular tests ----------------------------------------------------------
+
+def fit_circle(q) -> tuple[np.ndarray, float]:
+    """Least-squares circle (LSC) through points q (N, 2): centre [m], radius [m].
+
+    The algebraic (Kasa) fit, refined by Gauss-Newton steps on the radial residuals
+    ``|q - c| - r``, the quantity ISO 230-4's least-squares circle minimises.
+    """
+    q = np.asarray(q, dtype=float)
+    x, y = q[:, 0], q[:, 1]
+    a = np.stack([x, y, np.ones_like(x)], 1)
+    sol = np.linalg.lstsq(a, x * x + y * y, rcond=None)[0]
+    c = 0.5 * sol[:2]
+    r = math.sqrt(max(sol[2] + c @ c, 0.0))
+    for _ in range(5):
+        d = q - c
+        rho = np.hypot(d[:, 0], d[:, 1])
+        jac = np.column_stack([-d / rho[:, None], -np.ones_like(rho)])
+        step = np.linalg.lstsq(jac, -(rho - r), rcond=None)[0]
+        c, r = c + step[:2], r + step[2]
+        if np.abs(step).max() < 1e-15:
+            break
+    return c, float(r)
+
+
+@dataclass(frozen=True)
+class CircularTest:
+    """ISO 230-4 figures of a circular test [m].
+
+    * ``G`` (circular deviation), per direction: the radial width of the zone between
+      the two circles, concentric with the least-squares circle, that enclose the path.
+    * ``F_max``, ``F_min`` (radial deviation), per direction: the largest and smallest
+      deviation of the path from the nominal circle (nominal centre and radius).
+    * ``H`` (circular hysteresis): the largest radial difference between the
+      counter-clockwise and clockwise paths at the same angle (about the nominal centre,
+      over the angles both measured).
+    """
+
+    G_ccw: float
+    G_cw: float
+    F_max_ccw: float
+    F_min_ccw: float
+    F_max_cw: float
+    F_min_cw: float
+    H: float
+
+    def as_um(self) -> dict[str, float]:
+        return {k + '_um': getattr(self, k) * 1e6 for k in (
+            'G_ccw', 'G_cw', 'F_max_ccw', 'F_min_ccw', 'F_max_cw', 'F_min_cw', 'H')}
+
+
+def radial_deviation(q, center, radius):
+    """Angle [rad] about ``center`` and radial deviation from the nominal circle [m]."""
+    d = np.asarray(q, dtype=float) - np.asarray(center, dtype=float)
+    return np.arctan2(d[:, 1], d[:, 0]), np.hypot(d[:, 0], d[:, 1]) - radius
+
+
+def circular_test(t, q, center, radius, passes: dict, bins: int = 720) -> CircularTest:
+    """ISO 230-4 figures from measured samples (t, q) of a run of the ``iso230_4`` preset.
+
+    Parameters
+    ----------
+    t, q : array_like, shapes (N,), (N, 2)
+        Sample times [s] and measured positions [m].
+    center, radius
+        The nominal circle [m].
+    passes : dict
+        ``{'ccw': (t0, t1), 'cw': (t0, t1)}``: the measured span of each direction
+        (:func:`~feeddrive_ros.core.trajectory.iso230_4_passes`).
+    bins : int
+        Angle bins for the hysteresis (each bin compares the two directions' mean).
+    """
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    out, hist = {}, {}
+    for name in ('ccw', 'cw'):
+        t0, t1 = passes[name]
+        sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+        if sel.sum() < 3:
+            raise ValueError(f'circular test: fewer than 3 samples in the {name} pass '
+                             f'({t0:.3f}-{t1:.3f} s)')
+        qs = q[sel]
+        c, _ = fit_circle(qs)
+        rho = np.hypot(*(qs - c).T)
+        out[f'G_{name}'] = float(rho.max() - rho.min())
+        ang, e_r = radial_deviation(qs, center, radius)
+        out[f'F_max_{name}'] = float(e_r.max())
+        out[f'F_min_{name}'] = float(e_r.min())
+        k = np.floor((ang + math.pi) / (2 * math.pi) * bins).astype(int) % bins
+        s = np.bincount(k, e_r, bins)
+        n = np.bincount(k, minlength=bins)
+        hist[name] = np.where(n > 0, s / np.maximum(n, 1), np.nan)
+    both = np.isfinite(hist['ccw']) & np.isfinite(hist['cw'])
+    h = float(np.abs(hist['ccw'] - hist['cw'])[both].max()) if both.any() else math.nan
+    return CircularTest(H=h, **out)

@@ -6,6 +6,12 @@
   (-20 mm + 20 mm cos(0.475 t)), 0 < t < 4 pi / w, repeated ``repeat`` times.
 * ``sweep``: Sec. 3.3: constant-velocity plateaus at the 23 speeds, each speed
   driven forward and then backward, joined by cosine velocity blends.
+* ``iso230_4``: the ISO 230-4 circular test: the circle of ``radius`` about ``center``
+  at the feed ``radius * omega``, counter-clockwise and then clockwise, each direction
+  a 90 deg run-in arc, ``cycles`` measured turns and a 90 deg run-out arc on the same
+  circle (the clockwise pass measures the same angles backwards). It is a part program
+  (:func:`iso230_4_program`) planned by :mod:`feeddrive_ros.core.feed` with its default
+  limits: jerk-limited from rest, an exact stop between the two directions.
 
 A :class:`Reference` is sampled on a uniform grid (default 5 ms) with positions,
 velocities and accelerations, all consistent analytic derivatives; the jerk
@@ -28,7 +34,7 @@ PAPER_SWEEP_SPEEDS = tuple(v * 1e-3 for v in (
     0.01, 0.04, 0.08, 0.15, 0.2, 0.4, 0.5, 1.0, 1.5, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5,
     6.0, 6.5, 7.0, 7.5, 8.0, 8.5, 9.0))
 
-SHAPES = ('circle', 'sine', 'sweep')
+SHAPES = ('circle', 'sine', 'sweep', 'iso230_4')
 
 
 @dataclass(frozen=True)
@@ -86,7 +92,7 @@ class TrajectorySpec:
         positive = {'omega': self.omega, 'cycles': self.cycles, 'sample_period':
                     self.sample_period, 'plateau_time': self.plateau_time,
                     'blend_time': self.blend_time}
-        if self.shape == 'circle':
+        if self.shape in ('circle', 'iso230_4'):
             positive['radius'] = self.radius
         for k, v in positive.items():
             if not (math.isfinite(v) and v > 0):
@@ -111,6 +117,8 @@ class TrajectorySpec:
         """Length of the reference [s]."""
         if self.shape == 'sweep':
             return _sweep_duration(self)
+        if self.shape == 'iso230_4':
+            return iso230_4_planned(self).plan.duration
         return self.repeat * self.cycles * 2.0 * math.pi / self.omega
 
 
@@ -121,6 +129,8 @@ PRESETS: dict[str, TrajectorySpec] = {
     'paper_sine': TrajectorySpec(shape='sine', amplitude=0.020, omega=0.475,          # eq. (6)
                                  offset=(-0.020, -0.020), repeat=3),
     'paper_sweep': TrajectorySpec(shape='sweep'),                                     # Sec. 3.3
+    # ISO 230-4 circular test at eq. (13)'s circle and feed: one measured turn each way
+    'iso230_4_circle': TrajectorySpec(shape='iso230_4', radius=0.020, omega=0.475, cycles=1.0),
 }
 
 
@@ -168,6 +178,8 @@ class Reference:
 def generate(spec: TrajectorySpec, start_time: float = 0.0) -> Reference:
     """Sample ``spec`` from ``start_time`` over its whole duration."""
     spec.validate()
+    if spec.shape == 'iso230_4':
+        return iso230_4_planned(spec, start_time).reference
     ts = spec.sample_period
     n = int(math.floor(spec.duration / ts + 1e-9)) + 1
     tau = np.arange(n) * ts
@@ -241,6 +253,60 @@ def _sweep(spec: TrajectorySpec, tau: np.ndarray):
     off = np.array(spec.offset, dtype=float)
     p = off + mask * pos[:, None]
     return p, mask * vel[:, None], mask * acc[:, None]
+
+
+def iso230_4_program(spec: TrajectorySpec) -> str:
+    """The ISO 230-4 circular test of ``spec`` as an RS274/NGC program (mm, mm/min).
+
+    Counter-clockwise: run-in from -90 deg to 0, ``cycles`` turns, run-out to +90 deg past
+    the measured end; then clockwise back: run-in to the measured end, the same angles
+    backwards to 0, run-out to -90 deg. The measured arcs are segments 1..n (CCW) and
+    n + 3..2n + 2 (CW) of the program, n = ceil(cycles).
+    """
+    cx, cy = (1e3 * c for c in spec.center)
+    r = 1e3 * spec.radius
+    theta = 2 * math.pi * spec.cycles
+    n = max(1, math.ceil(spec.cycles - 1e-12))
+
+    def num(x):                                          # G-code has no exponents
+        return f'{x:.9f}'
+
+    def arc(code, a0, a1):
+        ij = f'I{num(-r * math.cos(a0))} J{num(-r * math.sin(a0))}'
+        if abs(abs(a1 - a0) - 2 * math.pi) < 1e-12:
+            return f'{code} {ij}'                        # a full circle: no end point
+        return f'{code} X{num(cx + r * math.cos(a1))} Y{num(cy + r * math.sin(a1))} {ij}'
+    feed = 60.0 * r * spec.omega                         # mm/min
+    out = ['(ISO 230-4 circular test)', 'G17 G21 G90 G91.1 G94 G64', f'F{num(feed)}',
+           arc('G3', -math.pi / 2, 0.0)]
+    out += [arc('G3', k * theta / n, (k + 1) * theta / n) for k in range(n)]
+    out += [arc('G3', theta, theta + math.pi / 2), arc('G2', theta + math.pi / 2, theta)]
+    out += [arc('G2', theta - k * theta / n, theta - (k + 1) * theta / n) for k in range(n)]
+    out += [arc('G2', 0.0, -math.pi / 2), 'M2']
+    return '\n'.join(out) + '\n'
+
+
+def iso230_4_planned(spec: TrajectorySpec, start_time: float = 0.0):
+    """The ISO 230-4 preset planned and sampled (a
+    :class:`~feeddrive_ros.core.feed.PlannedReference`)."""
+    from .feed import plan, sample
+    from .gcode import parse
+    r, (cx, cy) = spec.radius, spec.center
+    prog = parse(iso230_4_program(spec), 'iso230_4', start=(cx, cy - r))
+    return sample(plan(prog), spec.sample_period, start_time)
+
+
+def iso230_4_passes(spec: TrajectorySpec, start_time: float = 0.0) -> dict[str, tuple]:
+    """Measured time span [s] of each direction of the ISO 230-4 preset:
+    ``{'ccw': (t0, t1), 'cw': (t0, t1)}``."""
+    pr = iso230_4_planned(spec, start_time)
+    n = max(1, math.ceil(spec.cycles - 1e-12))
+    out = {}
+    for name, segs in (('ccw', range(1, n + 1)), ('cw', range(n + 3, 2 * n + 3))):
+        sel = np.isin(pr.segment, list(segs))
+        t = pr.reference.t[sel]
+        out[name] = (float(t[0]), float(t[-1]))
+    return out
 
 
 @dataclass
@@ -341,4 +407,5 @@ def spec_with(spec: TrajectorySpec, **overrides) -> TrajectorySpec:
 
 
 __all__ = ['PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer', 'ReferenceSample',
-           'TrajectorySpec', 'generate', 'spec_with', 'SHAPES']
+           'TrajectorySpec', 'generate', 'iso230_4_passes', 'iso230_4_planned',
+           'iso230_4_program', 'spec_with', 'SHAPES']
