@@ -15,6 +15,10 @@
 4. **Report**: ``report.md`` and ``results.csv`` (per trial), Tables 2 and 3 beside the
    paper's, the paper's claims checked, contour-error plots of D, E, F, G at both speeds
    (Figs. 7 and 8) and the friction maps used.
+5. With ``--iso230-4``: the ISO 230-4 circular test (preset ``iso230_4_circle``, both
+   directions) for the same configurations and seeds: circular deviation G, radial
+   deviation F (max, min), circular hysteresis H in the report, and the polar plot
+   ``iso230_4_polar.png``.
 
 ``--spot-check CONF:PRESET:SEED`` also runs that cell through the real nodes over DDS
 (plant with the truth, controller with the identified files) and reports how far it is
@@ -61,6 +65,7 @@ PAPER = {
                           'E': (3.82, 2.41, 1.01, 1.38), 'F': (1.56, 1.56, 0.49, 0.94)},
 }
 PLOTTED = ('D', 'E', 'F', 'G')
+ISO = 'iso230_4_circle'
 
 
 def shipped_axes() -> list[AxisParams]:
@@ -278,6 +283,9 @@ def report_markdown(cs: Sequence[Cell], info: dict) -> str:
                      f'eq. (2) {fit.get("rms_heldout_gaussian", -1):.4f} N; LuGre sigma0 = '
                      f'{lug.get("bristle_stiffness", float("nan")):.3g} N/m, sigma1 = '
                      f'{lug.get("bristle_damping", float("nan")):.3g} N s/m')
+    if info.get('iso'):
+        lines += ['', '## ISO 230-4 circular test', '', info['iso'], '',
+                  '- `iso230_4_polar.png`: the polar plot of the radial deviation (first trial)']
     if info.get('spot'):
         lines += ['', '## Spot check through the nodes', '', info['spot']]
     return '\n'.join(lines) + '\n'
@@ -290,6 +298,8 @@ def plot_contours(results: dict[str, BatchResult], out: Path) -> list[Path]:
     from .core.batch import contour_samples
     paths = []
     for p, r in results.items():
+        if p not in SPEEDS:
+            continue
         fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
         ref = r.reference
         centre = 0.5 * (ref.p.max(axis=0) + ref.p.min(axis=0))
@@ -338,6 +348,85 @@ def plot_friction_maps(identified, truth, path: Path) -> Path:
         ax.set_ylabel('friction [N]')
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# --- ISO 230-4 -----------------------------------------------------------------------
+
+def iso_spec(cycles: float | None = None):
+    from .core.trajectory import PRESETS, spec_with
+    return PRESETS[ISO] if cycles is None else spec_with(PRESETS[ISO], cycles=cycles)
+
+
+def iso_figures(r: BatchResult, cycles: float | None = None) -> dict:
+    """ISO 230-4 figures of every trial of the circular-test batch: {configuration: [...]}."""
+    from .core.metrics import circular_test
+    from .core.trajectory import iso230_4_passes
+    spec = iso_spec(cycles)
+    passes = iso230_4_passes(spec, float(r.reference.t[0]))
+    return {c: [circular_test(r.t, r.position[:, ci, ti], spec.center, spec.radius, passes)
+                for ti in range(len(r.seeds))] for ci, c in enumerate(r.configurations)}
+
+
+def iso_markdown(figs: dict, cycles: float | None = None) -> str:
+    spec = iso_spec(cycles)
+    keys = (('G_ccw', 'G CCW'), ('G_cw', 'G CW'), ('F_max_ccw', 'F max CCW'),
+            ('F_min_ccw', 'F min CCW'), ('F_max_cw', 'F max CW'), ('F_min_cw', 'F min CW'),
+            ('H', 'H'))
+    lines = [f'Circle of radius {spec.radius * 1e3:g} mm at {spec.radius * spec.omega * 1e3:g} '
+             f'mm/s, {spec.cycles:g} measured turn(s) each way after a 90 deg run-in (preset '
+             f'`{ISO}`). G: circular deviation (zone about the least-squares circle); F: '
+             'radial deviation from the nominal circle; H: circular hysteresis (CCW - CW '
+             'at the same angle). Mean ± standard deviation over the trials [um].', '',
+             '| config | ' + ' | '.join(k[1] for k in keys) + ' |',
+             '|---|' + '---|' * len(keys)]
+    for c, cts in figs.items():
+        cols = []
+        for k, _ in keys:
+            v = np.array([getattr(ct, k) for ct in cts]) * 1e6
+            cols.append(f'{v.mean():.3f} ± {v.std():.3f}')
+        lines.append(f'| {c} | ' + ' | '.join(cols) + ' |')
+    return '\n'.join(lines)
+
+
+def plot_iso230_4(r: BatchResult, path: Path, cycles: float | None = None) -> Path:
+    """Ballbar-style polar plot: radial deviation from the nominal circle, CCW and CW,
+    of the first trial of each plotted configuration (one deviation scale for all)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from .core.metrics import radial_deviation
+    from .core.trajectory import iso230_4_passes
+    spec = iso_spec(cycles)
+    passes = iso230_4_passes(spec, float(r.reference.t[0]))
+    confs = [c for c in PLOTTED if c in r.configurations] or list(r.configurations[:4])
+    data = {}
+    for c in confs:
+        q = r.position[:, r.configurations.index(c), 0]
+        for name, (t0, t1) in passes.items():
+            sel = (r.t >= t0 - 1e-9) & (r.t <= t1 + 1e-9)
+            data[c, name] = radial_deviation(q[sel], spec.center, spec.radius)
+    span = max(max(float(np.abs(e).max()) for _, e in data.values()) * 1e6, 1e-3)
+    off = 1.5 * span
+    fig, axs = plt.subplots(1, len(confs), figsize=(4.2 * len(confs), 4.6), dpi=110,
+                            subplot_kw={'projection': 'polar'}, squeeze=False)
+    for ax, c in zip(axs[0], confs):
+        th = np.linspace(0, 2 * np.pi, 361)
+        ax.plot(th, np.full_like(th, off), 'k-', lw=0.6)
+        for name, style in (('ccw', 'C0-'), ('cw', 'C3-')):
+            ang, e = data[c, name]
+            ax.plot(ang, off + e * 1e6, style, lw=0.9, label=name.upper())
+        ax.set_ylim(0, off + 1.1 * span)
+        ticks = [off - span, off, off + span]
+        ax.set_yticks(ticks)
+        ax.set_yticklabels([f'{t - off:+.2g}' for t in ticks], fontsize=7)
+        ax.set_title(f'configuration {c} (radial deviation, um)', fontsize=9)
+        ax.legend(fontsize=7, loc='lower right', bbox_to_anchor=(1.15, -0.1))
+    fig.suptitle(f'ISO 230-4 circular test, R = {spec.radius * 1e3:g} mm, '
+                 f'{spec.radius * spec.omega * 1e3:g} mm/s, seed {r.seeds[0]}')
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -403,6 +492,8 @@ def main(argv=None) -> int:
     ap.add_argument('--friction-drift', type=float, default=1.0, metavar='K',
                     help="the table's friction during the campaign = K x its friction at "
                          'identification (e.g. 0.9: a warmed-up machine); default 1')
+    ap.add_argument('--iso230-4', action='store_true', dest='iso',
+                    help='also run the ISO 230-4 circular test (G, F, H, polar plot)')
     a = ap.parse_args(argv)
     out = Path(a.output)
     try:
@@ -420,8 +511,8 @@ def main(argv=None) -> int:
             raise ConfigError('spot-check', 'runs the nodes with the plant at its identified '
                               'friction; it cannot be combined with --friction-drift',
                               a.spot_check)
-        existing = [p for p in ('report.md', 'results.csv', 'identified', 'friction_maps.png')
-                    if (out / p).exists()] + sorted(p.name for p in out.glob('contour_error_*'))
+        existing = [p for p in ('report.md', 'results.csv', 'identified', 'friction_maps.png',
+                                'iso230_4_polar.png') if (out / p).exists()] + sorted(p.name for p in out.glob('contour_error_*'))
         if existing and not a.overwrite:
             raise FileExistsError(f'{out}: holds {", ".join(existing)} of an earlier campaign; '
                                   'pass --overwrite to replace them')
@@ -451,7 +542,7 @@ def main(argv=None) -> int:
     interrupted = False
     try:
         run_campaign(ctrl, campaign_truth, list(a.configurations), trials=a.trials,
-                     workers=a.workers,
+                     workers=a.workers, presets=tuple(SPEEDS) + ((ISO,) if a.iso else ()),
                      cycles=a.cycles, on_result=keep)
     except KeyboardInterrupt:
         interrupted = True
@@ -468,6 +559,9 @@ def main(argv=None) -> int:
         except (RuntimeError, TimeoutError, ValueError, KeyboardInterrupt) as exc:
             info['spot'] = f'Spot check {a.spot_check} failed: {type(exc).__name__}: {exc}'
             print(f'campaign: {info["spot"]}', file=sys.stderr)
+    if ISO in done:
+        info['iso'] = iso_markdown(iso_figures(done[ISO], a.cycles), a.cycles)
+        plot_iso230_4(done[ISO], out / 'iso230_4_polar.png', a.cycles)
     if done:
         plot_contours(done, out)
         plot_friction_maps(ctrl, campaign_truth, out / 'friction_maps.png')

@@ -312,6 +312,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         duration = spec.duration
         source = ['-p', f'preset:={preset}'] + (['-p', f'cycles:={float(cycles)!r}']
                                                 if cycles is not None else [])
+    iso_spec = spec if not program and spec.shape == 'iso230_4' else None
     end_time = start_time + duration + tail
     domain_id = pick_domain_id() if domain_id is None else domain_id
     env = domain_env(domain_id)
@@ -440,7 +441,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         raise RuntimeError(f'experiment failed: exit codes {codes}, '
                            f'{len(rec.t)} joint_states received\n{detail}')
     result = _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
-                       glitch_window, planned)
+                       glitch_window, planned, iso_spec)
     result.plant_status = dict(rec.plant)
     result.controller_status = dict(rec.controller)
     result.outputs = outputs
@@ -448,7 +449,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
 
 
 def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
-              glitch_window, planned=None) -> ExperimentResult:
+              glitch_window, planned=None, iso_spec=None) -> ExperimentResult:
     # a lockstep plant re-sends a sample nobody answered yet: keep the first of each stamp
     t_all = np.asarray(rec.t)
     _, first = np.unique(np.round(t_all * 1e9).astype(np.int64), return_index=True)
@@ -505,6 +506,15 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
             f'{prog_um["reference_blend_deviation_um"]:.3f} um); time taken '
             f'{prog_metrics.time_taken:.3f} s ({prog_metrics.segments} segments, '
             f'{prog_metrics.blends} blends, {prog_metrics.stops} stops)')
+    iso_um = {}
+    if iso_spec is not None:
+        from .core.metrics import circular_test
+        from .core.trajectory import iso230_4_passes
+        spec = iso_spec
+        passes = iso230_4_passes(spec, float(ref.t[0]))
+        iso_um = circular_test(t, q, spec.center, spec.radius, passes).as_um()
+        log('  ISO 230-4             ' + ', '.join(f'{k[:-3]} {v:.3f}' for k, v in
+                                                    iso_um.items()) + ' um')
     if output_root is not None:
         out_dir = _new_dir(Path(output_root), f'{configuration}_{preset}_seed{seed}')
         write_text_atomic(out_dir / 'metrics.json', json.dumps({
@@ -514,7 +524,8 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
                          for a, tr, g in metrics.glitches],
             'controller_topic_max_difference_um': diff * 1e6,
             **({'program': {'path': planned.plan.program.source, **prog_um}}
-               if planned is not None else {})}, indent=2) + '\n')
+               if planned is not None else {}),
+            **({'iso230_4': iso_um} if iso_um else {})}, indent=2) + '\n')
         if planned is None:
             _plot(out_dir / 'contour_error.png', ts, qs, ref, e_c, configuration, preset,
                   metrics)
