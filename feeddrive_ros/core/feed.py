@@ -41,7 +41,6 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from scipy.ndimage import minimum_filter1d
 
 from .errors import ConfigError
 from .gcode import ARC, LINE, Program
@@ -131,29 +130,40 @@ def _seg_eval(prog: Program, idx, s):
 def _dist_to_segments(q, prog: Program, idx, s_lo, s_hi):
     """Distance from points q (..., m, 2) to the parts [s_lo, s_hi] of segments idx (...)."""
     idx = np.asarray(idx)
-    a, _, _ = _seg_eval(prog, idx, s_lo)
-    b, _, _ = _seg_eval(prog, idx, s_hi)
-    a, b = a[..., None, :], b[..., None, :]
-    ab = b - a
-    l2 = np.maximum((ab * ab).sum(-1), 1e-300)
-    w = np.clip(((q - a) * ab).sum(-1) / l2, 0.0, 1.0)
-    r_ = q - a - w[..., None] * ab
-    d_line = np.hypot(r_[..., 0], r_[..., 1])
-    kind = prog.kind[idx]
-    if not (kind == ARC).any():
-        return d_line
-    cen = np.where((kind == ARC)[..., None], prog.center[idx], 0.0)[..., None, :]
-    r = np.where(kind == ARC, prog.radius[idx], 1.0)[..., None]
-    sg = np.sign(prog.sweep[idx])[..., None]
-    a0 = (prog.phi0[idx] + np.sign(prog.sweep[idx]) * s_lo / np.where(kind == ARC, prog.radius[idx],
-                                                                      1.0))[..., None]
-    span = ((s_hi - s_lo) / np.where(kind == ARC, prog.radius[idx], 1.0))[..., None]
-    dq = q - cen
-    rel = ((np.arctan2(dq[..., 1], dq[..., 0]) - a0) * sg) % (2 * np.pi)
-    d_arc = np.where(rel <= span, np.abs(np.hypot(dq[..., 0], dq[..., 1]) - r),
-                     np.minimum(np.hypot(*np.moveaxis(q - a, -1, 0)),
-                                np.hypot(*np.moveaxis(q - b, -1, 0))))
-    return np.where((kind == ARC)[..., None], d_arc, d_line)
+    shape = idx.shape
+    q = np.broadcast_to(q, shape + q.shape[-2:])
+    m = q.shape[-2]
+    idx = idx.ravel()
+    q = q.reshape(idx.size, m, 2)
+    s_lo = np.broadcast_to(s_lo, shape).ravel()
+    s_hi = np.broadcast_to(s_hi, shape).ravel()
+    out = np.empty((idx.size, m))
+    arc = prog.kind[idx] == ARC
+    for sel, is_arc in ((np.flatnonzero(~arc), False), (np.flatnonzero(arc), True)):
+        if sel.size == 0:
+            continue
+        k, qs, lo, hi = idx[sel], q[sel], s_lo[sel], s_hi[sel]
+        a, _, _ = _seg_eval(prog, k, lo)
+        b, _, _ = _seg_eval(prog, k, hi)
+        a, b = a[:, None, :], b[:, None, :]
+        if not is_arc:
+            ab = b - a
+            l2 = np.maximum((ab * ab).sum(-1), 1e-300)
+            w = np.clip(((qs - a) * ab).sum(-1) / l2, 0.0, 1.0)
+            r_ = qs - a - w[..., None] * ab
+            out[sel] = np.hypot(r_[..., 0], r_[..., 1])
+            continue
+        r = prog.radius[k][:, None]
+        sg = np.sign(prog.sweep[k])[:, None]
+        a0 = prog.phi0[k][:, None] + sg * lo[:, None] / r
+        span = (hi - lo)[:, None] / r
+        dq = qs - prog.center[k][:, None, :]
+        rel = ((np.arctan2(dq[..., 1], dq[..., 0]) - a0) * sg) % (2 * np.pi)
+        ea, eb = qs - a, qs - b
+        out[sel] = np.where(rel <= span, np.abs(np.hypot(dq[..., 0], dq[..., 1]) - r),
+                            np.minimum(np.hypot(ea[..., 0], ea[..., 1]),
+                                       np.hypot(eb[..., 0], eb[..., 1])))
+    return out.reshape(shape + (m,))
 
 
 def distance_to_program(q, prog: Program, seg=None, window: int = 2) -> np.ndarray:
@@ -337,22 +347,23 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     ptol = tol[jb]
     u = np.linspace(0, 1, _NB)
 
-    def blends(Lb):
-        P0, T0, K0 = _seg_eval(prog, jb, seglen[jb] - Lb)
-        P1, T1, K1 = _seg_eval(prog, jb + 1, Lb)
+    def blends(sel, L):
+        j = jb[sel]
+        P0, T0, K0 = _seg_eval(prog, j, seglen[j] - L)
+        P1, T1, K1 = _seg_eval(prog, j + 1, L)
         c = _blend_coeffs(P0, T0, K0, P1, T1, K1)
-        pts = _poly(c, np.broadcast_to(u, (jb.size, _NB)))                 # (b, m, 2)
-        d_a = _dist_to_segments(pts, prog, jb, seglen[jb] - Lb, seglen[jb])
-        d_b = _dist_to_segments(pts, prog, jb + 1, np.zeros(jb.size), Lb)
+        pts = _poly(c, np.broadcast_to(u, (j.size, _NB)))                  # (b, m, 2)
+        d_a = _dist_to_segments(pts, prog, j, seglen[j] - L, seglen[j])
+        d_b = _dist_to_segments(pts, prog, j + 1, np.zeros(j.size), L)
         return c, np.minimum(d_a, d_b).max(axis=1)
 
-    coeffs, dev = blends(Lb)
+    coeffs, dev = blends(np.arange(jb.size), Lb)
     for _ in range(12):                # the deviation scales about linearly with L
-        over = dev > ptol
-        if not over.any():
+        over = np.flatnonzero(dev > ptol)
+        if over.size == 0:
             break
-        Lb = np.where(over, Lb * np.minimum(0.9, 0.9 * ptol / np.maximum(dev, 1e-300)), Lb)
-        coeffs, dev = blends(Lb)
+        Lb[over] *= np.minimum(0.9, 0.9 * ptol[over] / np.maximum(dev[over], 1e-300))
+        coeffs[over], dev[over] = blends(over, Lb[over])
     if jb.size:
         sp = _speed(coeffs, np.broadcast_to(u, (jb.size, _NB)))
         D = np.hypot(*(coeffs[:, 0] - _poly(coeffs, np.ones((jb.size, 1)))[:, 0]).T)
@@ -446,9 +457,14 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     # a short piece (shorter than one jerk phase a/j at its cap) takes the smallest cap of
     # its nearest pieces: a noisy CAM polyline's blends, whose caps differ by more than the
     # quantisation, make fewer, longer intervals; never a higher speed
+    # (only neighbours within 30 % below it count: a sharp corner's low cap stays its own)
     short = plen < cap * alim / jlim
-    cap = np.where(short, np.minimum(cap, minimum_filter1d(cap, 2 * _CAP_WINDOW + 1,
-                                                           mode='nearest')), cap)
+    if short.any():
+        w = 2 * _CAP_WINDOW + 1
+        padded = np.pad(cap, _CAP_WINDOW, mode='edge')
+        win = np.lib.stride_tricks.sliding_window_view(padded, w)[short]
+        near = np.where(win >= 0.7 * cap[short, None], win, np.inf).min(axis=1)
+        cap[short] = np.minimum(cap[short], near)
     new = np.ones(npc, bool)
     new[1:] = (cap[1:] != cap[:-1]) | piece_stop[:-1]
     starts = np.flatnonzero(new)
@@ -474,21 +490,21 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     win, wout = w[:-1], w[1:]
     lo = np.maximum(win, wout)
 
-    def needed(vp):
-        _, t1 = _rise(vp - win, iv_a, iv_j)
-        _, t2 = _rise(vp - wout, iv_a, iv_j)
-        return 0.5 * (win + vp) * t1 + 0.5 * (vp + wout) * t2
+    def needed(vp, k):
+        _, t1 = _rise(vp - win[k], iv_a[k], iv_j[k])
+        _, t2 = _rise(vp - wout[k], iv_a[k], iv_j[k])
+        return 0.5 * (win[k] + vp) * t1 + 0.5 * (vp + wout[k]) * t2
 
     vp = iv_cap.copy()
-    short = needed(vp) > iv_len
-    if short.any():
-        a_, b_ = lo.copy(), iv_cap.copy()
-        for _ in range(60):
+    short = np.flatnonzero(needed(vp, slice(None)) > iv_len)
+    if short.size:                   # the peak a short interval reaches: bisection
+        a_, b_ = lo[short], iv_cap[short]
+        for _ in range(50):
             mid = 0.5 * (a_ + b_)
-            big = needed(mid) > iv_len
+            big = needed(mid, short) > iv_len[short]
             b_ = np.where(big, mid, b_)
             a_ = np.where(big, a_, mid)
-        vp = np.where(short, a_, vp)
+        vp[short] = a_
     tj1, ta1 = _rise(vp - win, iv_a, iv_j)
     tj2, ta2 = _rise(vp - wout, iv_a, iv_j)
     cruise = np.maximum(iv_len - 0.5 * (win + vp) * ta1 - 0.5 * (vp + wout) * ta2, 0.0)
