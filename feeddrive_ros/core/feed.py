@@ -256,6 +256,40 @@ def _speed(c, u):
     return np.hypot(d1[..., 0], d1[..., 1])
 
 
+_LL_TABLE: tuple | None = None
+
+
+def _line_line_bounds(theta):
+    """Per unit blend length L, for line-line corners turning by ``theta`` [rad]: the
+    largest distance to the two lines, the largest curvature (x 1/L), its largest slope
+    (x 1/L^2), and the smallest speed |C'| over the chord D. A table over the turn angle,
+    densely sampled once; each value is the larger of its two table neighbours."""
+    global _LL_TABLE
+    if _LL_TABLE is None:
+        th = np.linspace(0.0, SHARP_TURN, 1025)[1:]
+        t0 = np.stack([np.ones_like(th), np.zeros_like(th)], 1)
+        t1 = np.stack([np.cos(th), np.sin(th)], 1)
+        c = _blend_coeffs(-t0, t0, 0 * t0, t1, t1, 0 * t1)          # corner at 0, L = 1
+        uu = np.broadcast_to(np.linspace(0.0, 1.0, 257), (th.size, 257))
+        pts = _poly(c, uu)
+        d = []
+        for a, b in ((-t0, 0 * t0), (0 * t1, t1)):
+            ab = (b - a)[:, None, :]
+            w = np.clip(((pts - a[:, None, :]) * ab).sum(-1), 0.0, 1.0)   # |ab| = 1
+            r = pts - a[:, None, :] - w[..., None] * ab
+            d.append(np.hypot(r[..., 0], r[..., 1]))
+        dev = np.minimum(*d).max(1)
+        kb, kdb = _curvature_bounds(c, uu)
+        chord = np.hypot(*(t0 + t1).T)
+        sp = _speed(c, uu).min(1) / chord
+        _LL_TABLE = (th, 1.001 * dev, 1.01 * kb, 1.05 * kdb, sp)
+    th, *tabs = _LL_TABLE
+    k = np.clip(np.searchsorted(th, theta), 1, th.size - 1)
+    out = [np.maximum(t[k - 1], t[k]) for t in tabs[:3]]
+    out.append(np.minimum(tabs[3][k - 1], tabs[3][k]))
+    return tuple(out)
+
+
 @dataclass
 class Plan:
     """A planned program: pieces of the blended path and the constant-jerk phases of s(t)."""
@@ -357,19 +391,46 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
         d_b = _dist_to_segments(pts, prog, j + 1, np.zeros(j.size), L)
         return c, np.minimum(d_a, d_b).max(axis=1)
 
-    coeffs, dev = blends(np.arange(jb.size), Lb)
-    for _ in range(12):                # the deviation scales about linearly with L
-        over = np.flatnonzero(dev > ptol)
-        if over.size == 0:
-            break
-        Lb[over] *= np.minimum(0.9, 0.9 * ptol[over] / np.maximum(dev[over], 1e-300))
-        coeffs[over], dev[over] = blends(over, Lb[over])
-    if jb.size:
-        sp = _speed(coeffs, np.broadcast_to(u, (jb.size, _NB)))
-        D = np.hypot(*(coeffs[:, 0] - _poly(coeffs, np.ones((jb.size, 1)))[:, 0]).T)
-        ok = (dev <= ptol) & (sp.min(axis=1) > 0.05 * D) & (Lb > 1e-12)
+    nj = jb.size
+    coeffs = np.zeros((nj, 6, 2))
+    dev = np.zeros(nj)
+    kbl = np.zeros(nj)                  # the blends' largest curvature and its slope
+    kdbl = np.zeros(nj)
+    ok = np.ones(nj, bool)
+    # two lines: the blend is the same shape at every scale, so its deviation, curvature
+    # and speed bounds per unit L come from a table of the turn angle (no iteration)
+    ll = (prog.kind[jb] == LINE) & (prog.kind[jb + 1] == LINE)
+    if ll.any():
+        f, kq, kdq, spq = _line_line_bounds(np.arccos(cosang[jb[ll]]))
+        Lb[ll] = np.minimum(Lb[ll], 0.999 * ptol[ll] / f)
+        dev[ll] = Lb[ll] * f
+        kbl[ll] = kq / Lb[ll]
+        kdbl[ll] = kdq / Lb[ll] ** 2
+        ok[ll] = spq > 0.05
+        j = jb[ll]
+        P0, T0, K0 = _seg_eval(prog, j, seglen[j] - Lb[ll])
+        P1, T1, K1 = _seg_eval(prog, j + 1, Lb[ll])
+        coeffs[ll] = _blend_coeffs(P0, T0, K0, P1, T1, K1)
+    other = np.flatnonzero(~ll)
+    if other.size:                      # an arc at the join: measured, L shrunk until within P
+        coeffs[other], dev[other] = blends(other, Lb[other])
+        for _ in range(12):             # the deviation scales about linearly with L
+            over = other[dev[other] > ptol[other]]
+            if over.size == 0:
+                break
+            Lb[over] *= np.minimum(0.9, 0.9 * ptol[over] / np.maximum(dev[over], 1e-300))
+            coeffs[over], dev[over] = blends(over, Lb[over])
+        uo = np.broadcast_to(u, (other.size, _NB))
+        sp = _speed(coeffs[other], uo)
+        D = np.hypot(*(coeffs[other, 0] - _poly(coeffs[other], np.ones((other.size, 1)))[:, 0]).T)
+        ok[other] = sp.min(axis=1) > 0.05 * D
+        kb, kdb = _curvature_bounds(coeffs[other], uo)
+        # sampled bounds, with a margin for what falls between the samples
+        kbl[other], kdbl[other] = 1.1 * kb, 1.2 * kdb
+    if nj:
+        ok &= (dev <= ptol) & (Lb > 1e-12)
         stop[jb[~ok]] = True
-        jb, Lb, coeffs, dev = jb[ok], Lb[ok], coeffs[ok], dev[ok]
+        jb, Lb, coeffs, dev, kbl, kdbl = (x[ok] for x in (jb, Lb, coeffs, dev, kbl, kdbl))
     nbl = jb.size
     trim_start = np.zeros(n)
     trim_end = np.zeros(n)
@@ -440,11 +501,8 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
         arcs = kind == ARC
         kmax[arcs] = 1.0 / prog.radius[seg[arcs]]
         if nbl:
-            kb, kdb = _curvature_bounds(coeffs, np.broadcast_to(u, (nbl, _NB)))
-            bi = bidx[isb]
-            # sampled bounds, with a margin for what falls between the samples
-            kmax[isb] = 1.1 * kb[bi]
-            kdot[isb] = 1.2 * kdb[bi]
+            kmax[isb] = kbl[bidx[isb]]
+            kdot[isb] = kdbl[bidx[isb]]
         k, kd = kmax[curved], kdot[curved]
         with np.errstate(divide='ignore'):
             vc = np.minimum(np.sqrt(0.5 * Ai / k), np.cbrt(Ji / (3 * (kd + k * k))))
@@ -499,7 +557,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     short = np.flatnonzero(needed(vp, slice(None)) > iv_len)
     if short.size:                   # the peak a short interval reaches: bisection
         a_, b_ = lo[short], iv_cap[short]
-        for _ in range(50):
+        for _ in range(32):          # 2^-32 of the bracket: a lower peak by < 1e-9
             mid = 0.5 * (a_ + b_)
             big = needed(mid, short) > iv_len[short]
             b_ = np.where(big, mid, b_)
