@@ -1,0 +1,159 @@
+"""G-code programs: contour accuracy of a blended polyline, and reader + planner speed.
+
+    .venv/bin/python benchmarks/gcode_speed.py [--seeds 3] [--repeat 3]     # ~1-2 minutes
+
+1. **Accuracy.** A 1,000-segment polyline approximating the 20 mm circle of eq. (13),
+   programmed at 9.5 mm/s (F570) with ``G64 P0.001`` (1 um blends), planned by
+   :mod:`feeddrive_ros.core.feed` under the default limits and run in closed loop
+   (:func:`feeddrive_ros.core.simulation.run_closed_loop`, configuration F, the shipped
+   Table 1 files as controller knowledge and plant truth, the batch engine's timeline:
+   0.5 s at rest, then the reference). Its max contour error against the programmed
+   polyline (:func:`feeddrive_ros.core.batch.evaluate_program`) is set against the
+   ``paper_circle_high`` preset's max contour error, same loop, same seeds, same run.
+   Goal: within 1.5x.
+2. **Speed.** A 100,000-line program (lines with 90 deg and shallow corners, tangent and
+   non-tangent arcs, G64 P0.005) is read, checked and planned; the baseline, in the same
+   run, is a bare line count of the same file (``sum(1 for _ in open(f))``). Best of
+   ``--repeat``. Goal: read + check + plan under 2 s. Sampling the plan (every 5 ms) is
+   reported beside it.
+
+Results are printed and written to ``benchmarks/results/gcode_speed_<time>.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import _results
+import numpy as np
+
+from feeddrive_ros.campaign import shipped_axes
+from feeddrive_ros.core.batch import START_TIME, evaluate, evaluate_program
+from feeddrive_ros.core.contouring import ContouringController, ControllerConfig
+from feeddrive_ros.core.feed import plan, program_reference, sample
+from feeddrive_ros.core.friction import FrictionMap
+from feeddrive_ros.core.gcode import parse, read
+from feeddrive_ros.core.metrics import circle_contour_error
+from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
+from feeddrive_ros.core.simulation import run_closed_loop
+from feeddrive_ros.core.trajectory import PRESETS, generate
+
+R = 0.020
+
+
+def polyline_program(n: int = 1000, radius_mm: float = 20.0, feed: float = 570.0,
+                     p_mm: float = 0.001) -> str:
+    th = np.linspace(0.0, 2 * np.pi, n + 1)[1:]
+    return '\n'.join([f'G17 G21 G90 G94 G64 P{p_mm} F{feed}'] + [
+        f'G1 X{radius_mm * np.cos(t):.6f} Y{radius_mm * np.sin(t):.6f}' for t in th] +
+        ['M2']) + '\n'
+
+
+def closed_loop(ref, seed: int):
+    axes = shipped_axes()
+    fmap = FrictionMap.for_axes('gaussian', axes)
+    cfg = ControllerConfig(mass=tuple(a.mass for a in axes), friction_compensation='gaussian',
+                           disturbance_observer=True)
+    plant = SimulatedPlant([a.mass for a in axes], fmap, PlantConfig(seed=seed),
+                           initial_position=ref.p[0])
+    steps = int(round((ref.t[-1] + 0.2) / plant.config.period)) + 1
+    return run_closed_loop(ref, ContouringController(cfg, fmap), plant, steps=steps,
+                           kernels='scalar')
+
+
+def accuracy(seeds) -> dict:
+    prog = parse(polyline_program(), 'polyline_1000.ngc', start=(R, 0.0))
+    planned = program_reference(prog, start_time=START_TIME)
+    pl = planned.plan
+    ref_c = generate(PRESETS['paper_circle_high'], START_TIME)
+    rows = []
+    for seed in seeds:
+        t0 = time.perf_counter()
+        log_c = closed_loop(ref_c, seed)
+        m_c = evaluate(log_c.t, log_c.position, ref_c)
+        log_p = closed_loop(planned.reference, seed)
+        m_p = evaluate_program(log_p.t, log_p.position, planned)
+        active = (log_p.t >= planned.reference.t[0]) & (log_p.t <= planned.reference.t[-1])
+        circ = float(circle_contour_error(log_p.position[active], (0, 0), R).max())
+        rows.append({'seed': seed, 'preset_max_um': m_c.max_error * 1e6,
+                     'program_max_um': m_p.max_error * 1e6,
+                     'program_vs_reference_max_um': m_p.reference.max_error * 1e6,
+                     'program_vs_true_circle_max_um': circ * 1e6,
+                     'blend_max_um': m_p.blend_max_error * 1e6,
+                     'ratio': m_p.max_error / m_c.max_error,
+                     'wall_s': time.perf_counter() - t0})
+        r = rows[-1]
+        print(f'seed {seed}: preset max {r["preset_max_um"]:.3f} um, polyline max '
+              f'{r["program_max_um"]:.3f} um against the program '
+              f'({r["program_vs_reference_max_um"]:.3f} against its reference, '
+              f'{r["program_vs_true_circle_max_um"]:.3f} against the true circle), ratio '
+              f'{r["ratio"]:.3f}', flush=True)
+    speed = np.hypot(*planned.reference.v.T)
+    return {'segments': len(prog), 'blends': pl.blends, 'stops': pl.stops,
+            'planned_blend_deviation_max_um': float(pl.blend_deviation.max()) * 1e6,
+            'peak_speed_mm_s': float(speed.max()) * 1e3, 'time_taken_s': pl.duration,
+            'preset_duration_s': PRESETS['paper_circle_high'].duration, 'runs': rows,
+            'ratio_worst': max(r['ratio'] for r in rows),
+            'ratio_mean': float(np.mean([r['ratio'] for r in rows]))}
+
+
+def big_program(path: Path, lines: int = 100_000) -> None:
+    block = ['G1 X0.3', 'G1 Y0.2', 'G1 X0.3 Y-0.2', 'G3 X0.3 Y0 R0.15', 'G1 X0.1 Y0.05',
+             'G1 X0.1 Y-0.05', 'G2 X0.2 Y0 R0.1', 'G1 Y0.3', 'G1 X-0.2', 'G1 Y-0.3']
+    body = block * (lines // len(block))
+    path.write_text('\n'.join(['G17 G21 G91 G94 G64 P0.005 F600'] + body[:lines - 2] +
+                              ['M2']) + '\n')
+
+
+def speed(repeat: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / 'big.ngc'
+        big_program(f)
+        best = {'count': np.inf, 'read': np.inf, 'plan': np.inf, 'sample': np.inf}
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            with open(f) as fh:
+                n = sum(1 for _ in fh)
+            t1 = time.perf_counter()
+            prog = read(f)
+            t2 = time.perf_counter()
+            pl = plan(prog)
+            t3 = time.perf_counter()
+            pr = sample(pl)
+            t4 = time.perf_counter()
+            for k, v in (('count', t1 - t0), ('read', t2 - t1), ('plan', t3 - t2),
+                         ('sample', t4 - t3)):
+                best[k] = min(best[k], v)
+        total = best['read'] + best['plan']
+        out = {'lines': n, 'segments': len(prog), 'blends': pl.blends, 'stops': pl.stops,
+               'path_length_m': pl.path_length, 'duration_s': pl.duration,
+               'samples': len(pr.reference), 'line_count_s': best['count'],
+               'read_check_s': best['read'], 'plan_s': best['plan'],
+               'read_check_plan_s': total, 'sample_s': best['sample'],
+               'ratio_to_line_count': total / best['count']}
+        print(f'{n} lines: read + check {best["read"]:.3f} s, plan {best["plan"]:.3f} s, '
+              f'total {total:.3f} s (goal < 2 s); bare line count {best["count"] * 1e3:.2f} ms '
+              f'(ratio {out["ratio_to_line_count"]:.0f}x); sampling {best["sample"]:.3f} s for '
+              f'{len(pr.reference)} points ({pl.duration:.0f} s of motion, {pl.blends} blends, '
+              f'{pl.stops} stops)', flush=True)
+        return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--seeds', type=int, default=3)
+    ap.add_argument('--repeat', type=int, default=3)
+    a = ap.parse_args(argv)
+    out = {'speed': speed(a.repeat), 'accuracy': accuracy(range(1, a.seeds + 1))}
+    acc = out['accuracy']
+    print(f'polyline / preset max contour error: worst {acc["ratio_worst"]:.3f}, mean '
+          f'{acc["ratio_mean"]:.3f} (goal <= 1.5)')
+    _results.save('gcode_speed', out)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
