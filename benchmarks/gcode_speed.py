@@ -113,32 +113,37 @@ def speed(repeat: int) -> dict:
         f = Path(tmp) / 'big.ngc'
         big_program(f)
         best = {'count': np.inf, 'read': np.inf, 'plan': np.inf, 'sample': np.inf}
+        cpu = dict(best)
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             with open(f) as fh:
                 n = sum(1 for _ in fh)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             prog = read(f)
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             pl = plan(prog)
-            t3 = time.perf_counter()
+            t3, c3 = time.perf_counter(), time.process_time()
             pr = sample(pl)
-            t4 = time.perf_counter()
-            for k, v in (('count', t1 - t0), ('read', t2 - t1), ('plan', t3 - t2),
-                         ('sample', t4 - t3)):
+            t4, c4 = time.perf_counter(), time.process_time()
+            for k, v, c in (('count', t1 - t0, c1 - c0), ('read', t2 - t1, c2 - c1),
+                            ('plan', t3 - t2, c3 - c2), ('sample', t4 - t3, c4 - c3)):
                 best[k] = min(best[k], v)
+                cpu[k] = min(cpu[k], c)
         total = best['read'] + best['plan']
         out = {'lines': n, 'segments': len(prog), 'blends': pl.blends, 'stops': pl.stops,
                'path_length_m': pl.path_length, 'duration_s': pl.duration,
                'samples': len(pr.reference), 'line_count_s': best['count'],
                'read_check_s': best['read'], 'plan_s': best['plan'],
                'read_check_plan_s': total, 'sample_s': best['sample'],
-               'ratio_to_line_count': total / best['count']}
+               'ratio_to_line_count': total / best['count'],
+               'cpu_read_check_s': cpu['read'], 'cpu_plan_s': cpu['plan'],
+               'cpu_line_count_s': cpu['count']}
         print(f'{n} lines: read + check {best["read"]:.3f} s, plan {best["plan"]:.3f} s, '
               f'total {total:.3f} s (goal < 2 s); bare line count {best["count"] * 1e3:.2f} ms '
               f'(ratio {out["ratio_to_line_count"]:.0f}x); sampling {best["sample"]:.3f} s for '
               f'{len(pr.reference)} points ({pl.duration:.0f} s of motion, {pl.blends} blends, '
-              f'{pl.stops} stops)', flush=True)
+              f'{pl.stops} stops); CPU time: read + check {cpu["read"]:.3f} s, plan '
+              f'{cpu["plan"]:.3f} s', flush=True)
         return out
 
 

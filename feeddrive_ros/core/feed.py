@@ -47,6 +47,10 @@ from .gcode import ARC, LINE, Program
 from .trajectory import Reference
 
 BLEND = 2
+#: rest [s] at an exact stop before the next move starts, so that the table settles on the
+#: corner (the lag of a decelerating axis would otherwise turn into contour error when
+#: the next move leaves at right angles)
+STOP_DWELL = 0.1
 #: turns sharper than this (between the two tangents) stop instead of blending [rad]
 SHARP_TURN = math.radians(135.0)
 #: samples per blend for its deviation and curvature bounds
@@ -358,8 +362,9 @@ def _rise(dv, a, j):
 
 
 def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_LIMITS),
-         feed_override: float = 1.0) -> Plan:
-    """Blend, cap and time ``prog`` under per-axis ``limits`` (see the module text)."""
+         feed_override: float = 1.0, dwell: float = STOP_DWELL) -> Plan:
+    """Blend, cap and time ``prog`` under per-axis ``limits`` (see the module text);
+    ``dwell`` [s]: how long the reference rests at each exact stop inside the program."""
     if not (math.isfinite(feed_override) and feed_override > 0):
         raise ValueError(f'feed_override: must be > 0 (got {feed_override!r})')
     if len(prog) == 0:
@@ -567,20 +572,25 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     tj2, ta2 = _rise(vp - wout, iv_a, iv_j)
     cruise = np.maximum(iv_len - 0.5 * (win + vp) * ta1 - 0.5 * (vp + wout) * ta2, 0.0)
     tc = np.where(vp > 0, cruise / np.where(vp > 0, vp, 1.0), 0.0)
-    # 7 phases per interval: +j, 0, -j, cruise, -j, 0, +j
-    dur = np.stack([tj1, ta1 - 2 * tj1, tj1, tc, tj2, ta2 - 2 * tj2, tj2], 1)
+    # 8 phases per interval: +j, 0, -j, cruise, -j, 0, +j, and the dwell at an exact stop
+    dwell_t = np.where(iv_stop, dwell, 0.0)
+    dwell_t[-1] = 0.0
+    dur = np.stack([tj1, ta1 - 2 * tj1, tj1, tc, tj2, ta2 - 2 * tj2, tj2, dwell_t], 1)
     dur = np.maximum(dur, 0.0)
-    jrk = np.stack([iv_j, 0 * iv_j, -iv_j, 0 * iv_j, -iv_j, 0 * iv_j, iv_j], 1)
-    ps = np.empty((m, 7))
-    pv = np.empty((m, 7))
-    pa = np.empty((m, 7))
+    z = 0 * iv_j
+    jrk = np.stack([iv_j, z, -iv_j, z, -iv_j, z, iv_j, z], 1)
+    ps = np.empty((m, 8))
+    pv = np.empty((m, 8))
+    pa = np.empty((m, 8))
     s_iv = np.concatenate([[0.0], np.cumsum(iv_len)[:-1]])
     ps[:, 0], pv[:, 0], pa[:, 0] = s_iv, win, 0.0
-    for k in range(6):
+    for k in range(7):
         d, jk = dur[:, k], jrk[:, k]
         pa[:, k + 1] = pa[:, k] + jk * d
         pv[:, k + 1] = pv[:, k] + pa[:, k] * d + 0.5 * jk * d * d
         ps[:, k + 1] = ps[:, k] + pv[:, k] * d + 0.5 * pa[:, k] * d * d + jk * d ** 3 / 6
+    pv[:, 7] = np.where(iv_stop, 0.0, pv[:, 7])         # at rest (not a round-off creep)
+    pa[:, 7] = np.where(iv_stop, 0.0, pa[:, 7])
     t0 = np.concatenate([[0.0], np.cumsum(dur.ravel())[:-1]])
     return Plan(prog, kind, s0, plen, seg, sfrom, bidx, coeffs, table, dev, jb, t0, dur.ravel(),
                 jrk.ravel(), ps.ravel(), pv.ravel(), pa.ravel(), int(stop.sum()), nbl)

@@ -219,6 +219,32 @@ class _Reader:
 
     def line(self, lineno: int, raw: str) -> bool:
         """Execute one line; False after M2/M30."""
+        if _PLAIN.fullmatch(raw):
+            fast = _simple(_WORD.findall(raw))
+            if fast is not None:
+                try:
+                    return self._simple_line(lineno, *fast)
+                except GCodeError:
+                    pass            # the general path below names the column and the word
+        return self._line(lineno, raw)
+
+    def _simple_line(self, lineno: int, motion, vals) -> bool:
+        """A line of at most one G0-G3 and X Y I J R F words (most lines of a long
+        program), executed without the general path's bookkeeping of columns."""
+        if 'F' in vals:
+            f = vals['F'][0]
+            if f < 0:
+                raise self.error(lineno, 0, 'F', 'feed rate must be >= 0')
+            self.feed = f * self.units / 60.0
+        if motion is not None:
+            self.motion = motion
+        if len(vals) > ('F' in vals):
+            if self.motion is None:
+                raise self.error(lineno, 0, '', 'no motion mode (G0-G3) is active')
+            self.move(lineno, vals, (self.motion, 0, ''))
+        return True
+
+    def _line(self, lineno: int, raw: str) -> bool:
         ws = self.words(lineno, raw)
         if not ws:
             return True
@@ -394,6 +420,26 @@ class _Reader:
             if sweep == 0:
                 sweep = -2 * math.pi
         return (ARC, x0, y0, x1, y1, cx, cy, r, a0, sweep, feed, self.blend, lineno)
+
+
+_SIMPLE = frozenset('XYIJRF')
+
+
+def _simple(ws):
+    """(motion code x10 or None, {letter: (value, 0, '')}) of a simple line, else None."""
+    vals, motion = {}, None
+    for letter, num in ws:
+        if letter in 'Gg':
+            c = float(num)
+            if motion is not None or c not in (0.0, 1.0, 2.0, 3.0):
+                return None
+            motion = int(c) * 10
+        else:
+            up = letter.upper()
+            if up not in _SIMPLE or up in vals:
+                return None
+            vals[up] = (float(num), 0, '')
+    return motion, vals
 
 
 def parse(text: str, source: str = '<program>', start=(0.0, 0.0)) -> Program:

@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.core.feed import (BLEND, AxisLimits, distance_to_program, plan,
+from feeddrive_ros.core.feed import (BLEND, STOP_DWELL, AxisLimits, distance_to_program, plan,
                                      program_reference, sample)
 from feeddrive_ros.core.gcode import parse
 from feeddrive_ros.io.axis_yaml import load_axis_file
@@ -79,6 +79,11 @@ def test_g61_stops_exactly_at_the_corner():
         assert np.hypot(*(r.p[k] - corner)) < 1e-11
         assert np.hypot(*r.v[k]) < 1e-7 and np.hypot(*r.a[k]) < 2e-3
         assert np.hypot(*r.v[k]) < 1e-3 * np.hypot(*r.v.T).max()
+        # and rests there for the stop's dwell before the next move leaves
+        rest = (np.hypot(*(r.p - corner).T) < 1e-12) & np.all(r.v == 0, axis=1)
+        assert rest.sum() * 1e-4 >= STOP_DWELL - 2e-4
+        assert np.all(r.a[rest] == 0)
+    assert_allclose(plan(prog, LIMITS, dwell=0.0).duration, pl.duration - 2 * STOP_DWELL)
 
 
 def test_position_velocity_acceleration_are_continuous_across_every_join():
