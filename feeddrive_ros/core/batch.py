@@ -73,7 +73,8 @@ def evaluate_program(t, q, planned, glitch_window: float = 0.5,
                      window: int = EVAL_WINDOW) -> ProgramMetrics:
     """A program run's metrics: :func:`evaluate` against the reference, plus the contour
     error against the programmed path (each sample against the segments next to its
-    reference point's), at the blends, and the time the program takes.
+    reference point's; samples on G0 rapids left out), at the blends, and the time the
+    program takes.
 
     ``planned`` is the :class:`~feeddrive_ros.core.feed.PlannedReference` the run followed.
     """
@@ -81,16 +82,21 @@ def evaluate_program(t, q, planned, glitch_window: float = 0.5,
     ref = planned.reference
     ts, e_c, idx = contour_samples(t, q, ref, window)
     sel = (np.asarray(t) >= ref.t[0] - 1e-9) & (np.asarray(t) <= ref.t[-1] + 1e-9)
-    e_p = distance_to_program(np.asarray(q, dtype=float)[sel], planned.plan.program,
-                              planned.segment[idx])
-    blend = planned.on_blend[idx]
     pl = planned.plan
+    # the rapids (G0, and a blend leaving one) are positioning moves, not contours
+    feed = ~pl.program.rapid[planned.segment[idx]]
+    if not feed.any():
+        feed[:] = True
+    e_p = distance_to_program(np.asarray(q, dtype=float)[sel][feed], pl.program,
+                              planned.segment[idx][feed])
+    blend = planned.on_blend[idx][feed]
     return ProgramMetrics(
         reference=summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window),
         max_error=float(e_p.max()), rms=float(np.sqrt(np.mean(e_p ** 2))),
         blend_max_error=float(e_p[blend].max()) if blend.any() else 0.0,
         reference_blend_deviation=float(pl.blend_deviation.max()) if pl.blends else 0.0,
-        time_taken=pl.duration, segments=len(pl.program), blends=pl.blends, stops=pl.stops)
+        time_taken=pl.duration, segments=len(pl.program), blends=pl.blends, stops=pl.stops,
+        samples=int(feed.sum()))
 
 
 @dataclass

@@ -197,8 +197,8 @@ def summarize(t, e_c, v_ref, glitch_window: float = 0.5, skip: float = 0.0) -> C
 @dataclass(frozen=True)
 class ProgramMetrics:
     """A part program's run: contour error against the programmed path (lines and arcs
-    as written) and against the (blended) reference [m], the time taken [s] and the
-    largest deviations at the blends."""
+    as written; the feed moves, not the G0 rapids) and against the (blended) reference
+    [m], the time taken [s] and the largest deviations at the blends."""
 
     reference: ContourMetrics          # against the reference polyline (Tables 2-3 style)
     max_error: float                   # against the programmed path
@@ -209,9 +209,11 @@ class ProgramMetrics:
     segments: int
     blends: int
     stops: int
+    samples: int = 0                   # evaluated against the program (the rapids left out)
 
     def as_um(self) -> dict[str, float]:
         return {'program_max_contour_error_um': self.max_error * 1e6,
+                'program_samples': self.samples,
                 'program_rms_um': self.rms * 1e6,
                 'blend_max_contour_error_um': self.blend_max_error * 1e6,
                 'reference_blend_deviation_um': self.reference_blend_deviation * 1e6,
