@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import spin_for, spin_until
+from helpers import spin_until
 from rclpy.parameter import Parameter
 from test_plant_trajectory_nodes import Peer
 
@@ -54,7 +54,10 @@ def test_a_program_closes_the_loop_and_follows_the_programmed_path(ros_context, 
     peer = Peer(ros_context, plant, ctrl, traj)
     try:
         assert spin_until(peer.ex, lambda: plant.done, timeout=60)
-        spin_for(peer.ex, 0.2)
+        # every sample up to the end of the run received (a loaded machine delivers late)
+        t_last = 0.2 + dur + 0.25
+        assert spin_until(peer.ex, lambda: peer.states and stamp_to_sec(
+            peer.states[-1].header.stamp) >= t_last, timeout=30)
         # the reference that crossed DDS is the planned program, under the files' limits
         ref = msg_to_reference(peer.refs[-1], ['x', 'y'])
         np.testing.assert_allclose(ref.t, planned.reference.t, rtol=0, atol=1e-9)
