@@ -56,7 +56,7 @@ SHARP_TURN = math.radians(135.0)
 #: samples per blend for its deviation and curvature bounds
 _NB = 17
 #: Gauss-Legendre nodes per sub-interval of a blend's arc-length table, and sub-intervals
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(3)
 _TABLE = 8
 #: pieces on each side whose smallest speed cap a piece takes
 _CAP_WINDOW = 8
@@ -343,13 +343,14 @@ def _reach(v0, L, a, j):
     # case a reached (dv >= a^2/j): (2 v0 + dv) (dv/a + a/j) = 2 L
     b = a / j + 2 * v0 / a
     c = 2 * v0 * a / j - 2 * L
-    dv = (-b + math.sqrt(b * b - 4 * c / a)) / (2 / a)
+    dv = 0.5 * a * (math.sqrt(b * b - 4 * c / a) - b)
     if dv >= a * a / j:
         return v0 + dv
     # case not reached: (2 v0 + x^2) x = L sqrt(j), x = sqrt(dv) (Cardano, one real root)
     p, q = 2 * v0, L * math.sqrt(j)
     r = math.sqrt(q * q / 4 + p ** 3 / 27)
-    x = np.cbrt(q / 2 + r) + np.cbrt(q / 2 - r)
+    lo = q / 2 - r                               # <= 0
+    x = (q / 2 + r) ** (1 / 3) - (-lo) ** (1 / 3)
     return v0 + x * x
 
 
@@ -418,6 +419,13 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
         coeffs[ll] = _blend_coeffs(P0, T0, K0, P1, T1, K1)
     other = np.flatnonzero(~ll)
     if other.size:                      # an arc at the join: measured, L shrunk until within P
+        # first guess: the two-line blend of the same turn (the arcs' own bend aside)
+        th = np.arccos(cosang[jb[other]])
+        turn = th > 1e-6
+        if turn.any():
+            f0 = _line_line_bounds(th[turn])[0]
+            o = other[turn]
+            Lb[o] = np.minimum(Lb[o], 0.9 * ptol[o] / f0)
         coeffs[other], dev[other] = blends(other, Lb[other])
         for _ in range(12):             # the deviation scales about linearly with L
             over = other[dev[other] > ptol[other]]

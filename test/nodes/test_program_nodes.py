@@ -107,3 +107,30 @@ def test_a_refused_program_names_line_and_word_and_keeps_the_old_reference(ros_c
         np.testing.assert_allclose(traj.ref.p[-1], [0.102, 0.0])
     finally:
         traj.destroy_node()
+
+
+def test_a_program_streams_like_a_preset(ros_context, tmp_path):
+    from trajectory_msgs.msg import JointTrajectory
+
+    from feeddrive_ros.nodes._common import REFERENCE_SUB_QOS
+    part = tmp_path / 'short.ngc'
+    part.write_text('G21 G64 P0.005 F600\nG1 X2\nG1 X2 Y1\n')          # about 0.4 s
+    peer = Peer(ros_context)
+    got = []
+    peer.node.create_subscription(
+        JointTrajectory, 'reference', lambda m: got.append(msg_to_reference(m, ['x', 'y'])),
+        REFERENCE_SUB_QOS)
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('program', value=str(part)), Parameter('publish_mode', value='stream'),
+        Parameter('start_delay', value=0.0), Parameter('lookahead', value=0.1),
+        Parameter('stream_period', value=0.02)])
+    peer.ex.add_node(traj)
+    peer.nodes = (traj,)
+    try:
+        total = len(traj.ref)
+        assert spin_until(peer.ex, lambda: sum(len(r) for r in got) >= total, timeout=10)
+        assert len(got) > 3                                   # in windows, not one message
+        np.testing.assert_array_equal(np.concatenate([r.p for r in got]), traj.ref.p)
+        np.testing.assert_array_equal(np.concatenate([r.a for r in got]), traj.ref.a)
+    finally:
+        peer.close()
