@@ -353,8 +353,9 @@ class _Reader:
             self.rows.append((LINE, x0, y0, x1, y1, math.nan, math.nan, 0.0, 0.0, 0.0, feed,
                               self.blend, lineno))
         else:
-            self.rows.append(self.arc(lineno, vals, code == 30, x0, y0, x1, y1, feed,
-                                      (mcol, mtext)))
+            row = self.arc(lineno, vals, code == 30, x0, y0, x1, y1, feed, (mcol, mtext))
+            self.rows.append(row)
+            x1, y1 = row[3], row[4]
         self.pos = [x1, y1]
 
     def arc(self, lineno, vals, ccw, x0, y0, x1, y1, feed, where):
@@ -364,6 +365,8 @@ class _Reader:
             raise self.error(lineno, vals[k][1], vals[k][2], 'use either I/J or R, not both')
         dx, dy = x1 - x0, y1 - y0
         d = math.hypot(dx, dy)
+        if d <= 1e-12:                  # the end at the start (to round-off): a full circle
+            x1, y1, dx, dy, d = x0, y0, 0.0, 0.0, 0.0
         if 'R' in vals:
             r, col, text = vals['R']
             r *= u

@@ -64,6 +64,10 @@ def test_full_circles_with_and_without_end_point():
     assert_allclose(p.sweep[1:], [-2 * math.pi, 2 * math.pi])
     assert_allclose(p.p1[1], p.p0[1])
     assert_allclose(p.length[1], 2 * math.pi * 0.005)
+    # an end point equal to the start to round-off (incremental moves) is a full circle too
+    q = parse('G21 G91 F100\nG1 X0.1\nG1 X0.2\nG90 G3 X0.3 Y0 I1\n')
+    assert_allclose(q.sweep[-1], 2 * math.pi)
+    assert_allclose(q.p1[-1], q.p0[-1], rtol=0, atol=0)
 
 
 def test_continuation_lines_repeat_the_motion_including_arcs():
