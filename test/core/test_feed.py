@@ -210,3 +210,35 @@ def test_a_long_polyline_blends_every_corner_within_p():
     assert np.all(distance_to_program(pr.reference.p, prog, pr.segment) <= 1e-6 + 1e-12)
     assert (pl.kind == BLEND).sum() == pl.blends
     _limits_ok(pr.reference, (AxisLimits(), AxisLimits()))
+
+
+def test_evaluate_program_against_the_programmed_path_without_the_rapids():
+    from feeddrive_ros.campaign import shipped_axes
+    from feeddrive_ros.core.batch import evaluate_program
+    from feeddrive_ros.core.contouring import ContouringController, ControllerConfig
+    from feeddrive_ros.core.friction import FrictionMap
+    from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
+    from feeddrive_ros.core.simulation import run_closed_loop
+    axes = shipped_axes()
+    fmap = FrictionMap.for_axes('gaussian', axes)
+    prog = parse('G21 G61\nG0 X3 Y0\nG64 P0.002 F570\nG1 X6\nG3 X8 Y2 R2\nG1 X8 Y3\n')
+    planned = program_reference(prog, start_time=0.3)
+    cfg = ControllerConfig(mass=tuple(a.mass for a in axes), friction_compensation='gaussian',
+                           disturbance_observer=True)
+    plant = SimulatedPlant([a.mass for a in axes], fmap, PlantConfig(seed=2),
+                           initial_position=planned.reference.p[0])
+    log = run_closed_loop(planned.reference, ContouringController(cfg, fmap), plant,
+                          kernels='scalar')
+    m = evaluate_program(log.t, log.position, planned)
+    on_ref = (log.t >= 0.3 - 1e-9) & (log.t <= planned.reference.t[-1] + 1e-9)
+    feed = ~prog.rapid[planned.segment[np.clip(np.round((log.t[on_ref] - 0.3) / 0.005)
+                                                .astype(int), 0, len(planned.reference) - 1)]]
+    assert m.samples == feed.sum() < on_ref.sum()          # the G0 samples left out
+    e = distance_to_program(log.position[on_ref][feed], prog)   # every segment, as written
+    assert m.max_error == pytest.approx(e.max(), rel=1e-12)
+    assert 0 < m.blend_max_error <= m.max_error < 5e-6
+    # G61 passes the collinear G0 -> G1 join without stopping (LinuxCNC's exact path)
+    assert m.blends == 2 and m.stops == 0 and m.segments == 4
+    assert m.time_taken == planned.plan.duration
+    assert m.reference.samples == on_ref.sum()
+    assert 0 < m.reference_blend_deviation <= 2e-6
