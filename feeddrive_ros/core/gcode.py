@@ -44,6 +44,10 @@ _TOKEN = re.compile(r'\s*(?:([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))|(\([^()]*\))
 #: a line of plain words only (most lines of a long program): one findall, no per-token dispatch
 _PLAIN = re.compile(r'(?:\s*[A-Za-z]\s*[-+]?(?:\d+\.?\d*|\.\d+))+\s*')
 _WORD = re.compile(r'([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))')
+_NUM = r'[ \t]*([-+]?(?:\d+\.?\d*|\.\d+))[ \t]*'
+#: the canonical order of a CAM line: [G0-G3] [X] [Y] [I] [J] [R] [F]
+_CANON = re.compile(r'[ \t]*(?:[Gg]0*([0-3])(?:\.0*)?(?![.\d])[ \t]*)?' + ''.join(
+    f'(?:[{c}{c.lower()}]{_NUM})?' for c in 'XYIJRF'))
 
 #: G codes (x10) by modal group
 _MOTION = {0: 'G0', 10: 'G1', 20: 'G2', 30: 'G3'}
@@ -219,6 +223,12 @@ class _Reader:
 
     def line(self, lineno: int, raw: str) -> bool:
         """Execute one line; False after M2/M30."""
+        m = _CANON.fullmatch(raw)
+        if m is not None:
+            try:
+                return self._canonical_line(lineno, m.groups())
+            except GCodeError:
+                return self._line(lineno, raw)      # names the column and the word
         if _PLAIN.fullmatch(raw):
             fast = _simple(_WORD.findall(raw))
             if fast is not None:
@@ -227,6 +237,43 @@ class _Reader:
                 except GCodeError:
                     pass            # the general path below names the column and the word
         return self._line(lineno, raw)
+
+    def _canonical_line(self, lineno: int, groups) -> bool:
+        """``[G0-3] [X] [Y] [I] [J] [R] [F]`` in this order (what CAM systems write): a
+        straight move goes to the rows without building the general path's tables."""
+        g, xs, ys, i_s, js, rs, fs = groups
+        if fs is not None:
+            f = float(fs)
+            if f < 0:
+                raise self.error(lineno, 0, 'F', 'feed rate must be >= 0')
+            self.feed = f * self.units / 60.0
+        if g is not None:
+            self.motion = int(g) * 10
+        if xs is None and ys is None and i_s is None and js is None and rs is None:
+            return True
+        code = self.motion
+        if code is None:
+            raise self.error(lineno, 0, '', 'no motion mode (G0-G3) is active')
+        if code in (0, 10) and i_s is None and js is None and rs is None:
+            u = self.units
+            x0, y0 = self.pos
+            if self.absolute:
+                x1 = float(xs) * u if xs is not None else x0
+                y1 = float(ys) * u if ys is not None else y0
+            else:
+                x1 = x0 + float(xs) * u if xs is not None else x0
+                y1 = y0 + float(ys) * u if ys is not None else y0
+            if code == 10 and self.feed <= 0:
+                raise self.error(lineno, 0, 'G1', 'feed rate F is not set (or 0)')
+            if x1 != x0 or y1 != y0:
+                self.rows.append((LINE, x0, y0, x1, y1, math.nan, math.nan, 0.0, 0.0, 0.0,
+                                  math.nan if code == 0 else self.feed, self.blend, lineno))
+                self.pos = [x1, y1]
+            return True
+        vals = {k: (float(v), 0, '') for k, v in zip('XYIJR', (xs, ys, i_s, js, rs))
+                if v is not None}
+        self.move(lineno, vals, (code, 0, ''))
+        return True
 
     def _simple_line(self, lineno: int, motion, vals) -> bool:
         """A line of at most one G0-G3 and X Y I J R F words (most lines of a long
