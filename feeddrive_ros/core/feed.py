@@ -60,6 +60,8 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(3)
 _TABLE = 8
 #: pieces on each side whose smallest speed cap a piece takes
 _CAP_WINDOW = 8
+#: an arc blend's deviation, measured on _NB samples, must stay below this share of P
+_DEV_MARGIN = 0.97
 
 
 @dataclass(frozen=True)
@@ -319,6 +321,8 @@ class Plan:
     pa: np.ndarray
     stops: int
     blends: int
+    iv_first: np.ndarray        # first and last piece of each interval (8 phases each)
+    iv_last: np.ndarray
 
     @property
     def duration(self) -> float:
@@ -408,7 +412,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     ll = (prog.kind[jb] == LINE) & (prog.kind[jb + 1] == LINE)
     if ll.any():
         f, kq, kdq, spq = _line_line_bounds(np.arccos(cosang[jb[ll]]))
-        Lb[ll] = np.minimum(Lb[ll], 0.999 * ptol[ll] / f)
+        Lb[ll] = np.minimum(Lb[ll], 0.99 * ptol[ll] / f)
         dev[ll] = Lb[ll] * f
         kbl[ll] = kq / Lb[ll]
         kdbl[ll] = kdq / Lb[ll] ** 2
@@ -428,7 +432,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
             Lb[o] = np.minimum(Lb[o], 0.9 * ptol[o] / f0)
         coeffs[other], dev[other] = blends(other, Lb[other])
         for _ in range(12):             # the deviation scales about linearly with L
-            over = other[dev[other] > ptol[other]]
+            over = other[dev[other] > _DEV_MARGIN * ptol[other]]
             if over.size == 0:
                 break
             Lb[over] *= np.minimum(0.9, 0.9 * ptol[over] / np.maximum(dev[over], 1e-300))
@@ -441,7 +445,8 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
         # sampled bounds, with a margin for what falls between the samples
         kbl[other], kdbl[other] = 1.1 * kb, 1.2 * kdb
     if nj:
-        ok &= (dev <= ptol) & (Lb > 1e-12)
+        # measured on samples: a margin for the largest deviation falling between them
+        ok &= (dev <= np.where(ll, 1.0, _DEV_MARGIN) * ptol) & (Lb > 1e-12)
         stop[jb[~ok]] = True
         jb, Lb, coeffs, dev, kbl, kdbl = (x[ok] for x in (jb, Lb, coeffs, dev, kbl, kdbl))
     nbl = jb.size
@@ -601,7 +606,8 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     pa[:, 7] = np.where(iv_stop, 0.0, pa[:, 7])
     t0 = np.concatenate([[0.0], np.cumsum(dur.ravel())[:-1]])
     return Plan(prog, kind, s0, plen, seg, sfrom, bidx, coeffs, table, dev, jb, t0, dur.ravel(),
-                jrk.ravel(), ps.ravel(), pv.ravel(), pa.ravel(), int(stop.sum()), nbl)
+                jrk.ravel(), ps.ravel(), pv.ravel(), pa.ravel(), int(stop.sum()), nbl, starts,
+                ends)
 
 
 @dataclass
@@ -633,7 +639,10 @@ def sample(pl: Plan, sample_period: float = 0.005, start_time: float = 0.0
     s = np.clip(np.where(end, pl.path_length, s), 0.0, pl.path_length)
     sd = np.where(end, 0.0, np.maximum(sd, 0.0))
     sdd = np.where(end, 0.0, sdd)
-    pc = np.clip(np.searchsorted(pl.s0, s, side='right') - 1, 0, pl.s0.size - 1)
+    # the piece under s, within its interval's pieces: s a round-off past an exact stop
+    # stays on the segment that ends there (not on the next one's direction)
+    iv = k // 8
+    pc = np.clip(np.searchsorted(pl.s0, s, side='right') - 1, pl.iv_first[iv], pl.iv_last[iv])
     ls = np.clip(s - pl.s0[pc], 0.0, pl.length[pc])
     pos = np.empty((nt, 2))
     tan = np.empty((nt, 2))

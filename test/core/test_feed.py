@@ -242,3 +242,79 @@ def test_evaluate_program_against_the_programmed_path_without_the_rapids():
     assert m.time_taken == planned.plan.duration
     assert m.reference.samples == on_ref.sum()
     assert 0 < m.reference_blend_deviation <= 2e-6
+
+
+def _random_program(rng) -> str:
+    lines = [f'G21 G90 G64 P{rng.choice([0.0005, 0.002, 0.01, 0.05])} F{rng.uniform(60, 3000):.1f}']
+    x = y = 0.0
+    for _ in range(rng.integers(3, 16)):
+        r = rng.random()
+        if r < 0.1:
+            lines.append(str(rng.choice(['G61', 'G64 P0.003', 'G64'])))
+        if r < 0.55:
+            x, y = x + rng.uniform(-5, 5), y + rng.uniform(-5, 5)
+            lines.append(f'{rng.choice(["G1", "G0"], p=[0.85, 0.15])} X{x:.4f} Y{y:.4f}')
+        else:
+            nx, ny = x + rng.uniform(-5, 5), y + rng.uniform(-5, 5)
+            rad = 0.5 * math.hypot(nx - x, ny - y) * rng.uniform(1.0001, 3) * rng.choice([1, -1])
+            lines.append(f'{rng.choice(["G2", "G3"])} X{nx:.4f} Y{ny:.4f} R{rad:.4f}')
+            x, y = nx, ny
+    return '\n'.join(lines) + '\n'
+
+
+@pytest.mark.parametrize('seed', range(8))
+def test_random_programs_keep_limits_continuity_and_tolerance(seed):
+    """Random mixes of lines, rapids, arcs of both signs and path modes, random limits per
+    axis: the sampled reference within the limits, without jumps, within P, at the end."""
+    rng = np.random.default_rng(seed)
+    prog = parse(_random_program(rng))
+    lim = tuple(AxisLimits(rng.uniform(0.01, 0.1), rng.uniform(0.2, 2), rng.uniform(5, 50))
+                for _ in range(2))
+    dt = 5e-4
+    pr = sample(plan(prog, lim), dt)
+    r = pr.reference
+    _limits_ok(r, lim)
+    jmax = max(x.jerk for x in lim)
+    amax = max(x.acceleration for x in lim)
+    assert np.hypot(*np.diff(r.a, axis=0).T).max() <= 1.5 * jmax * dt
+    assert np.hypot(*np.diff(r.v, axis=0).T).max() <= 1.5 * amax * dt
+    d = distance_to_program(r.p, prog)
+    tol = prog.blend[pr.segment]
+    tol = np.where(np.isnan(tol), 0.0, tol)                    # G61: on the path
+    assert np.all(d <= tol + 1e-9)
+    assert_allclose(r.p[-1], prog.p1[-1], atol=1e-12)
+    assert np.all(r.v[-1] == 0)
+
+
+#: found by a random search: a sample a round-off past an exact stop took the next
+#: segment's direction (y jerk 0.8 % over its limit), and an arc blend measured on
+#: samples was 3.9 nm beyond P between them
+FOUND = ("""G21 G90 G64 P0.05 F1181.6
+G64 P0.003
+G1 X-0.0643 Y4.7160
+G2 X-0.6364 Y1.8088 R4.1630
+G1 X4.3539 Y-0.5697
+G3 X7.4142 Y0.7334 R-2.8697
+G61
+G1 X6.1328 Y0.5042
+G1 X6.7533 Y-0.6181
+G2 X10.3659 Y1.7055 R4.7329
+G2 X7.8786 Y-2.5424 R7.2010
+G3 X8.1709 Y-1.4266 R-0.6159
+G3 X8.8765 Y-4.8411 R5.0627
+G1 X5.3165 Y-2.6673
+G1 X0.7764 Y-5.9190
+G0 X0.2868 Y-1.3460
+G3 X2.0027 Y2.1042 R5.5440
+G1 X0.6053 Y-1.9599
+G1 X-1.7513 Y-4.0767
+G2 X-0.2446 Y-3.0116 R0.9855
+G2 X-3.6811 Y-4.1550 R1.8829
+""", (AxisLimits(0.029480822199914852, 0.9463702900542477, 25.845801632932094),
+      AxisLimits(0.08960693784563017, 0.769985195913224, 5.965874432473612)))
+
+
+def test_a_sample_just_past_an_exact_stop_keeps_the_direction_it_arrived_in():
+    text, lim = FOUND
+    pr = sample(plan(parse(text), lim), 2e-4)
+    _limits_ok(pr.reference, lim)
