@@ -512,7 +512,8 @@ def main(argv=None) -> int:
                               'friction; it cannot be combined with --friction-drift',
                               a.spot_check)
         existing = [p for p in ('report.md', 'results.csv', 'identified', 'friction_maps.png',
-                                'iso230_4_polar.png') if (out / p).exists()] + sorted(p.name for p in out.glob('contour_error_*'))
+                                'iso230_4_polar.png') if (out / p).exists()] + \
+            sorted(p.name for p in out.glob('contour_error_*'))
         if existing and not a.overwrite:
             raise FileExistsError(f'{out}: holds {", ".join(existing)} of an earlier campaign; '
                                   'pass --overwrite to replace them')

@@ -470,7 +470,8 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     if nbl:
         h = 1.0 / _TABLE
         uu = (np.arange(_TABLE)[:, None] + 0.5 + 0.5 * _GL_X[None, :]) * h     # (T, 5)
-        spd = _speed(coeffs, np.broadcast_to(uu.ravel(), (nbl, uu.size))).reshape(nbl, _TABLE, _GL_X.size)
+        spd = _speed(coeffs, np.broadcast_to(uu.ravel(), (nbl, uu.size)))
+        spd = spd.reshape(nbl, _TABLE, _GL_X.size)
         table = np.concatenate([np.zeros((nbl, 1)),
                                 np.cumsum((spd * _GL_W).sum(-1) * 0.5 * h, axis=1)], axis=1)
         blen = table[:, -1]
