@@ -576,7 +576,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     short = np.flatnonzero(needed(vp, slice(None)) > iv_len)
     if short.size:                   # the peak a short interval reaches: bisection
         a_, b_ = lo[short], iv_cap[short]
-        for _ in range(32):          # 2^-32 of the bracket: a lower peak by < 1e-9
+        for _ in range(24):          # 2^-24 of the bracket: a peak lower by < 1e-7
             mid = 0.5 * (a_ + b_)
             big = needed(mid, short) > iv_len[short]
             b_ = np.where(big, mid, b_)
@@ -589,22 +589,22 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     # 8 phases per interval: +j, 0, -j, cruise, -j, 0, +j, and the dwell at an exact stop
     dwell_t = np.where(iv_stop, dwell, 0.0)
     dwell_t[-1] = 0.0
-    dur = np.stack([tj1, ta1 - 2 * tj1, tj1, tc, tj2, ta2 - 2 * tj2, tj2, dwell_t], 1)
-    dur = np.maximum(dur, 0.0)
+    durs = [np.maximum(d, 0.0) for d in (tj1, ta1 - 2 * tj1, tj1, tc, tj2, ta2 - 2 * tj2, tj2,
+                                         dwell_t)]
     z = 0 * iv_j
-    jrk = np.stack([iv_j, z, -iv_j, z, -iv_j, z, iv_j, z], 1)
-    ps = np.empty((m, 8))
-    pv = np.empty((m, 8))
-    pa = np.empty((m, 8))
-    s_iv = np.concatenate([[0.0], np.cumsum(iv_len)[:-1]])
-    ps[:, 0], pv[:, 0], pa[:, 0] = s_iv, win, 0.0
+    jrks = [iv_j, z, -iv_j, z, -iv_j, z, iv_j, z]
+    # the state at each phase start, phase by phase on contiguous columns
+    ps_l = [np.concatenate([[0.0], np.cumsum(iv_len)[:-1]])]
+    pv_l = [win]
+    pa_l = [z]
     for k in range(7):
-        d, jk = dur[:, k], jrk[:, k]
-        pa[:, k + 1] = pa[:, k] + jk * d
-        pv[:, k + 1] = pv[:, k] + pa[:, k] * d + 0.5 * jk * d * d
-        ps[:, k + 1] = ps[:, k] + pv[:, k] * d + 0.5 * pa[:, k] * d * d + jk * d ** 3 / 6
-    pv[:, 7] = np.where(iv_stop, 0.0, pv[:, 7])         # at rest (not a round-off creep)
-    pa[:, 7] = np.where(iv_stop, 0.0, pa[:, 7])
+        d, jk, a_, v_ = durs[k], jrks[k], pa_l[k], pv_l[k]
+        pa_l.append(a_ + jk * d)
+        pv_l.append(v_ + (a_ + 0.5 * jk * d) * d)
+        ps_l.append(ps_l[k] + (v_ + (0.5 * a_ + jk * d / 6) * d) * d)
+    pv_l[7] = np.where(iv_stop, 0.0, pv_l[7])         # at rest (not a round-off creep)
+    pa_l[7] = np.where(iv_stop, 0.0, pa_l[7])
+    dur, jrk, ps, pv, pa = (np.stack(x, 1) for x in (durs, jrks, ps_l, pv_l, pa_l))
     t0 = np.concatenate([[0.0], np.cumsum(dur.ravel())[:-1]])
     return Plan(prog, kind, s0, plen, seg, sfrom, bidx, coeffs, table, dev, jb, t0, dur.ravel(),
                 jrk.ravel(), ps.ravel(), pv.ravel(), pa.ravel(), int(stop.sum()), nbl, starts,
