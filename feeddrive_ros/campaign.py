@@ -394,7 +394,7 @@ def iso_markdown(figs: dict, cycles: float | None = None) -> str:
 
 def plot_iso230_4(r: BatchResult, path: Path, cycles: float | None = None) -> Path:
     """Ballbar-style polar plot: radial deviation from the nominal circle, CCW and CW,
-    of the first trial of each plotted configuration (one deviation scale for all)."""
+    of the first trial of each plotted configuration (each on its own scale)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -409,11 +409,13 @@ def plot_iso230_4(r: BatchResult, path: Path, cycles: float | None = None) -> Pa
         for name, (t0, t1) in passes.items():
             sel = (r.t >= t0 - 1e-9) & (r.t <= t1 + 1e-9)
             data[c, name] = radial_deviation(q[sel], spec.center, spec.radius)
-    span = max(max(float(np.abs(e).max()) for _, e in data.values()) * 1e6, 1e-3)
-    off = 1.5 * span
     fig, axs = plt.subplots(1, len(confs), figsize=(4.2 * len(confs), 4.6), dpi=110,
                             subplot_kw={'projection': 'polar'}, squeeze=False)
     for ax, c in zip(axs[0], confs):
+        # each its own scale (as a ballbar report): the zero circle at 1.5 x the largest
+        # deviation from the centre, rings at -span, 0, +span
+        span = max(max(float(np.abs(data[c, n][1]).max()) for n in passes) * 1e6, 1e-3)
+        off = 1.5 * span
         th = np.linspace(0, 2 * np.pi, 361)
         ax.plot(th, np.full_like(th, off), 'k-', lw=0.6)
         for name, style in (('ccw', 'C0-'), ('cw', 'C3-')):
