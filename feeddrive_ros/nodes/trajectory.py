@@ -1,13 +1,10 @@
 """``trajectory`` node: publishes the reference (circle, sine, sweep) on ``reference``.
 
 ``preset`` picks one of the contract's presets (``paper_circle_low`` eq. 12,
-``paper_circle_high`` eq. 13, ``paper_sine`` eq. 6, ``paper_sweep`` Sec. 3.3); any
+``paper_circle_high`` eq. 13, ``paper_sine`` eq. 6, ``paper_sweep`` Sec. 3.3, and
+``iso230_4_circle``, the ISO 230-4 circular test both ways); any
 other shape parameter that is set overrides the preset's value (an unset double
 is NaN, an unset list is empty, an unset string is '', an unset integer is 0).
-
-Timing: the trajectory starts at ``start_time`` [s] on the node's clock (sim time
-with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
-``publish_mode``:
 
 ``program`` (a path; '' = the preset) runs an RS274/NGC part program instead
 (:mod:`feeddrive_ros.core.gcode`, planned by :mod:`feeddrive_ros.core.feed` under the
@@ -15,6 +12,10 @@ with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
 (``scale * p + offset``), ``feed_override`` scales its feeds, ``sample_period`` is the
 point spacing. The whole program is read, checked and planned before anything is
 published; a program that is refused keeps the old reference (at start-up: exit 2).
+
+Timing: the trajectory starts at ``start_time`` [s] on the node's clock (sim time
+with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
+``publish_mode``:
 
 ``batch`` (default)
     the whole trajectory in one latched message (``TRANSIENT_LOCAL``), so a
