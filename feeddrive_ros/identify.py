@@ -231,6 +231,10 @@ def read_bag(path: str | os.PathLike, axes: Sequence[str] | None = None,
     if len(batch) == 0:
         raise IdentificationError(f'{bag}: {js_topic} has no usable message '
                                   f'({len(js_raw)} messages; dropped: {batch.dropped or "none"})')
+    missing = [a for a in axes or () if a not in batch.names]
+    if missing:
+        raise IdentificationError(f'{bag}: axis {", ".join(missing)} not in the {js_topic} '
+                                  f'names (found {", ".join(batch.names) or "none"})')
     names = [n for n in batch.names if not axes or n in axes]
     ref = _reference_points(ref_raw, list(batch.names)) if ref_raw else None
     t_all = batch.stamp.astype(np.float64) * 1e-9

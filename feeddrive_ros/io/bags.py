@@ -238,12 +238,39 @@ def _check_path(path: Path) -> None:
         raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
 
 
+def bag_info(path: str | os.PathLike) -> dict:
+    """The ``rosbag2_bagfile_information`` mapping of a bag's ``metadata.yaml``.
+
+    Raises BagError naming the file for a missing bag, and for metadata that is not
+    UTF-8 text, not YAML, or not a mapping with that key (random bytes, a truncated
+    file, another tool's file of the same name).
+    """
+    path = Path(path)
+    _check_path(path)
+    meta = path / 'metadata.yaml'
+    try:
+        doc = yaml.safe_load(meta.read_bytes().decode('utf-8'))
+    except UnicodeDecodeError as exc:
+        raise BagError(f'{meta}: malformed (not UTF-8 text: {exc})') from None
+    except yaml.YAMLError as exc:
+        raise BagError(f'{meta}: malformed ({exc})') from None
+    except OSError as exc:
+        raise BagError(f'{meta}: cannot be read ({exc.strerror})') from None
+    if not isinstance(doc, dict):
+        raise BagError(f'{meta}: malformed (a {type(doc).__name__}, not a mapping with '
+                       'rosbag2_bagfile_information)')
+    info = doc.get('rosbag2_bagfile_information')
+    if not isinstance(info, dict):
+        raise BagError(f'{meta}: malformed (rosbag2_bagfile_information is '
+                       f'{"missing" if info is None else "not a mapping"})')
+    return info
+
+
 def bag_topics(path: str | os.PathLike) -> list[BagTopic]:
     """The topics listed in a bag's metadata."""
     path = Path(path)
-    _check_path(path)
+    info = bag_info(path)
     try:
-        info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
         out = []
         for t in info['topics_with_message_count']:
             md = t['topic_metadata']
@@ -253,16 +280,15 @@ def bag_topics(path: str | os.PathLike) -> list[BagTopic]:
             out.append(BagTopic(md['name'], md['type'], int(t['message_count']),
                                 tuple(q for q in qos if isinstance(q, dict))))
         return out
-    except (KeyError, TypeError, yaml.YAMLError) as exc:
+    except (KeyError, TypeError, AttributeError, ValueError, yaml.YAMLError) as exc:
         raise BagError(f'{path}/metadata.yaml: malformed ({exc})') from None
 
 
 def bag_time_range(path: str | os.PathLike) -> tuple[int, int]:
     """(start, end) of a bag [ns], from ``starting_time`` and ``duration`` in its metadata."""
     path = Path(path)
-    _check_path(path)
+    info = bag_info(path)
     try:
-        info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
         start = int(info['starting_time']['nanoseconds_since_epoch'])
         return start, start + int(info['duration']['nanoseconds'])
     except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
@@ -292,9 +318,8 @@ def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds
         mcaps = sorted(path.glob('*.mcap'))
-        meta = yaml.safe_load((path / 'metadata.yaml').read_text())
-        custom = (meta.get('rosbag2_bagfile_information') or {}).get('custom_data') or {}
-        if mcaps and custom.get('feeddrive_ros.provisional') == 'true':
+        custom = bag_info(path).get('custom_data') or {}
+        if mcaps and isinstance(custom, dict) and custom.get('feeddrive_ros.provisional') == 'true':
             # a recorder killed hard: its closed chunks are complete
             import logging
             logging.getLogger('feeddrive_ros.bags').warning(

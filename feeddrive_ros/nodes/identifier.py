@@ -28,6 +28,32 @@ class Interrupted(Exception):
     pass
 
 
+def check_writable(output_dir: str) -> None:
+    """ConfigError naming ``output_dir`` unless a file can be created in it (or, if it does
+    not exist yet, in its nearest existing parent, where it would be created): a probe
+    file is made and removed, so permissions, read-only mounts and full quotas all show."""
+    import os
+    import tempfile
+    from pathlib import Path
+    path = Path(output_dir)
+    if path.exists() and not path.is_dir():
+        raise ConfigError('output_dir', 'exists and is not a folder', output_dir)
+    probe_in = path
+    while not probe_in.exists():
+        probe_in = probe_in.parent
+    if not probe_in.is_dir():
+        raise ConfigError('output_dir', f'cannot be created: {probe_in} is not a folder',
+                          output_dir)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix='.feeddrive_probe.', dir=probe_in)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        where = 'is not writable' if probe_in == path else \
+            f'cannot be created: its parent {probe_in} is not writable'
+        raise ConfigError('output_dir', f'{where} ({exc.strerror})', output_dir) from None
+
+
 class IdentifierNode(FeeddriveNode):
     """One identification run, started from a timer once the node is up."""
 
@@ -91,6 +117,7 @@ class IdentifierNode(FeeddriveNode):
             raise ConfigError('bag', 'must name a rosbag2 bag folder', self._p('bag'))
         if not self._p('output_dir'):
             raise ConfigError('output_dir', 'must name the folder for the axis files', '')
+        check_writable(self._p('output_dir'))      # before minutes of reading and fitting
         self.options = identify.Options(**{k: self._p(k) for k in (
             'cutoff_hz', 'n_gaussians', 'max_gaussians', 'velocity_min', 'velocity_max',
             'acceleration_source', 'folds', 'bins', 'edge', 'max_inertia_ratio', 'model',

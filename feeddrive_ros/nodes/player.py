@@ -75,7 +75,10 @@ class PlayerNode(FeeddriveNode):
         self.topics = wanted or sorted(available)
         if self._p('clock') and '/clock' in self.topics:
             self.topics.remove('/clock')        # this player publishes the bag time itself
-        self.bag_start, self.bag_end = bag_time_range(self.bag)
+        try:
+            self.bag_start, self.bag_end = bag_time_range(self.bag)
+        except BagError as exc:
+            raise ConfigError('bag', str(exc), self.bag) from None
         self.classes, self.pubs = {}, {}
         for t in self.topics:
             info = available[t]
@@ -87,6 +90,16 @@ class PlayerNode(FeeddriveNode):
         self.done = False
         self.exit_code = 0
         self._stop = threading.Event()
+        length = (self.bag_end - self.bag_start) * 1e-9
+        if self._p('start_offset') > length:
+            # nothing to play: say so and end with 1 instead of a silent success
+            self.get_logger().warning(
+                f"start_offset {self._p('start_offset')} s is past the end of {self.bag} "
+                f'({length:.3f} s long): nothing to play')
+            self.exit_code = 1
+            self.done = True
+            self.thread = None
+            return
         self.thread = threading.Thread(target=self._play, name='player', daemon=True)
         self.thread.start()
         self.get_logger().info(f'playing {", ".join(self.topics)} from {self.bag} '
@@ -94,7 +107,7 @@ class PlayerNode(FeeddriveNode):
 
     @property
     def should_exit(self) -> bool:
-        return self.done and self._p('exit_when_done')
+        return self.done and (self._p('exit_when_done') or self.exit_code != 0)
 
     def _publish_clock(self, t_ns: int) -> None:
         self.pub_clock.publish(ClockMsg(clock=Time(sec=t_ns // 1_000_000_000,
@@ -166,7 +179,7 @@ class PlayerNode(FeeddriveNode):
 
     def destroy_node(self) -> None:
         self._stop.set()
-        if self.thread.is_alive():
+        if self.thread is not None and self.thread.is_alive():
             self.thread.join(timeout=2.0)
         super().destroy_node()
 

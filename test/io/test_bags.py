@@ -246,3 +246,26 @@ def test_truncated_bag_not_left_by_the_recorder_is_an_error(tmp_path):
     (bag / 'b.mcap').write_bytes(data[:len(data) // 2])         # no footer, not provisional
     with pytest.raises(BagError, match=f'{bag}: cannot be read'):
         list(read_messages(bag))
+
+
+@pytest.mark.parametrize('content, words', [
+    (bytes(range(256)) * 4, ['not UTF-8 text']),                  # random bytes
+    (b'- a\n- b\n', ['a list, not a mapping']),
+    (b'42\n', ['a int, not a mapping']),
+    (b'', ['a NoneType, not a mapping']),
+    (b'rosbag2_bagfile_information: [1, 2]\n', ['not a mapping']),
+    (b'other_tool: {}\n', ['rosbag2_bagfile_information is missing']),
+    (b'{unclosed: [\n', ['malformed']),
+])
+def test_undecodable_or_non_mapping_metadata_is_named(tmp_path, content, words):
+    from feeddrive_ros.io.bags import bag_time_range
+    bag = tmp_path / 'b'
+    write_bag(bag, 10)
+    (bag / 'metadata.yaml').write_bytes(content)
+    for call in (bag_topics, bag_time_range, lambda p: list(read_messages(p))):
+        with pytest.raises(BagError) as err:
+            call(bag)
+        text = str(err.value)
+        assert str(bag / 'metadata.yaml') in text and 'malformed' in text, text
+        for w in words:
+            assert w in text, text

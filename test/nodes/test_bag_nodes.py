@@ -316,3 +316,47 @@ def test_player_start_offset_counts_from_the_bag_start_without_a_burst(ros_conte
     # 10 ms spacing the first 40 ms hold 5 messages
     assert len(t_pub) == 100 and np.sum(t_pub < 0.040) <= 8, t_pub[:20]
     assert t_pub[-1] > 0.5                        # paced, not dumped
+
+
+def test_player_names_an_undecodable_metadata_file(ros_context, tmp_path):
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 5)
+    (bag / 'metadata.yaml').write_bytes(bytes(range(256)))
+    with pytest.raises(ConfigError) as err:
+        PlayerNode(context=ros_context, parameter_overrides=[Parameter('bag', value=str(bag))])
+    assert "'bag'" in str(err.value) and str(bag / 'metadata.yaml') in str(err.value)
+    assert 'not UTF-8' in str(err.value)
+
+
+def test_player_warns_and_exits_1_when_start_offset_is_past_the_end(ros_context, tmp_path,
+                                                                     caplog):
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 200)                   # 1.99 s of bag time
+    player = PlayerNode(context=ros_context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('start_offset', value=2.5),
+        Parameter('start_delay', value=0.0)])
+    try:
+        assert player.should_exit and player.exit_code == 1
+        assert player.thread is None          # nothing is played
+    finally:
+        player.destroy_node()
+    # just inside the bag: plays and ends with 0
+    player = PlayerNode(context=ros_context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('start_offset', value=1.98),
+        Parameter('start_delay', value=0.0)])
+    rig = Rig(ros_context, player)
+    try:
+        assert spin_until(rig.ex, lambda: player.should_exit, timeout=10)
+        assert player.exit_code == 0
+    finally:
+        rig.close()
+
+
+def test_player_process_past_the_end_warns_and_exits_1(node_env, tmp_path):
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 20)
+    r = subprocess.run(node_command('player') + ['--ros-args', '-p', f'bag:={bag}', '-p',
+                                                 'start_offset:=5.0'],
+                       env=node_env, capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1, r.stderr
+    assert 'start_offset 5.0 s is past the end' in r.stderr and str(bag) in r.stderr, r.stderr
