@@ -65,6 +65,79 @@ def params_files_from_args(args: Sequence[str] | None) -> list[str]:
     return files
 
 
+#: ``unknown_parameters``: what a node does with an override it did not declare.
+UNKNOWN_PARAMETER_POLICIES = ('error', 'warn', 'ignore')
+
+
+class UnknownParameterError(ValueError):
+    """Overrides a node did not declare (a start-up error: exit 2)."""
+
+
+def axis_file_keys(files: Sequence[str]) -> set[str]:
+    """Dotted keys of every axis section (a mapping with ``mass`` or ``friction``, the
+    rule of :func:`~feeddrive_ros.io.axis_yaml.load_axis_file`, which has validated them)
+    in the node sections of ``files``: what a per-axis file gives a node under ``/**``."""
+    import yaml
+    keys: set[str] = set()
+    for path in files:
+        try:
+            doc = yaml.safe_load(Path(path).read_text())
+        except (OSError, yaml.YAMLError):
+            continue                    # load_axis_file has already named the problem
+        for body in (doc.values() if isinstance(doc, dict) else ()):
+            params = body.get('ros__parameters') if isinstance(body, dict) else None
+            for name, section in (params.items() if isinstance(params, dict) else ()):
+                if isinstance(section, dict) and ('mass' in section or 'friction' in section):
+                    keys.update(flatten(section, str(name)))
+    return keys
+
+
+def unknown_parameters(node: Node, files: Sequence[str] = ()) -> list[str]:
+    """The overrides (``-p``, ``--params-file`` sections ``/**`` and the node's name) that
+    ``node`` did not declare, sorted. A node that reads axes (``reads_axis_files``) also
+    knows every key of the per-axis files among ``files``: the whole axis schema, for
+    any axis, since one file serves every node (``fit.*``, another table's axis)."""
+    known = set(node._parameters)
+    if getattr(node, 'reads_axis_files', False):
+        known |= axis_file_keys(files)
+    return sorted(set(node._parameter_overrides) - known)
+
+
+def unknown_parameters_text(node: Node, unknown: Sequence[str]) -> str:
+    """'unknown parameter 'confguration' (did you mean 'configuration'?), ...'."""
+    import difflib
+    known = sorted(node._parameters)
+    parts = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+        parts.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ''))
+    what = 'parameter' if len(parts) == 1 else 'parameters'
+    return (f"unknown {what} {', '.join(parts)}: not declared by {node.get_fully_qualified_name()}"
+            " (from -p or a --params-file section /** or of this node); set "
+            "unknown_parameters:=warn to accept parameters meant for other nodes")
+
+
+def check_unknown_parameters(node: Node, files: Sequence[str] = ()) -> None:
+    """Apply the ``unknown_parameters`` policy (declared here): ``error`` raises
+    ConfigError naming every unknown override and the closest known name; ``warn`` logs
+    the same text; ``ignore`` says nothing (the leniency of rclpy itself)."""
+    if not node.has_parameter('unknown_parameters'):
+        node.declare_parameter('unknown_parameters', 'error', descriptor(
+            'what to do with a parameter this node did not declare: error (exit 2) | warn | '
+            'ignore (for params files shared by several nodes)', read_only=True))
+    policy = node.get_parameter('unknown_parameters').value
+    if policy not in UNKNOWN_PARAMETER_POLICIES:
+        raise ConfigError('unknown_parameters',
+                          f'must be one of {", ".join(UNKNOWN_PARAMETER_POLICIES)}', policy)
+    unknown = unknown_parameters(node, files)
+    if not unknown or policy == 'ignore':
+        return
+    text = unknown_parameters_text(node, unknown)
+    if policy == 'error':
+        raise UnknownParameterError(text)
+    node.get_logger().warning(text)
+
+
 def flatten(mapping: dict[str, Any], prefix: str) -> dict[str, Any]:
     out = {}
     for k, v in mapping.items():
@@ -392,6 +465,11 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.append(True))
         node = factory(params_files=files)
+        try:
+            check_unknown_parameters(node, files)
+        except BaseException:
+            node.destroy_node()
+            raise
     except STARTUP_ERRORS as exc:
         print(f'[{name}] invalid configuration: {exc}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()

@@ -67,6 +67,9 @@ COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre')
 class ControllerNode(FeeddriveNode):
     """Thin ROS wrapper around :class:`ContouringController`."""
 
+    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    reads_axis_files = True
+
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('controller', **kwargs)
         d = descriptor

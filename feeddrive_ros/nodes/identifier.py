@@ -57,6 +57,9 @@ def check_writable(output_dir: str) -> None:
 class IdentifierNode(FeeddriveNode):
     """One identification run, started from a timer once the node is up."""
 
+    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    reads_axis_files = True
+
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('identifier', **kwargs)
         d = descriptor

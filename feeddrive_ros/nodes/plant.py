@@ -121,6 +121,9 @@ class PlantNode(FeeddriveLifecycleNode):
     """Thin ROS wrapper around :class:`~feeddrive_ros.core.plant.SimulatedPlant` or
     :class:`~feeddrive_ros.drives.master.Cia402Backend`."""
 
+    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    reads_axis_files = True
+
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('plant', **kwargs)
         d = descriptor

@@ -61,6 +61,9 @@ def _is_unset(value) -> bool:
 class TrajectoryNode(FeeddriveNode):
     """Thin ROS wrapper around :func:`feeddrive_ros.core.trajectory.generate`."""
 
+    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    reads_axis_files = True
+
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('trajectory', **kwargs)
         d = descriptor

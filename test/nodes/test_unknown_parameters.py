@@ -1,0 +1,128 @@
+"""Overrides a node did not declare: listed with the closest known name, exit 2, and the
+``unknown_parameters`` option that keeps rclpy's leniency for shared params files."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+from pathlib import Path
+
+import pytest
+from rclpy.parameter import Parameter
+
+from feeddrive_ros.experiment import node_command
+from feeddrive_ros.nodes._common import (UnknownParameterError, check_unknown_parameters,
+                                         unknown_parameters, unknown_parameters_text)
+from feeddrive_ros.nodes.controller import ControllerNode
+from feeddrive_ros.nodes.plant import PlantNode
+from feeddrive_ros.nodes.recorder import RecorderNode
+from feeddrive_ros.nodes.trajectory import TrajectoryNode
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+AXES = [str(CONFIG / 'axis_x.yaml'), str(CONFIG / 'axis_y.yaml')]
+
+
+def build(cls, ctx, args, **kw):
+    return cls(context=ctx, cli_args=['--ros-args', *args], **kw)
+
+
+def params_file(tmp_path, section, body):
+    p = tmp_path / f'{section.strip("/*") or "all"}.yaml'
+    p.write_text(f'{section}:\n  ros__parameters:\n' +
+                 ''.join(f'    {k}: {v}\n' for k, v in body.items()))
+    return str(p)
+
+
+@pytest.mark.parametrize('source', ['command_line', '/**', 'controller', '/controller'])
+def test_a_misspelt_controller_parameter_is_listed_with_the_closest_name(ros_context,
+                                                                          tmp_path, source):
+    if source == 'command_line':
+        args = ['-p', 'confguration:=A']
+    else:
+        args = ['--params-file', params_file(tmp_path, source, {'confguration': 'A'})]
+    node = build(ControllerNode, ros_context, args)
+    try:
+        assert unknown_parameters(node) == ['confguration']
+        with pytest.raises(UnknownParameterError) as err:
+            check_unknown_parameters(node)
+        text = str(err.value)
+        assert "'confguration' (did you mean 'configuration'?)" in text, text
+        assert '/controller' in text and 'unknown_parameters:=warn' in text
+    finally:
+        node.destroy_node()
+
+
+def test_every_node_lists_what_it_did_not_declare(ros_context, tmp_path):
+    args = ['-p', 'use_sim_tme:=true', '-p', 'zzz:=1']
+    for cls, kw in ((ControllerNode, {}), (TrajectoryNode, {}),
+                    (PlantNode, {'parameter_overrides': [Parameter('autostart', value=False)]}),
+                    (RecorderNode, {'parameter_overrides': [
+                        Parameter('bag', value=str(tmp_path / 'bag'))]})):
+        node = build(cls, ros_context, args, **kw)
+        try:
+            assert unknown_parameters(node) == ['use_sim_tme', 'zzz'], cls
+            text = unknown_parameters_text(node, unknown_parameters(node))
+            assert "'use_sim_tme' (did you mean 'use_sim_time'?), 'zzz': not declared" in text
+        finally:
+            node.destroy_node()
+
+
+def test_per_axis_files_are_parameters_of_the_nodes_that_read_axes(ros_context, tmp_path):
+    # a third axis and the identifier's fit block: the whole schema, for any axis
+    z = tmp_path / 'axis_z.yaml'
+    z.write_text((CONFIG / 'axis_x.yaml').read_text().replace('    x:', '    z:'))
+    files = AXES + [str(z)]
+    args = [a for f in files for a in ('--params-file', f)]
+    for cls, kw in ((ControllerNode, {}), (TrajectoryNode, {}),
+                    (PlantNode, {'parameter_overrides': [Parameter('autostart', value=False)]})):
+        node = build(cls, ros_context, args, **kw)
+        try:
+            assert 'z.mass' in node._parameter_overrides
+            assert unknown_parameters(node, files) == [], cls
+        finally:
+            node.destroy_node()
+    # ... but not of a recorder, and a misspelt key beside an axis file is still found
+    node = build(RecorderNode, ros_context, args + ['-p', 'x.mas:=3.0'], parameter_overrides=[
+        Parameter('bag', value=str(tmp_path / 'bag'))])
+    try:
+        unknown = unknown_parameters(node, files)
+        assert 'x.mass' in unknown and 'z.friction.model' in unknown and 'x.mas' in unknown
+    finally:
+        node.destroy_node()
+    node = build(ControllerNode, ros_context, args + ['-p', 'x.mas:=3.0'])
+    try:
+        assert unknown_parameters(node, files) == ['x.mas']
+        assert "'x.mas' (did you mean 'x.mass'?)" in unknown_parameters_text(node, ['x.mas'])
+    finally:
+        node.destroy_node()
+
+
+def run(args, env, timeout=30):
+    return subprocess.run(node_command('controller') + ['--ros-args', *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_the_process_exits_2_naming_them_and_warn_keeps_the_old_leniency(node_env, tmp_path):
+    r = run(['-p', 'confguration:=A'], node_env)
+    assert r.returncode == 2, r.stderr
+    assert ("[controller] invalid configuration: unknown parameter 'confguration' (did you "
+            "mean 'configuration'?)") in r.stderr, r.stderr
+    shared = params_file(tmp_path, '/**', {'confguration': 'A'})
+    r = run(['--params-file', shared], node_env)
+    assert r.returncode == 2 and "'confguration'" in r.stderr, r.stderr
+    r = run(['--params-file', shared, '-p', 'unknown_parameters:=maybe'], node_env)
+    assert r.returncode == 2 and "'unknown_parameters'" in r.stderr and 'maybe' in r.stderr
+    # warn: the node runs, saying what it does not know
+    p = subprocess.Popen(node_command('controller') + [
+        '--ros-args', '--params-file', shared, '-p', 'unknown_parameters:=warn',
+        *[a for f in AXES for a in ('--params-file', f)]], env=node_env,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    for line in p.stdout:
+        lines.append(line)
+        if 'controller ready' in line or len(lines) > 50:
+            break
+    p.send_signal(signal.SIGINT)
+    text = ''.join(lines) + p.communicate(timeout=20)[0]
+    assert p.returncode == 0, text
+    assert "unknown parameter 'confguration' (did you mean 'configuration'?)" in text, text
