@@ -171,11 +171,12 @@ class Monitor:
 
         def on_diag(m):
             for s in m.status:
-                if s.name.startswith('recorder'):
+                name = s.name.lstrip('/')          # '/plant: simulation' (fully qualified)
+                if name.startswith('recorder'):
                     rec.recorder = {kv.key: kv.value for kv in s.values}
-                elif s.name.startswith('plant'):
+                elif name.startswith('plant'):
                     rec.plant = {kv.key: kv.value for kv in s.values}
-                elif s.name.startswith('controller'):
+                elif name.startswith('controller'):
                     rec.controller = {'message': s.message,
                                       **{kv.key: kv.value for kv in s.values}}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)

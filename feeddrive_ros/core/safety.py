@@ -180,3 +180,55 @@ class SafetyMonitor:
                     self._trip('following_error', i, f'|reference - position| = '
                                f'{abs(e) * 1e3:.4g} mm > {lim * 1e3:.4g} mm', cycle)
         return self.fault
+
+
+# --- feedback admission (controller side) ---------------------------------------------
+
+@dataclass(frozen=True)
+class FeedbackAdmission:
+    """Which ``joint_states`` stamps a controller may take: the bound on a stamp's lead.
+
+    A sample is refused when its stamp lies more than ``limit_periods`` periods ahead
+    of what the controller can vouch for:
+
+    * wall clock: the node's clock. Plant and controller stamp with the same (or an
+      NTP/PTP-disciplined) system clock, and a sample is measured before it is sent, so
+      a real stamp is never ahead of the receiver's clock by more than the clock offset
+      (micro- to milliseconds);
+    * lockstep (sim time): the expected next sample, the last answered stamp + one
+      period. A lockstep plant moves one period per answered command, so the next real
+      stamp is that one or a re-send of the last. Before the first answered sample the
+      node's sim clock is the reference (when it has one).
+
+    ``limit_periods`` is the controller's ``feedback_timeout_periods``: the same margin,
+    ahead, that a sample is given behind before the feedback counts as stale (10 x 5 ms
+    = 50 ms by default). A stamp of 1e6 s can therefore never become the reference for
+    later stamps (which every real sample would then fail as non-increasing).
+    """
+
+    period_ns: int
+    limit_periods: int
+    lockstep: bool
+
+    @property
+    def bound_ns(self) -> int:
+        return self.limit_periods * self.period_ns
+
+    def refuse(self, stamp_ns: int, last_ns: int | None, now_ns: int | None) -> str | None:
+        """Why a sample stamped ``stamp_ns`` is refused (None: it may be taken).
+
+        ``last_ns``: the last answered sample's stamp (None: none yet); ``now_ns``: the
+        node's clock (None or <= 0: not known, e.g. sim time before the first /clock).
+        """
+        if self.lockstep and last_ns is not None:
+            ref, what = last_ns + self.period_ns, 'the expected next sample'
+        elif now_ns is not None and now_ns > 0:
+            ref, what = now_ns, 'the node clock' + (' (sim time)' if self.lockstep else '')
+        else:
+            return None
+        lead = stamp_ns - ref
+        if lead <= self.bound_ns:
+            return None
+        return (f'joint_states.header.stamp {stamp_ns * 1e-9:.9f} s is {lead * 1e-9:.6g} s '
+                f'ahead of {what} ({ref * 1e-9:.9f} s; limit {self.limit_periods} periods = '
+                f'{self.bound_ns * 1e-6:g} ms)')

@@ -339,8 +339,11 @@ def status(node: Node, name: str, level: int, message: str,
            values: Iterable[tuple[str, Any]]) -> DiagnosticArray:
     arr = DiagnosticArray()
     arr.header.stamp = node.get_clock().now().to_msg()
-    arr.status = [DiagnosticStatus(level=bytes([level]), name=f'{node.get_name()}: {name}',
-                                   message=message, hardware_id=PACKAGE,
+    # the fully qualified name and the namespace tell tables apart (/table1/plant ...)
+    arr.status = [DiagnosticStatus(level=bytes([level]),
+                                   name=f'{node.get_fully_qualified_name()}: {name}',
+                                   message=message,
+                                   hardware_id=f'{PACKAGE}:{node.get_namespace()}',
                                    values=[KeyValue(key=k, value=str(v)) for k, v in values])]
     return arr
 
@@ -566,3 +569,26 @@ class LoopEvents:
             level, text = WARN, (f'rate not held: {loop.measured_rate:.1f} Hz measured for '
                                  f'{1e9 / loop.period_ns:.1f} Hz requested')
         return level, text, values
+
+
+def publisher_conflict(node: Node, topic: str, own: bool) -> str | None:
+    """A text naming the nodes that publish ``topic`` (fully qualified, after remapping)
+    beside the one expected: ``own`` true if ``node`` itself is that publisher, else
+    one publisher (a plant, a controller) is expected. None when there is no other.
+
+    Two tables on one network without namespaces meet on the same topics; nothing else
+    tells the controller that its samples come from two plants."""
+    n = node.count_publishers(topic)
+    if n <= 1:
+        return None
+    names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                   for i in node.get_publishers_info_by_topic(topic))
+    if own and node.get_fully_qualified_name() in names:
+        names.remove(node.get_fully_qualified_name())
+        who = 'besides this node'
+    else:
+        who = 'where one is expected'
+    if not names:
+        return None
+    return (f'{topic} has {n} publishers {who}: {", ".join(names)} (two tables on one '
+            'network? run each in its own namespace, with /clock remapped)')

@@ -52,12 +52,13 @@ from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import Polyline
 from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
+from ..core.safety import FeedbackAdmission
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, run_node, status,
-                      validating)
+                      axis_order, check_values, descriptor, publisher_conflict, run_node,
+                      status, validating)
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
 
@@ -135,7 +136,15 @@ class ControllerNode(FeeddriveNode):
         self.drops = DropCounter(self)
         self.last_stamp_ns: int | None = None
         self.last_command: bytes | None = None       # serialized joint_commands
-        self.last_rx: float | None = None        # node-clock time of the last accepted feedback
+        # time of the last accepted feedback: its stamp under use_sim_time (the data path
+        # never reads the sim clock, which the executor advances), else the node clock
+        self.last_rx: float | None = None
+        self.lockstep = bool(self._p('use_sim_time'))
+        self.admission = self._admission()
+        self.dropped_in_row = 0                  # joint_states dropped since the last taken
+        self.last_drop = ''
+        self.safe_reason = ''
+        self.conflict: str | None = None         # other publishers on our topics
         self.safe = False
         self.safe_entries = 0
         self.steps = 0
@@ -151,8 +160,8 @@ class ControllerNode(FeeddriveNode):
         self.data_path = DataPath(self, 'controller_data')
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
-        self.data_path.subscribe(JointState, 'joint_states', self._on_state_raw, STATE_QOS,
-                                 raw=True)
+        self.state_sub = self.data_path.subscribe(JointState, 'joint_states',
+                                                  self._on_state_raw, STATE_QOS, raw=True)
         self.create_subscription(JointTrajectory, 'reference', self._on_reference,
                                  REFERENCE_SUB_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -172,6 +181,7 @@ class ControllerNode(FeeddriveNode):
         else:
             self.watchdog = self.create_timer(self._p('period'), self._watchdog, clock=steady)
         self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=steady)
+        self.create_timer(0.25, self._check_publishers, clock=steady)
         self.get_logger().info(f'controller ready: mode={self.mode} '
                                f'{self._describe(self.ctrl.config)}')
         if self.rt is not None:
@@ -240,9 +250,29 @@ class ControllerNode(FeeddriveNode):
             self.ctrl = new
         self.contour_window = self._p('contour_window')
         self.timeout_periods = self._p('feedback_timeout_periods')
+        self.lockstep = bool(self._p('use_sim_time'))
+        self.admission = self._admission()
         if any(p.name == 'period' for p in params) and self.rt is None:
             self.watchdog.timer_period_ns = int(self._p('period') * 1e9)
         self.get_logger().info(f'parameters changed: {self._describe(new.config)}')
+
+    def _admission(self) -> FeedbackAdmission:
+        return FeedbackAdmission(int(round(self._p('period') * 1e9)),
+                                 self._p('feedback_timeout_periods'), self.lockstep)
+
+    def _check_publishers(self) -> None:
+        """ERROR (and, in lockstep, no step) while another node publishes joint_states or
+        joint_commands: two tables meeting on one network."""
+        texts = [t for t in (publisher_conflict(self, self.state_sub.topic_name, own=False),
+                             publisher_conflict(self, self.pub_cmd.topic_name, own=True)) if t]
+        conflict = '; '.join(texts) or None
+        if conflict != self.conflict:
+            if conflict:
+                self.get_logger().error(conflict + (': not stepping (lockstep)' if
+                                                    self.lockstep else ''))
+            else:
+                self.get_logger().info('one publisher per topic again')
+            self.conflict = conflict
 
     @staticmethod
     def _describe(cfg: ControllerConfig) -> str:
@@ -278,18 +308,44 @@ class ControllerNode(FeeddriveNode):
             pos = check_values('joint_states', 'position', msg.position, len(msg.name))
             vel = check_values('joint_states', 'velocity', msg.velocity, len(msg.name))
         except ValueError as exc:
-            self.drops.drop('invalid_joint_states', str(exc))
+            if self.rt is not None:
+                self._drop_state('invalid_joint_states', str(exc))
+            else:
+                with self.lock:
+                    self._drop_state('invalid_joint_states', str(exc))
             return
         self._accept(stamp_ns, tuple(pos[i] for i in order), tuple(vel[i] for i in order))
+
+    def _drop_state(self, reason: str, detail: str) -> None:
+        """Count a refused joint_states sample. In event mode (lock held), a run of
+        ``feedback_timeout_periods`` refused samples is the safe state, and the last
+        answered stamp is forgotten so that the stream can be joined again; in wallclock
+        mode the loop's staleness check sees the run (no fresh sample) and names it."""
+        self.drops.drop(reason, detail)
+        self.dropped_in_row += 1
+        self.last_drop = f'{reason}: {detail}'
+        if self.rt is None and self.dropped_in_row >= self.timeout_periods and not self.safe:
+            self.safe = True
+            self.safe_entries += 1
+            self.safe_reason = (f'every joint_states sample dropped for {self.dropped_in_row} '
+                                f'samples (last {reason}: {detail})')
+            self.get_logger().error(f'{self.safe_reason}: safe state, zero force')
+            self._publish_zero()
+            self.last_stamp_ns = None        # the next valid sample starts the stream again
 
     def _accept(self, stamp_ns: int, q: tuple, q_d: tuple) -> None:
         """A valid feedback sample (axes in order): store it (wallclock) or step (event)."""
         if self.rt is not None:                   # wallclock: the loop takes the newest
             last = self._latest
             if last is not None and stamp_ns < last[0]:
-                self.drops.drop('non_increasing_time',
-                                f'joint_states.header.stamp {stamp_ns} ns < last {last[0]} ns')
+                self._drop_state('non_increasing_time',
+                                 f'joint_states.header.stamp {stamp_ns} ns < last {last[0]} ns')
                 return
+            why = self.admission.refuse(stamp_ns, None, self.get_clock().now().nanoseconds)
+            if why is not None:
+                self._drop_state('future_stamp', why)
+                return
+            self.dropped_in_row = 0
             self._latest = (stamp_ns, q, q_d, time.monotonic_ns())
             return
         with self.lock:                 # against the watchdog, reference and parameters
@@ -306,11 +362,21 @@ class ControllerNode(FeeddriveNode):
                 self.pub_cmd.publish(self.last_command)
             return
         if self.last_stamp_ns is not None and stamp_ns < self.last_stamp_ns:
-            self.drops.drop('non_increasing_time',
-                            f'joint_states.header.stamp {stamp_ns} ns < last '
-                            f'{self.last_stamp_ns} ns')
+            self._drop_state('non_increasing_time',
+                             f'joint_states.header.stamp {stamp_ns} ns < last '
+                             f'{self.last_stamp_ns} ns')
             return
-        self.last_rx = self._now()
+        now = None if self.lockstep and self.last_stamp_ns is not None else self._now()
+        why = self.admission.refuse(stamp_ns, self.last_stamp_ns,
+                                    None if now is None else int(now * 1e9))
+        if why is not None:
+            self._drop_state('future_stamp', why)   # never the reference for later stamps
+            return
+        if self.lockstep and self.conflict:
+            self._drop_state('several_publishers', self.conflict)
+            return
+        self.dropped_in_row = 0
+        self.last_rx = stamp_ns * 1e-9 if self.lockstep else now
         if self.safe:
             self.safe = False
             self.get_logger().info('fresh feedback: leaving the safe state')
@@ -361,8 +427,10 @@ class ControllerNode(FeeddriveNode):
         timeout_ns = self.timeout_periods * loop.period_ns
         if age > timeout_ns:
             if not self.safe:
-                self._enter_safe(now, f'feedback on joint_states is {age * 1e-6:.1f} ms old '
-                                 f'(limit {timeout_ns * 1e-6:.1f} ms)')
+                dropped = (f'; the {self.dropped_in_row} samples since were all dropped '
+                           f'(last {self.last_drop})' if self.dropped_in_row else '')
+                self._enter_safe(now, f'feedback stale: joint_states is {age * 1e-6:.1f} ms '
+                                 f'old (limit {timeout_ns * 1e-6:.1f} ms){dropped}')
         elif self.safe and rx_ns > self._safe_since_ns:
             self.safe = False
             self.events.post(20, 'fresh feedback: leaving the safe state')
@@ -389,6 +457,7 @@ class ControllerNode(FeeddriveNode):
         self.last_command = None              # never re-sent after the safe state
         self.safe_entries += 1
         self._safe_since_ns = now_ns
+        self.safe_reason = why
         self.events.post(40, f'{why}: safe state, zero force')
 
     def _drain_events(self) -> None:
@@ -408,12 +477,15 @@ class ControllerNode(FeeddriveNode):
         with self.lock:                 # against the data path's _accept
             if self.last_rx is None:
                 return
+            # lockstep: sim time read here, on the executor thread that advances it, against
+            # the last sample's stamp (a /clock behind joint_states gives a negative age)
             age = self._now() - self.last_rx
             if age > timeout and not self.safe:
                 self.safe = True
                 self.safe_entries += 1
-                self.get_logger().error(f'feedback on joint_states is {age * 1e3:.1f} ms old '
-                                        f'(limit {timeout * 1e3:.1f} ms): safe state, zero force')
+                self.safe_reason = (f'feedback stale: joint_states is {age * 1e3:.1f} ms old '
+                                    f'(limit {timeout * 1e3:.1f} ms)')
+                self.get_logger().error(f'{self.safe_reason}: safe state, zero force')
             if self.safe:
                 self._publish_zero()
 
@@ -427,8 +499,11 @@ class ControllerNode(FeeddriveNode):
                                                        effort=(0.0,) * len(self.axes)))
 
     def _diagnostics(self) -> None:
-        if self.safe:
-            level, text = ERROR, 'feedback stale: safe state (zero force)'
+        if self.conflict:
+            level, text = ERROR, self.conflict + (': not stepping (lockstep)' if self.lockstep
+                                                  else '')
+        elif self.safe:
+            level, text = ERROR, f'{self.safe_reason or "feedback stale"}: safe state (zero force)'
         elif self.last_rx is None:
             level, text = WARN, 'waiting for joint_states'
         elif self.buffer.empty:
@@ -448,7 +523,8 @@ class ControllerNode(FeeddriveNode):
                   ('disturbance_observer', cfg.disturbance_observer),
                   ('configuration', self._p('configuration')), ('steps', self.steps),
                   ('saturated_steps', self.saturations), ('safe_state_entries', self.safe_entries),
-                  ('repeated_samples', self.repeated)]
+                  ('repeated_samples', self.repeated),
+                  ('dropped_in_a_row', self.dropped_in_row)]
         if self.data_path.error is not None:
             level, text = ERROR, self.data_path.failure_text()
         values.append(('data_path', 'dedicated thread' if self.data_path.dedicated

@@ -25,9 +25,10 @@ def spin_for(executor: SingleThreadedExecutor, seconds: float) -> None:
 
 
 def diag_values(msg, prefix: str) -> dict | None:
-    """Key/values of the first status in a DiagnosticArray whose name starts with prefix."""
+    """Key/values of the first status in a DiagnosticArray whose name starts with prefix
+    (the status names start with the node's fully qualified name: '/controller: ...')."""
     for s in msg.status:
-        if s.name.startswith(prefix):
+        if s.name.startswith(prefix) or s.name.lstrip('/').startswith(prefix):
             return {'level': s.level[0], 'message': s.message,
                     **{kv.key: kv.value for kv in s.values}}
     return None

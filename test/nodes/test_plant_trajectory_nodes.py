@@ -38,7 +38,10 @@ class Peer:
         self.node.create_subscription(Clock, '/clock', self.clock.append, STATE_QOS)
         self.node.create_subscription(JointTrajectory, 'reference', self.refs.append,
                                       REFERENCE_SUB_QOS)
-        self.cmd = self.node.create_publisher(JointState, 'joint_commands', STATE_QOS)
+        # the peer plays the controller only where there is none: a second publisher on
+        # joint_commands is two controllers on one plant, which a lockstep loop refuses
+        if not any(isinstance(n, ControllerNode) for n in nodes):
+            self.cmd = self.node.create_publisher(JointState, 'joint_commands', STATE_QOS)
 
     def close(self):
         self.ex.shutdown()

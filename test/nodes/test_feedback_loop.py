@@ -1,0 +1,163 @@
+"""A single joint_states message cannot take the control loop; the lockstep watchdog
+judges feedback age on sample time, not on a clock read on the data-path thread."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from helpers import spin_for, spin_until
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from test_controller_node import Harness
+from test_plant_trajectory_nodes import Peer
+
+from feeddrive_ros.core.trajectory import PRESETS
+from feeddrive_ros.nodes._common import STATE_QOS, stamp_to_sec
+from feeddrive_ros.nodes._msgs import joint_state
+from feeddrive_ros.nodes.controller import ControllerNode
+from feeddrive_ros.nodes.plant import PlantNode
+from feeddrive_ros.nodes.trajectory import TrajectoryNode
+
+BOGUS = 1e6                                            # a stamp 11.6 days ahead
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@pytest.mark.parametrize('mode', ['event', 'wallclock'])
+def test_a_future_stamp_is_dropped_and_the_wall_clock_loop_carries_on(ros_context, mode):
+    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=100000),
+                              Parameter('mode', value=mode)])
+    try:
+        t0 = h.ctrl.get_clock().now().nanoseconds * 1e-9
+        h.send_reference(t0)
+        h.send_state(t0)
+        assert spin_until(h.ex, lambda: h.ctrl.steps == 1)
+        h.send_state(t0 + BOGUS)
+        assert spin_until(h.ex, lambda: h.ctrl.drops.counts['future_stamp'] == 1)
+        assert 'ahead of the node clock' in h.ctrl.drops.details['future_stamp']
+        for k in range(1, 4):                          # real samples after it are served
+            h.send_state(t0 + k * 0.005)
+            assert spin_until(h.ex, lambda: h.ctrl.steps == k + 1), h.ctrl.drops.counts
+        assert h.ctrl.drops.counts['non_increasing_time'] == 0
+        assert not h.ctrl.safe and h.ctrl.safe_entries == 0
+        assert all(stamp_ns(c) < (t0 + 1.0) * 1e9 for c in h.commands)   # never the bogus one
+    finally:
+        h.close()
+
+
+def lockstep_harness(ctx, timeout_periods=4):
+    h = Harness(ctx, [Parameter('feedback_timeout_periods', value=timeout_periods),
+                      Parameter('use_sim_time', value=True),
+                      Parameter('diagnostics_period', value=0.05)])
+    h.pub_clock = h.peer.create_publisher(Clock, '/clock', STATE_QOS)
+    h.send_reference(0.0)
+    return h
+
+
+def set_clock(h, t):
+    ns = int(round(t * 1e9))
+    h.pub_clock.publish(Clock(clock=joint_state(t, [], [], [], []).header.stamp))
+    assert spin_until(h.ex, lambda: h.ctrl.get_clock().now().nanoseconds == ns)
+
+
+def test_lockstep_future_stamp_is_dropped_and_the_next_sample_served(ros_context):
+    h = lockstep_harness(ros_context)
+    try:
+        for k in range(3):
+            h.send_state(k * 0.005)
+            assert spin_until(h.ex, lambda: h.ctrl.steps == k + 1)
+        h.send_state(BOGUS)
+        assert spin_until(h.ex, lambda: h.ctrl.drops.counts['future_stamp'] == 1)
+        assert 'expected next sample (0.015000000 s' in h.ctrl.drops.details['future_stamp']
+        h.send_state(0.015)
+        assert spin_until(h.ex, lambda: h.ctrl.steps == 4)
+        assert stamp_ns(h.commands[-1]) == 15_000_000
+        assert h.ctrl.safe_entries == 0
+    finally:
+        h.close()
+
+
+def test_every_sample_dropped_for_the_timeout_is_the_safe_state_with_the_reason(ros_context):
+    h = lockstep_harness(ros_context, timeout_periods=4)
+    try:
+        for k in range(2):
+            h.send_state(k * 0.005, pos=(0.0201, 0.0))
+            assert spin_until(h.ex, lambda: h.ctrl.steps == k + 1)
+        n = len(h.commands)
+        for k in range(4):                             # NaN positions: 4 samples dropped
+            h.send_state(0.010 + k * 0.005, pos=(math.nan, 0.0))
+            assert spin_until(h.ex, lambda: h.ctrl.drops.total == k + 1)
+            assert h.ctrl.safe == (k == 3)
+        assert h.ctrl.safe_entries == 1
+        assert spin_until(h.ex, lambda: len(h.commands) > n)
+        assert list(h.commands[-1].effort) == [0.0, 0.0]
+        assert spin_until(h.ex, lambda: h.diags[-1]['level'] == 2, timeout=3)
+        msg = h.diags[-1]['message']
+        assert 'every joint_states sample dropped for 4 samples' in msg, msg
+        assert 'invalid_joint_states' in msg and 'position[0] is nan' in msg, msg
+        # the stream is joined again by the next valid sample
+        h.send_state(0.030, pos=(0.0201, 0.0))
+        assert spin_until(h.ex, lambda: h.ctrl.steps == 3)
+        assert not h.ctrl.safe and any(abs(e) > 1.0 for e in h.commands[-1].effort)
+    finally:
+        h.close()
+
+
+def test_lockstep_watchdog_with_clock_behind_joint_states_has_no_false_entries(ros_context):
+    h = lockstep_harness(ros_context, timeout_periods=4)        # 20 ms of sim time
+    try:
+        set_clock(h, 0.0)
+        for k in range(40):                            # 200 ms of samples, /clock held at 0
+            h.send_state(k * 0.005)
+            assert spin_until(h.ex, lambda: h.ctrl.steps == k + 1)
+            if k % 10 == 9:
+                h.ctrl._watchdog()
+        set_clock(h, 0.195)                            # /clock catches up with the samples
+        h.ctrl._watchdog()
+        spin_for(h.ex, 0.05)                           # the node's own watchdog timer too
+        assert h.ctrl.safe_entries == 0 and not h.ctrl.safe
+        # real staleness on sim time still counts: /clock 5 periods past the last sample
+        set_clock(h, 0.195 + 0.025)
+        h.ctrl._watchdog()
+        assert h.ctrl.safe and h.ctrl.safe_entries == 1
+        assert 'feedback stale: joint_states is 25.0 ms old (limit 20.0 ms)' in \
+            h.ctrl.safe_reason
+    finally:
+        h.close()
+
+
+def test_a_future_stamp_injected_into_a_running_lockstep_loop(ros_context):
+    """Plant, controller and trajectory in lockstep; one bogus sample from the plant's own
+    publisher mid-run: dropped, counted, and the loop runs to its end."""
+    spec = PRESETS['paper_circle_high']
+    dur = 0.05 * 2 * math.pi / spec.omega
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('initial_position', value=[0.02, 0.0]), Parameter('duration', value=dur + 0.2)])
+    ctrl = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('configuration', value='F'), Parameter('use_sim_time', value=True)])
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.05),
+        Parameter('start_time', value=0.1)])
+    peer = Peer(ros_context, plant, ctrl, traj)
+    try:
+        assert spin_until(peer.ex, lambda: plant.plant is not None and plant.plant.steps >= 40,
+                          timeout=30)
+        plant.pub_state.publish(joint_state(BOGUS, ['x', 'y'], [0.02, 0.0], [0.0, 0.0],
+                                            [0.0, 0.0]))
+        assert spin_until(peer.ex, lambda: plant.done, timeout=30), ctrl.drops.counts
+        assert ctrl.drops.counts['future_stamp'] == 1
+        assert ctrl.drops.total == 1 and ctrl.safe_entries == 0
+        assert ctrl.steps == plant.plant.steps + 1        # every real sample answered
+        n = plant.plant.steps + 2                         # samples 0..steps and the bogus one
+        assert spin_until(peer.ex, lambda: len(peer.states) >= n)
+        t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
+        assert (t >= BOGUS).sum() == 1
+        real = t[t < BOGUS]
+        assert np.array_equal(np.unique(np.round(real / 0.005).astype(int)),
+                              np.arange(plant.plant.steps + 1))
+    finally:
+        peer.close()
