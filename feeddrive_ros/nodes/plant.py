@@ -64,8 +64,8 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, run_node, status,
-                      validating)
+                      axis_order, check_values, descriptor, publisher_conflict, run_node,
+                      status, validating)
 from ._datapath import DataPath
 from ._msgs import raw_to_reference
 
@@ -243,6 +243,8 @@ class PlantNode(FeeddriveLifecycleNode):
         self.create_timer(0.1, self._drain_events, clock=self.steady)
         if self.data_path is not None:
             self.data_path.start()
+        self.conflict: str | None = None        # other publishers on our topics
+        self.create_timer(0.25, self._check_publishers, clock=self.steady)
         self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=self.steady)
         self.get_logger().info(f'plant: backend={self.backend} mode={self.mode} '
                                f'rate={self._p("rate")} Hz')
@@ -593,6 +595,9 @@ class PlantNode(FeeddriveLifecycleNode):
                 return
             if stamp_ns != self.t0_ns + plant.steps * self.period_ns:
                 return                          # an answer to another sample: not ours
+            if self.conflict:                   # two tables on our topics: no step
+                self.drops.drop('several_publishers', self.conflict)
+                return
             if self.done:
                 return
             if not self._subscribers_ready():
@@ -615,6 +620,21 @@ class PlantNode(FeeddriveLifecycleNode):
             self.events.post(20, text)          # from the loop thread: logged later
         else:
             self.get_logger().info(text)
+
+    def _check_publishers(self) -> None:
+        """ERROR (and, in lockstep, no step) while another node publishes joint_states
+        or joint_commands: two tables meeting on one network."""
+        texts = [t for t in (publisher_conflict(self, self.pub_state.topic_name, own=True),
+                             publisher_conflict(self, self.sub_command.topic_name, own=False))
+                 if t]
+        conflict = '; '.join(texts) or None
+        if conflict != self.conflict:
+            if conflict:
+                self.get_logger().error(conflict + (': not stepping (lockstep)'
+                                                    if self.mode == 'lockstep' else ''))
+            else:
+                self.get_logger().info('one publisher per topic again')
+            self.conflict = conflict
 
     def _subscribers_ready(self) -> bool:
         """``wait_for_subscribers`` is met (latched once it is)."""
@@ -708,6 +728,9 @@ class PlantNode(FeeddriveLifecycleNode):
             level, text = ERROR, self.data_path.failure_text()
         elif self.plant is None:
             level, text = OK, state
+        elif self.conflict:
+            level, text = ERROR, self.conflict + (': not stepping (lockstep)'
+                                                  if self.mode == 'lockstep' else '')
         elif self.in_timeout:
             level, text = ERROR, 'joint_commands stale: zero force applied'
         elif self.drops.total:
