@@ -94,7 +94,11 @@ class TrajectorySpec:
         for k in ('center', 'offset', 'axes_mask'):
             if len(getattr(self, k)) != 2:
                 raise ConfigError(k, 'must have 2 entries (x, y)', list(getattr(self, k)))
-        for k in ('amplitude',):
+        for k in ('center', 'offset'):
+            for i, v in enumerate(getattr(self, k)):
+                if not math.isfinite(v):
+                    raise ConfigError(f'{k}[{i}]', 'must be finite', v)
+        for k in ('amplitude', 'radius'):
             if not math.isfinite(getattr(self, k)):
                 raise ConfigError(k, 'must be finite', getattr(self, k))
         if self.repeat < 1:
@@ -122,6 +126,109 @@ PRESETS: dict[str, TrajectorySpec] = {
                                  offset=(-0.020, -0.020), repeat=3),
     'paper_sweep': TrajectorySpec(shape='sweep'),                                     # Sec. 3.3
 }
+
+
+# --- bounds of a reference a node publishes ------------------------------------------
+
+#: Most points a node generates for one reference: 1e5 is 500 s at the default 5 ms, three
+#: times the paper's longest run (the sweep, 30,000 points). Its JointTrajectory is about
+#: 9 MB and takes about a second to build here; a million points took 10x that and held
+#: off SIGTERM meanwhile (issue 13: 1e-6 s grew past 13 GB).
+MAX_POINTS = 100_000
+#: Circle and sine: at least this many points per period 2 pi / omega. The controller
+#: interpolates positions between points with cubic Hermite polynomials, whose error on
+#: a circle is at most R (omega h)^4 / 384: 4e-8 R (0.8 nm at R = 20 mm) at 100 points.
+MIN_POINTS_PER_CYCLE = 100
+#: Sweep: at least this many points per velocity blend (a half cosine of acceleration).
+MIN_POINTS_PER_BLEND = 10
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Per-axis motion limits a reference must stay within: ``velocity`` [m/s],
+    ``acceleration`` [m/s^2], ``jerk`` [m/s^3] (``<axis>.limits.*`` in a per-axis file)."""
+
+    velocity: float
+    acceleration: float
+    jerk: float
+
+    def validate(self, axis: str) -> None:
+        for k in ('velocity', 'acceleration', 'jerk'):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f'{axis}.limits.{k}', 'must be a finite number > 0', v)
+
+
+#: The limits of an axis whose file gives none (the one place they are defined):
+#: 0.5 m/s (30 m/min, a ball-screw feed drive's rapid rate), 3 m/s^2 (the controller's
+#: default 200 N max_force on the paper's 57.65 kg x axis gives 3.5 m/s^2), 100 m/s^3.
+DEFAULT_AXIS_LIMITS = AxisLimits(velocity=0.5, acceleration=3.0, jerk=100.0)
+
+
+def point_count(spec: 'TrajectorySpec') -> int:
+    """Points :func:`generate` makes for a valid ``spec`` (without making them)."""
+    return int(math.floor(spec.duration / spec.sample_period + 1e-9)) + 1
+
+
+def check_sampling(spec: 'TrajectorySpec', max_points: int = MAX_POINTS) -> None:
+    """ConfigError naming ``sample_period`` when ``spec`` gives more than ``max_points``
+    points, or fewer than the motion needs (:data:`MIN_POINTS_PER_CYCLE`,
+    :data:`MIN_POINTS_PER_BLEND`), before anything is allocated."""
+    spec.validate()
+    ts, dur = spec.sample_period, spec.duration
+    n = dur / ts + 1
+    if n > max_points:
+        raise ConfigError('sample_period', f'gives {n:.4g} points over the {dur:.6g} s '
+                          f'{spec.shape}; at most {max_points} (sample_period >= '
+                          f'{dur / (max_points - 1):.3g} s)', ts)
+    if spec.shape == 'sweep':
+        longest, what = spec.blend_time / MIN_POINTS_PER_BLEND, \
+            f'{MIN_POINTS_PER_BLEND} points per velocity blend of {spec.blend_time:g} s'
+    else:
+        cycle = 2.0 * math.pi / spec.omega
+        longest, what = cycle / MIN_POINTS_PER_CYCLE, \
+            f'{MIN_POINTS_PER_CYCLE} points per period 2 pi / omega = {cycle:.6g} s'
+    if ts > longest * (1 + 1e-12):
+        raise ConfigError('sample_period', f'is too long for the motion: the controller '
+                          f'needs {what} (sample_period <= {longest:.6g} s)', ts)
+
+
+def peak_motion(spec: 'TrajectorySpec') -> tuple[list[tuple[float, float, float]], str]:
+    """Per axis (x, y) the largest |velocity|, |acceleration| and |jerk| of ``spec``, in
+    closed form, and the parameters that set them (for the refusal's message)."""
+    if spec.shape == 'circle':
+        w, r = spec.omega, spec.radius
+        return [(r * w, r * w * w, r * w ** 3)] * 2, 'radius and omega'
+    if spec.shape == 'sine':
+        w, a = spec.omega, abs(spec.amplitude)
+        peak = (a * w, a * w * w, a * w ** 3)
+        return [peak if m else (0.0, 0.0, 0.0) for m in spec.axes_mask], 'amplitude and omega'
+    v = a = j = 0.0
+    for d, va, vb in _sweep_segments(spec):      # cosine blends: a = dv pi/(2d) sin(..)
+        dv = abs(vb - va)
+        v = max(v, abs(va), abs(vb))
+        a = max(a, dv * math.pi / (2 * d))
+        j = max(j, dv * math.pi ** 2 / (2 * d * d))
+    return [(v, a, j) if m else (0.0, 0.0, 0.0) for m in spec.axes_mask], \
+        'speeds and blend_time'
+
+
+def check_limits(spec: 'TrajectorySpec', axes, limits) -> None:
+    """ConfigError naming the axis limit a reference of ``spec`` would exceed.
+
+    ``axes``: the axis names (x, y order of the spec); ``limits``: a mapping from axis
+    name to :class:`AxisLimits` (:data:`DEFAULT_AXIS_LIMITS` for an axis not in it).
+    """
+    peaks, source = peak_motion(spec)
+    for axis, peak in zip(axes, peaks):
+        lim = limits.get(axis, DEFAULT_AXIS_LIMITS)
+        lim.validate(axis)
+        for value, key, unit in zip(peak, ('velocity', 'acceleration', 'jerk'),
+                                    ('m/s', 'm/s^2', 'm/s^3')):
+            if value > getattr(lim, key) * (1 + 1e-12):
+                raise ConfigError(f'{axis}.limits.{key}', f'is {getattr(lim, key):g} {unit}, '
+                                  f'but the {spec.shape} ({source}) reaches {value:.6g} {unit} '
+                                  f'on axis {axis}', value)
 
 
 @dataclass
@@ -340,5 +447,7 @@ def spec_with(spec: TrajectorySpec, **overrides) -> TrajectorySpec:
     return replace(spec, **conv)
 
 
-__all__ = ['PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer', 'ReferenceSample',
+__all__ = ['AxisLimits', 'DEFAULT_AXIS_LIMITS', 'MAX_POINTS', 'MIN_POINTS_PER_BLEND',
+           'MIN_POINTS_PER_CYCLE', 'check_limits', 'check_sampling', 'peak_motion',
+           'point_count', 'PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer', 'ReferenceSample',
            'TrajectorySpec', 'generate', 'spec_with', 'SHAPES']

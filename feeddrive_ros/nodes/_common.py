@@ -121,10 +121,6 @@ def check_unknown_parameters(node: Node, files: Sequence[str] = ()) -> None:
     """Apply the ``unknown_parameters`` policy (declared here): ``error`` raises
     ConfigError naming every unknown override and the closest known name; ``warn`` logs
     the same text; ``ignore`` says nothing (the leniency of rclpy itself)."""
-    if not node.has_parameter('unknown_parameters'):
-        node.declare_parameter('unknown_parameters', 'error', descriptor(
-            'what to do with a parameter this node did not declare: error (exit 2) | warn | '
-            'ignore (for params files shared by several nodes)', read_only=True))
     policy = node.get_parameter('unknown_parameters').value
     if policy not in UNKNOWN_PARAMETER_POLICIES:
         raise ConfigError('unknown_parameters',
@@ -378,6 +374,14 @@ class _Feeddrive:
     prefixes such reasons with the parameter and the refused value.
     """
 
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # declared first, before the node's own parameter callbacks exist (declaring later
+        # would run them: a controller rebuilt, a reference published again)
+        self.declare_parameter('unknown_parameters', 'error', descriptor(
+            'what to do with a parameter this node did not declare: error (exit 2) | warn | '
+            'ignore (for params files shared by several nodes)', read_only=True))
+
     @staticmethod
     def _named(params, result) -> SetParametersResult:
         if result.successful or any(p.name in result.reason for p in params):
@@ -395,9 +399,13 @@ class _Feeddrive:
     def destroy_node(self):
         # let reliable subscribers (a recorder) acknowledge the last messages first
         from rclpy.duration import Duration
+        until = time.monotonic() + 0.5          # in all: a signal is honoured within 1 s
         for pub in list(self.publishers):
+            left = until - time.monotonic()
+            if left <= 0:
+                break
             try:
-                pub.wait_for_all_acked(Duration(seconds=0.5))
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
             except Exception:  # noqa: BLE001 - the context may already be shut down
                 break
         counts = getattr(self, 'publish_counts', None)
@@ -444,6 +452,23 @@ def validating(check: Callable[[dict[str, Any]], None]):
     return callback
 
 
+_INTERRUPTIBLE = [0]
+
+
+class interruptible:
+    """``with interruptible():`` SIGINT/SIGTERM raise KeyboardInterrupt in the block (main
+    thread) instead of only asking the spin loop of :func:`run_node` to stop: for work
+    that can run longer than the 1 s a node has to honour a signal (node construction,
+    building a large reference)."""
+
+    def __enter__(self):
+        _INTERRUPTIBLE[0] += 1
+        return self
+
+    def __exit__(self, *exc) -> None:
+        _INTERRUPTIBLE[0] -= 1
+
+
 def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     """The ``main()`` body of every node (demo_nodes_py pattern).
 
@@ -465,9 +490,15 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
         # so destroy_node still can flush a bag and wait for the last acknowledgements
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         stop = []
+
+        def on_signal(*_):
+            stop.append(True)
+            if _INTERRUPTIBLE[0]:
+                raise KeyboardInterrupt
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.append(True))
-        node = factory(params_files=files)
+            signal.signal(sig, on_signal)
+        with interruptible():
+            node = factory(params_files=files)
         try:
             check_unknown_parameters(node, files)
         except BaseException:
@@ -494,7 +525,7 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
         if stop and rclpy.ok():
             # messages DDS already took in are still handed to their callbacks (a
             # recorder stopped by a signal keeps everything received before the stop)
-            drain_until = time.monotonic() + 0.3
+            drain_until = time.monotonic() + getattr(node, 'drain_on_stop', 0.3)
             while time.monotonic() < drain_until:
                 executor.spin_once(timeout_sec=0.02)
     except (KeyboardInterrupt, ExternalShutdownException):

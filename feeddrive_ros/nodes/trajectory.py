@@ -27,9 +27,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
-from ..core.trajectory import PRESETS, Reference, TrajectorySpec, generate, spec_with
-from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, run_node, status,
-                      validating)
+from ..core.trajectory import (DEFAULT_AXIS_LIMITS, PRESETS, AxisLimits, Reference,
+                               TrajectorySpec, check_limits, check_sampling, generate, spec_with)
+from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, interruptible,
+                      run_node, status, validating)
 from ._msgs import reference_to_msg
 
 #: override parameters: name -> (unset value, help)
@@ -63,6 +64,8 @@ class TrajectoryNode(FeeddriveNode):
 
     #: per-axis files given to it are its parameters (_common.unknown_parameters)
     reads_axis_files = True
+    #: it takes in no messages worth handing on after a signal (run_node)
+    drain_on_stop = 0.05
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('trajectory', **kwargs)
@@ -84,6 +87,7 @@ class TrajectoryNode(FeeddriveNode):
                                                    1e-3, 3600.0))
         self.declare_parameter('stream_period', 0.05, d('stream: publish period [s]', 1e-3, 60.0))
         self.declare_parameter('frame_id', '', d('header.frame_id of the reference'))
+        self._declare_limits()
 
         self.ref, self.spec = self._build({})
         self.add_on_set_parameters_callback(validating(self._build))
@@ -96,6 +100,7 @@ class TrajectoryNode(FeeddriveNode):
         self.create_timer(1.0, self._diagnostics)
 
     def _build(self, changes: dict) -> tuple[Reference, TrajectorySpec]:
+        self._finite(changes)
         preset = self._p('preset', changes)
         if preset not in PRESETS:
             raise ConfigError('preset', f'must be one of {", ".join(PRESETS)}', preset)
@@ -114,13 +119,54 @@ class TrajectoryNode(FeeddriveNode):
             raise ConfigError('publish_mode', 'stream is for wall-clock operation; with '
                               'use_sim_time (lockstep) use batch', mode)
         spec.validate()
+        self._bounded(spec, changes)
         return generate(spec), spec
+
+    # --- bounds (issue 13): finite values, a bounded number of points, axis limits -----
+    NUMERIC = tuple(OVERRIDES) + ('start_time', 'start_delay', 'lookahead', 'stream_period')
+
+    def _declare_limits(self) -> None:
+        """``<axis>.limits.{velocity,acceleration,jerk}``: from a per-axis file when it has
+        them (the same keys, under /**), else core's DEFAULT_AXIS_LIMITS."""
+        for axis in self.axes:
+            for k in ('velocity', 'acceleration', 'jerk'):
+                name = f'{axis}.limits.{k}'
+                if not self.has_parameter(name):
+                    self.declare_parameter(name, float(getattr(DEFAULT_AXIS_LIMITS, k)),
+                                           descriptor(f'largest |{k}| of the reference on '
+                                                      f'axis {axis}', dynamic=True))
+
+    def _finite(self, changes: dict) -> None:
+        """ConfigError unless every numeric parameter given (now or at start-up) is finite;
+        NaN stays the declared default of an unset override, which may not be given."""
+        given = set(changes) | set(self._parameter_overrides)
+        for name in self.NUMERIC:
+            if name not in given:
+                continue
+            value = self._p(name, changes)
+            items = list(enumerate(value)) if isinstance(value, (list, tuple)) else [(None, value)]
+            for i, v in items:
+                if isinstance(v, float) and not math.isfinite(v):
+                    key = name if i is None else f'{name}[{i}]'
+                    raise ConfigError(key, 'must be finite' + (
+                        " (leave it unset for the preset's value)" if i is None and
+                        name in OVERRIDES else ''), v)
+
+    def _bounded(self, spec: TrajectorySpec, changes: dict) -> None:
+        """ConfigError unless the reference has at most core's MAX_POINTS points and
+        enough for its motion, and stays within the axis limits; before it is generated."""
+        check_sampling(spec)
+        limits = {a: AxisLimits(**{k: self._p(f'{a}.limits.{k}', changes)
+                                   for k in ('velocity', 'acceleration', 'jerk')})
+                  for a in self.axes}
+        check_limits(spec, self.axes, limits)
 
     def _apply(self, params) -> None:
         if all(p.name in ('lookahead', 'stream_period', 'frame_id') for p in params):
             return
-        self.ref, self.spec = self._build({})
-        self._start()
+        with interruptible():                   # a signal ends a long build at once
+            self.ref, self.spec = self._build({})
+            self._start()
 
     def _start(self) -> None:
         t0 = self._p('start_time')
