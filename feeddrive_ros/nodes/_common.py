@@ -118,7 +118,7 @@ def unknown_parameters_text(node: Node, unknown: Sequence[str]) -> str:
 
 
 def check_unknown_parameters(node: Node, files: Sequence[str] = ()) -> None:
-    """Apply the ``unknown_parameters`` policy (declared here): ``error`` raises
+    """Apply the ``unknown_parameters`` policy (declared by every node): ``error`` raises
     ConfigError naming every unknown override and the closest known name; ``warn`` logs
     the same text; ``ignore`` says nothing (the leniency of rclpy itself)."""
     policy = node.get_parameter('unknown_parameters').value

@@ -120,9 +120,11 @@ def test_the_process_exits_2_naming_them_and_warn_keeps_the_old_leniency(node_en
     lines = []
     for line in p.stdout:
         lines.append(line)
-        if 'controller ready' in line or len(lines) > 50:
+        if 'unknown parameter' in line or len(lines) > 50:     # logged once it is built
             break
+    alive = p.poll() is None
     p.send_signal(signal.SIGINT)
     text = ''.join(lines) + p.communicate(timeout=20)[0]
-    assert p.returncode == 0, text
+    assert alive and p.returncode == 0, text
+    assert 'controller ready' in text
     assert "unknown parameter 'confguration' (did you mean 'configuration'?)" in text, text
