@@ -621,5 +621,5 @@ def publisher_conflict(node: Node, topic: str, own: bool) -> str | None:
         who = 'where one is expected'
     if not names:
         return None
-    return (f'{topic} has {n} publishers {who}: {", ".join(names)} (two tables on one '
+    return (f'{topic} has {n} publishers; {who}: {", ".join(names)} (two tables on one '
             'network? run each in its own namespace, with /clock remapped)')

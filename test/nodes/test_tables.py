@@ -120,9 +120,9 @@ def test_a_second_plant_on_joint_states_is_an_error_naming_it(ros_context):
     try:
         assert spin_until(mon.ex, lambda: ctrl.conflict and plant.conflict and other.conflict,
                           timeout=10)
-        assert 'joint_states has 2 publishers where one is expected: /plant, /plant2' \
+        assert 'joint_states has 2 publishers; where one is expected: /plant, /plant2' \
             in ctrl.conflict, ctrl.conflict
-        assert 'joint_states has 2 publishers besides this node: /plant2' in plant.conflict
+        assert 'joint_states has 2 publishers; besides this node: /plant2' in plant.conflict
         assert '/plant' in other.conflict
         assert spin_until(mon.ex, lambda: '/controller: contouring' in mon.diags and
                           mon.diags['/controller: contouring'].level == bytes([2]) and
@@ -141,5 +141,29 @@ def test_a_second_plant_on_joint_states_is_an_error_naming_it(ros_context):
         other.destroy_node()
         assert spin_until(mon.ex, lambda: ctrl.conflict is None and plant.conflict is None)
         assert spin_until(mon.ex, lambda: plant.plant.steps > steps[0] + 10, timeout=20)
+    finally:
+        mon.close()
+
+
+def test_a_second_controller_on_joint_commands_is_an_error_naming_it(ros_context):
+    plant, ctrl, traj = table(ros_context, None, 1)
+    other = ControllerNode(context=ros_context, cli_args=['--ros-args', '-r',
+                                                          '__node:=controller2'],
+                           parameter_overrides=[Parameter('use_sim_time', value=True)])
+    mon = Monitor(ros_context, [''], [plant, ctrl, traj, other])
+    try:
+        assert spin_until(mon.ex, lambda: plant.conflict and ctrl.conflict and other.conflict,
+                          timeout=10)
+        assert 'joint_commands has 2 publishers; where one is expected: /controller, ' \
+            '/controller2' in plant.conflict, plant.conflict
+        assert 'joint_commands has 2 publishers; besides this node: /controller2' \
+            in ctrl.conflict, ctrl.conflict
+        assert 'besides this node: /controller' in other.conflict
+        steps = plant.plant.steps
+        assert spin_until(mon.ex, lambda: ctrl.drops.counts['several_publishers'] >= 2)
+        assert plant.plant.steps == steps                 # lockstep: no step meanwhile
+        assert spin_until(mon.ex, lambda: '/plant: simulation' in mon.diags and
+                          mon.diags['/plant: simulation'].level == bytes([2]) and
+                          '/controller2' in mon.diags['/plant: simulation'].message)
     finally:
         mon.close()
