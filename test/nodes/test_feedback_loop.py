@@ -75,7 +75,9 @@ def test_lockstep_future_stamp_is_dropped_and_the_next_sample_served(ros_context
         assert 'expected next sample (0.015000000 s' in h.ctrl.drops.details['future_stamp']
         h.send_state(0.015)
         assert spin_until(h.ex, lambda: h.ctrl.steps == 4)
-        assert stamp_ns(h.commands[-1]) == 15_000_000
+        # commands arrive in order; wait for the answer to 15 ms itself (DDS may lag)
+        assert spin_until(h.ex, lambda: h.commands and stamp_ns(h.commands[-1]) == 15_000_000)
+        assert [stamp_ns(c) for c in h.commands] == [0, 5_000_000, 10_000_000, 15_000_000]
         assert h.ctrl.safe_entries == 0
     finally:
         h.close()
@@ -87,6 +89,7 @@ def test_every_sample_dropped_for_the_timeout_is_the_safe_state_with_the_reason(
         for k in range(2):
             h.send_state(k * 0.005, pos=(0.0201, 0.0))
             assert spin_until(h.ex, lambda: h.ctrl.steps == k + 1)
+        assert spin_until(h.ex, lambda: len(h.commands) == 2)       # both answers received
         n = len(h.commands)
         for k in range(4):                             # NaN positions: 4 samples dropped
             h.send_state(0.010 + k * 0.005, pos=(math.nan, 0.0))
@@ -102,7 +105,9 @@ def test_every_sample_dropped_for_the_timeout_is_the_safe_state_with_the_reason(
         # the stream is joined again by the next valid sample
         h.send_state(0.030, pos=(0.0201, 0.0))
         assert spin_until(h.ex, lambda: h.ctrl.steps == 3)
-        assert not h.ctrl.safe and any(abs(e) > 1.0 for e in h.commands[-1].effort)
+        assert not h.ctrl.safe
+        assert spin_until(h.ex, lambda: stamp_ns(h.commands[-1]) == 30_000_000)
+        assert any(abs(e) > 1.0 for e in h.commands[-1].effort)
     finally:
         h.close()
 
