@@ -7,13 +7,18 @@ Wiring: ``joint_states`` (feedback) + ``reference`` -> core
 One control step runs per accepted ``joint_states`` message, with the message's
 stamp as the control time, so the node follows the plant's clock in lockstep
 simulation and in wall-clock operation alike. A message with NaN/Inf, the wrong
-axis names or a decreasing stamp is dropped and counted; a repeated stamp (a
-lockstep plant re-sending an unanswered sample) gets the command already computed
-for it (the control law runs once per sample), counted as ``repeated_samples``.
-Feedback older than ``feedback_timeout_periods`` periods (node clock: sim time
-under ``use_sim_time``, so a lockstep plant that waits is not stale) puts the
-node in a safe state: zero force commands and diagnostics ERROR until
-fresh feedback arrives. Before a reference has been received no command is sent.
+axis names, a decreasing stamp or a stamp more than ``feedback_timeout_periods``
+periods ahead (of the node clock; in lockstep of the expected next sample:
+:class:`~feeddrive_ros.core.safety.FeedbackAdmission`) is dropped and counted; a
+repeated stamp (a lockstep plant re-sending an unanswered sample) gets the command
+already computed for it (the control law runs once per sample), counted as
+``repeated_samples``. Feedback older than ``feedback_timeout_periods`` periods (node
+clock; under ``use_sim_time`` sim time read by the executor minus the sample's stamp,
+so a lockstep plant that waits is not stale), or that many samples dropped in a row,
+puts the node in a safe state: zero force commands and diagnostics ERROR naming the
+reason until fresh feedback arrives. Another publisher on ``joint_states`` or
+``joint_commands`` is an ERROR naming its node (no step in lockstep). Before a
+reference has been received no command is sent.
 
 Modes
 -----
