@@ -16,6 +16,11 @@ with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
     at once and then every ``stream_period`` seconds a message with the points of
     the next ``lookahead`` seconds (wall-clock operation only: refused under
     ``use_sim_time``, where a lockstep plant could outrun it).
+
+Refused before any point is generated: more than ``core.trajectory.MAX_POINTS`` points
+(a stream's messages are parts of that reference), a ``sample_period`` too long for the
+motion, a non-finite value in any numeric parameter given, and a motion beyond
+``<axis>.limits.{velocity,acceleration,jerk}``.
 """
 
 from __future__ import annotations
