@@ -166,3 +166,28 @@ def test_a_future_stamp_injected_into_a_running_lockstep_loop(ros_context):
                               np.arange(plant.plant.steps + 1))
     finally:
         peer.close()
+
+
+def test_wallclock_loop_names_the_dropped_run_when_feedback_goes_stale(ros_context):
+    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=100000),
+                              Parameter('mode', value='wallclock'),
+                              Parameter('diagnostics_period', value=0.05)])
+    try:
+        t0 = h.ctrl.get_clock().now().nanoseconds * 1e-9
+        h.send_reference(t0)
+        h.send_state(t0)
+        assert spin_until(h.ex, lambda: h.ctrl.steps == 1)
+        for k in range(1, 4):                          # then only refused samples
+            h.send_state(t0 + BOGUS + k)
+        assert spin_until(h.ex, lambda: h.ctrl.dropped_in_row == 3)
+        # a 4-period limit armed now (the loop reads it each tick): stale at once
+        assert h.ctrl.set_parameters([Parameter('feedback_timeout_periods',
+                                                value=4)])[0].successful
+        assert spin_until(h.ex, lambda: h.ctrl.safe, timeout=3)
+        why = h.ctrl.safe_reason
+        assert why.startswith('feedback stale: joint_states is') and \
+            'the 3 samples since were all dropped (last future_stamp: ' in why, why
+        assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=3)
+        assert 'all dropped (last future_stamp' in h.diags[-1]['message']
+    finally:
+        h.close()
