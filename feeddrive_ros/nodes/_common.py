@@ -6,6 +6,7 @@ plain values the core takes, and counts what it had to refuse.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -497,7 +498,10 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
                 raise KeyboardInterrupt
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, on_signal)
-        with interruptible():
+        # a node whose construction may take long (a large reference) is ended by a
+        # signal at once; the others finish it first (a recorder closes its bag)
+        with interruptible() if getattr(factory, 'interruptible_start', False) else \
+                contextlib.nullcontext():
             node = factory(params_files=files)
         try:
             check_unknown_parameters(node, files)

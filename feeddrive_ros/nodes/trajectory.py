@@ -71,6 +71,8 @@ class TrajectoryNode(FeeddriveNode):
     reads_axis_files = True
     #: it takes in no messages worth handing on after a signal (run_node)
     drain_on_stop = 0.05
+    #: a signal ends its construction (building the reference) at once (run_node)
+    interruptible_start = True
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('trajectory', **kwargs)
