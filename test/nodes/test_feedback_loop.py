@@ -156,7 +156,8 @@ def test_a_future_stamp_injected_into_a_running_lockstep_loop(ros_context):
         assert spin_until(peer.ex, lambda: plant.done, timeout=30), ctrl.drops.counts
         assert ctrl.drops.counts['future_stamp'] == 1
         assert ctrl.drops.total == 1 and ctrl.safe_entries == 0
-        assert ctrl.steps == plant.plant.steps + 1        # every real sample answered
+        # every real sample answered (the final one too, once it has arrived)
+        assert spin_until(peer.ex, lambda: ctrl.steps == plant.plant.steps + 1)
         n = plant.plant.steps + 2                         # samples 0..steps and the bogus one
         assert spin_until(peer.ex, lambda: len(peer.states) >= n)
         t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
@@ -191,3 +192,26 @@ def test_wallclock_loop_names_the_dropped_run_when_feedback_goes_stale(ros_conte
         assert 'all dropped (last future_stamp' in h.diags[-1]['message']
     finally:
         h.close()
+
+
+def test_a_lockstep_loop_with_a_sparse_clock_has_no_false_stale_feedback(ros_context):
+    """/clock every 50 ms of sim time, the feedback limit 20 ms: each /clock jumps sim time
+    past the limit measured from the last clock value, never past the last sample."""
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('initial_position', value=[0.02, 0.0]), Parameter('duration', value=0.6),
+        Parameter('clock_period', value=0.05)])
+    ctrl = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('configuration', value='F'), Parameter('use_sim_time', value=True),
+        Parameter('feedback_timeout_periods', value=4)])
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.02),
+        Parameter('start_time', value=0.0)])
+    peer = Peer(ros_context, plant, ctrl, traj)
+    try:
+        assert spin_until(peer.ex, lambda: plant.done, timeout=30)
+        # the final sample is answered (not applied): every sample got its command
+        assert spin_until(peer.ex, lambda: ctrl.steps == plant.plant.steps + 1)
+        assert ctrl.safe_entries == 0, ctrl.safe_reason
+        assert ctrl.drops.total == 0
+    finally:
+        peer.close()
