@@ -151,9 +151,10 @@ class PlantNode(FeeddriveLifecycleNode):
         self.declare_parameter('clock_period', 0.0, d(
             'lockstep: simulated time between /clock messages [s], rounded to whole periods; '
             '0 = every step. Each /clock wakes every use_sim_time node, which costs more than '
-            'a step here: 0.02 lets the lockstep loop run about twice as fast. Keep it well '
-            "below the controller's feedback timeout (feedback_timeout_periods x period, "
-            '50 ms by default), which it measures on this clock', 0.0, 3600.0))
+            'a step here: 0.02 lets the lockstep loop run about twice as fast. The '
+            "controller's feedback age is this clock minus the last sample's stamp, so a "
+            'sparse clock raises no false alarm but delays the detection of stale feedback '
+            'by up to clock_period', 0.0, 3600.0))
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
