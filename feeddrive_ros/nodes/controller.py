@@ -203,12 +203,14 @@ class ControllerNode(FeeddriveNode):
         conf = self._p('configuration', changes)
         if conf and conf not in ALL_CONFIGURATIONS:
             raise ConfigError('configuration', 'must be one of A-G or empty', conf)
-        if conf and ({'friction_compensation', 'disturbance_observer'} & set(changes)) and \
-                'configuration' not in changes:
-            raise ConfigError('friction_compensation', f"is set by configuration '{conf}'; set "
+        # what the user sets: this update, or at start-up (no controller yet) the overrides
+        starting = not hasattr(self, 'ctrl')
+        given = set(self._parameter_overrides) if starting else set(changes)
+        clash = sorted({'friction_compensation', 'disturbance_observer'} & given)
+        if conf and clash and (starting or 'configuration' not in changes):
+            raise ConfigError(clash[0], f"is set by configuration '{conf}'; set "
                               "configuration to '' to choose it explicitly",
-                              changes.get('friction_compensation',
-                                          changes.get('disturbance_observer')))
+                              self._p(clash[0], changes))
         if conf:
             fc, dob = ALL_CONFIGURATIONS[conf]
         else:

@@ -282,3 +282,23 @@ def test_configurations_map_to_paper_setups(ros_context):
             assert (node.ctrl.friction is None) == (fc == 'none')
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('name, value', [('friction_compensation', 'none'),
+                                         ('disturbance_observer', False)])
+def test_a_configuration_and_its_explicit_switch_at_start_up_are_refused(ros_context, name,
+                                                                          value):
+    from feeddrive_ros.core.errors import ConfigError
+    with pytest.raises(ConfigError) as err:
+        ControllerNode(context=ros_context, parameter_overrides=[
+            Parameter('configuration', value='F'), Parameter(name, value=value)])
+    assert err.value.key == name and "is set by configuration 'F'" in str(err.value)
+    assert "configuration to ''" in str(err.value) and repr(value) in str(err.value)
+    # the same switch with configuration '' starts, and a later configuration wins
+    node = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('configuration', value=''), Parameter(name, value=value)])
+    try:
+        assert node.set_parameters([Parameter('configuration', value='E')])[0].successful
+        assert node.ctrl.config.friction_compensation == 'conventional'
+    finally:
+        node.destroy_node()
