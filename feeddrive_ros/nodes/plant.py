@@ -712,6 +712,8 @@ class PlantNode(FeeddriveLifecycleNode):
             fault = self.drive.fault
             if fault is not None:
                 level, text = ERROR, f'drive fault latched: {fault}; call ~/reset'
+            elif self.conflict:                  # another plant or controller on our topics
+                level, text = ERROR, self.conflict
             elif self.active and any(s.name != 'OPERATION_ENABLED' for s in self.drive.states):
                 level, text = WARN, 'drives not all in operation enabled'
             elif self.drops.total:
