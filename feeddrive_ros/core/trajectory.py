@@ -449,5 +449,5 @@ def spec_with(spec: TrajectorySpec, **overrides) -> TrajectorySpec:
 
 __all__ = ['AxisLimits', 'DEFAULT_AXIS_LIMITS', 'MAX_POINTS', 'MIN_POINTS_PER_BLEND',
            'MIN_POINTS_PER_CYCLE', 'check_limits', 'check_sampling', 'peak_motion',
-           'point_count', 'PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer', 'ReferenceSample',
-           'TrajectorySpec', 'generate', 'spec_with', 'SHAPES']
+           'point_count', 'PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer',
+           'ReferenceSample', 'TrajectorySpec', 'generate', 'spec_with', 'SHAPES']
