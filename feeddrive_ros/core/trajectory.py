@@ -146,11 +146,13 @@ MIN_POINTS_PER_BLEND = 10
 @dataclass(frozen=True)
 class AxisLimits:
     """Per-axis motion limits a reference must stay within: ``velocity`` [m/s],
-    ``acceleration`` [m/s^2], ``jerk`` [m/s^3] (``<axis>.limits.*`` in a per-axis file)."""
+    ``acceleration`` [m/s^2], ``jerk`` [m/s^3] (``<axis>.limits.*`` in a per-axis file).
+    The defaults are the feed planner's (the G-code branch's ``core.feed.AxisLimits``,
+    the same fields and values: one of the two is to go when both are merged)."""
 
-    velocity: float
-    acceleration: float
-    jerk: float
+    velocity: float = 0.05
+    acceleration: float = 1.0
+    jerk: float = 20.0
 
     def validate(self, axis: str) -> None:
         for k in ('velocity', 'acceleration', 'jerk'):
@@ -159,10 +161,11 @@ class AxisLimits:
                 raise ConfigError(f'{axis}.limits.{k}', 'must be a finite number > 0', v)
 
 
-#: The limits of an axis whose file gives none (the one place they are defined):
-#: 0.5 m/s (30 m/min, a ball-screw feed drive's rapid rate), 3 m/s^2 (the controller's
-#: default 200 N max_force on the paper's 57.65 kg x axis gives 3.5 m/s^2), 100 m/s^3.
-DEFAULT_AXIS_LIMITS = AxisLimits(velocity=0.5, acceleration=3.0, jerk=100.0)
+#: The limits of an axis whose file gives none (the one place here they are defined):
+#: 0.05 m/s, five times the paper's fastest reference (9.5 mm/s, eq. 13); 1 m/s^2, below
+#: the 3.5 m/s^2 the controller's default 200 N max_force gives the paper's 57.65 kg x
+#: axis; 20 m/s^3. The sweep's blends need 0.11 m/s^2 and 1.4 m/s^3.
+DEFAULT_AXIS_LIMITS = AxisLimits()
 
 
 def point_count(spec: 'TrajectorySpec') -> int:

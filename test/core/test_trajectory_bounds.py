@@ -80,14 +80,14 @@ def test_axis_limits_refuse_a_fast_circle_naming_axis_limit_and_peak():
     with pytest.raises(ConfigError) as err:
         check_limits(spec, ['x', 'y'], {})
     assert err.value.key == 'x.limits.velocity'
-    assert 'reaches 475 m/s on axis x' in str(err.value) and '0.5 m/s' in str(err.value)
-    # acceleration: 0.1 m at 5 rad/s is 0.5 m/s (allowed) and 2.5 m/s^2, over a 2 m/s^2 limit
-    fast = spec_with(PRESETS['paper_circle_high'], radius=0.1, omega=5.0)
+    assert 'reaches 475 m/s on axis x' in str(err.value) and "is 0.05 m/s" in str(err.value)
+    # acceleration: 10 mm at 4 rad/s is 0.04 m/s (allowed) and 0.16 m/s^2, over 0.1 m/s^2
+    fast = spec_with(PRESETS['paper_circle_high'], radius=0.01, omega=4.0)
     check_limits(fast, ['x', 'y'], {})
-    lim = AxisLimits(velocity=1.0, acceleration=2.0, jerk=100.0)
+    lim = AxisLimits(velocity=1.0, acceleration=0.1, jerk=100.0)
     with pytest.raises(ConfigError) as err:
         check_limits(fast, ['x', 'y'], {'y': lim, 'x': lim})
-    assert err.value.key == 'x.limits.acceleration' and '2.5 m/s^2' in str(err.value)
+    assert err.value.key == 'x.limits.acceleration' and '0.16 m/s^2' in str(err.value)
     # a sine on y only: x's tight limit does not matter
     sine = spec_with(PRESETS['paper_sine'], axes_mask=(False, True))
     check_limits(sine, ['x', 'y'], {'x': AxisLimits(1e-9, 1e-9, 1e-9)})
@@ -95,4 +95,4 @@ def test_axis_limits_refuse_a_fast_circle_naming_axis_limit_and_peak():
         check_limits(sine, ['x', 'y'], {'y': AxisLimits(1.0, 1.0, 1e-3)})
     with pytest.raises(ConfigError, match="'x.limits.velocity' must be a finite number"):
         check_limits(sine, ['x', 'y'], {'x': AxisLimits(math.nan, 1.0, 1.0)})
-    assert DEFAULT_AXIS_LIMITS.velocity == 0.5
+    assert DEFAULT_AXIS_LIMITS == AxisLimits(0.05, 1.0, 20.0)
