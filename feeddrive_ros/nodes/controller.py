@@ -62,8 +62,9 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, publisher_conflict, run_node,
-                      status, validating)
+                      axis_order, check_values, descriptor, run_node, status,
+                      validating)
+from ._common import publisher_conflict
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
 
@@ -203,11 +204,16 @@ class ControllerNode(FeeddriveNode):
         conf = self._p('configuration', changes)
         if conf and conf not in ALL_CONFIGURATIONS:
             raise ConfigError('configuration', 'must be one of A-G or empty', conf)
-        # what the user sets: this update, or at start-up (no controller yet) the overrides
-        starting = not hasattr(self, 'ctrl')
-        given = set(self._parameter_overrides) if starting else set(changes)
-        clash = sorted({'friction_compensation', 'disturbance_observer'} & given)
-        if conf and clash and (starting or 'configuration' not in changes):
+        if conf and ({'friction_compensation', 'disturbance_observer'} & set(changes)) and \
+                'configuration' not in changes:
+            raise ConfigError('friction_compensation', f"is set by configuration '{conf}'; set "
+                              "configuration to '' to choose it explicitly",
+                              changes.get('friction_compensation',
+                                          changes.get('disturbance_observer')))
+        # the same clash given at start-up (no controller yet: the overrides, -p or files)
+        clash = sorted({'friction_compensation', 'disturbance_observer'} &
+                       set(self._parameter_overrides))
+        if conf and clash and not hasattr(self, 'ctrl'):
             raise ConfigError(clash[0], f"is set by configuration '{conf}'; set "
                               "configuration to '' to choose it explicitly",
                               self._p(clash[0], changes))
