@@ -64,9 +64,9 @@ from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
                       axis_order, check_values, descriptor, run_node, status,
                       validating)
-from ._common import publisher_conflict
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
+from ._common import publisher_conflict  # noqa: I001 (a line of its own: issue 13)
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre')
 
