@@ -66,7 +66,7 @@ from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       validating)
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
-from ._common import publisher_conflict  # noqa: I001 (a line of its own: issue 13)
+from ._common import publisher_conflict
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre')
 
