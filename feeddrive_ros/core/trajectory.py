@@ -450,7 +450,5 @@ def spec_with(spec: TrajectorySpec, **overrides) -> TrajectorySpec:
     return replace(spec, **conv)
 
 
-__all__ = ['AxisLimits', 'DEFAULT_AXIS_LIMITS', 'MAX_POINTS', 'MIN_POINTS_PER_BLEND',
-           'MIN_POINTS_PER_CYCLE', 'check_limits', 'check_sampling', 'peak_motion',
-           'point_count', 'PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer',
-           'ReferenceSample', 'TrajectorySpec', 'generate', 'spec_with', 'SHAPES']
+__all__ = ['PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer', 'ReferenceSample',
+           'TrajectorySpec', 'generate', 'spec_with', 'SHAPES']

@@ -79,6 +79,7 @@ class TrajectoryNode(FeeddriveNode):
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
         self.axes = list(self.get_parameter('axes').value)
+        self._declare_limits()
         self.declare_parameter('preset', 'paper_circle_high',
                                d(f'one of {", ".join(PRESETS)}'))
         for name, (unset, text) in OVERRIDES.items():
@@ -94,7 +95,6 @@ class TrajectoryNode(FeeddriveNode):
                                                    1e-3, 3600.0))
         self.declare_parameter('stream_period', 0.05, d('stream: publish period [s]', 1e-3, 60.0))
         self.declare_parameter('frame_id', '', d('header.frame_id of the reference'))
-        self._declare_limits()
 
         self.ref, self.spec = self._build({})
         self.add_on_set_parameters_callback(validating(self._build))
@@ -128,6 +128,37 @@ class TrajectoryNode(FeeddriveNode):
         spec.validate()
         self._bounded(spec, changes)
         return generate(spec), spec
+
+    def _apply(self, params) -> None:
+        if all(p.name in ('lookahead', 'stream_period', 'frame_id') for p in params):
+            return
+        with interruptible():                   # a signal ends a long build at once
+            self.ref, self.spec = self._build({})
+            self._start()
+
+    def _start(self) -> None:
+        t0 = self._p('start_time')
+        if t0 < 0:
+            t0 = self.get_clock().now().nanoseconds * 1e-9 + self._p('start_delay')
+        # align to whole nanoseconds so that stamps and sample times match exactly
+        self.ref = self.ref.shifted(round(t0 * 1e9) * 1e-9)
+        if self.stream_timer is not None:
+            self.destroy_timer(self.stream_timer)
+            self.stream_timer = None
+        if self._p('publish_mode') == 'batch':
+            self._publish(self.ref)
+        else:
+            self.streamed_until = -math.inf
+            self._stream()                      # the first window at once
+            self.stream_timer = self.create_timer(self._p('stream_period'), self._stream)
+        self.get_logger().info(
+            f'reference: {self.spec.shape}, {len(self.ref)} points, '
+            f'{self.spec.duration:.3f} s from t = {self.ref.t[0]:.3f} s '
+            f'({self._p("publish_mode")})')
+
+    def _publish(self, ref: Reference) -> None:
+        self.pub.publish(reference_to_msg(ref, self.axes, self._p('frame_id')))
+        self.published += 1
 
     # --- bounds (issue 13): finite values, a bounded number of points, axis limits -----
     NUMERIC = tuple(OVERRIDES) + ('start_time', 'start_delay', 'lookahead', 'stream_period')
@@ -167,37 +198,6 @@ class TrajectoryNode(FeeddriveNode):
                                    for k in ('velocity', 'acceleration', 'jerk')})
                   for a in self.axes}
         check_limits(spec, self.axes, limits)
-
-    def _apply(self, params) -> None:
-        if all(p.name in ('lookahead', 'stream_period', 'frame_id') for p in params):
-            return
-        with interruptible():                   # a signal ends a long build at once
-            self.ref, self.spec = self._build({})
-            self._start()
-
-    def _start(self) -> None:
-        t0 = self._p('start_time')
-        if t0 < 0:
-            t0 = self.get_clock().now().nanoseconds * 1e-9 + self._p('start_delay')
-        # align to whole nanoseconds so that stamps and sample times match exactly
-        self.ref = self.ref.shifted(round(t0 * 1e9) * 1e-9)
-        if self.stream_timer is not None:
-            self.destroy_timer(self.stream_timer)
-            self.stream_timer = None
-        if self._p('publish_mode') == 'batch':
-            self._publish(self.ref)
-        else:
-            self.streamed_until = -math.inf
-            self._stream()                      # the first window at once
-            self.stream_timer = self.create_timer(self._p('stream_period'), self._stream)
-        self.get_logger().info(
-            f'reference: {self.spec.shape}, {len(self.ref)} points, '
-            f'{self.spec.duration:.3f} s from t = {self.ref.t[0]:.3f} s '
-            f'({self._p("publish_mode")})')
-
-    def _publish(self, ref: Reference) -> None:
-        self.pub.publish(reference_to_msg(ref, self.axes, self._p('frame_id')))
-        self.published += 1
 
     def _stream(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
