@@ -187,6 +187,8 @@ def check_sampling(spec: 'TrajectorySpec', max_points: int = MAX_POINTS) -> None
     if spec.shape == 'sweep':
         longest, what = spec.blend_time / MIN_POINTS_PER_BLEND, \
             f'{MIN_POINTS_PER_BLEND} points per velocity blend of {spec.blend_time:g} s'
+    elif spec.shape not in ('circle', 'sine'):
+        return                                   # a shape without a rule here: the count only
     else:
         cycle = 2.0 * math.pi / spec.omega
         longest, what = cycle / MIN_POINTS_PER_CYCLE, \
@@ -196,9 +198,10 @@ def check_sampling(spec: 'TrajectorySpec', max_points: int = MAX_POINTS) -> None
                           f'needs {what} (sample_period <= {longest:.6g} s)', ts)
 
 
-def peak_motion(spec: 'TrajectorySpec') -> tuple[list[tuple[float, float, float]], str]:
+def peak_motion(spec: 'TrajectorySpec') -> tuple[list[tuple[float, float, float]], str] | None:
     """Per axis (x, y) the largest |velocity|, |acceleration| and |jerk| of ``spec``, in
-    closed form, and the parameters that set them (for the refusal's message)."""
+    closed form, and the parameters that set them (for the refusal's message); None for
+    a shape without a closed form here (:func:`reference_peaks` of its points instead)."""
     if spec.shape == 'circle':
         w, r = spec.omega, spec.radius
         return [(r * w, r * w * w, r * w ** 3)] * 2, 'radius and omega'
@@ -206,6 +209,8 @@ def peak_motion(spec: 'TrajectorySpec') -> tuple[list[tuple[float, float, float]
         w, a = spec.omega, abs(spec.amplitude)
         peak = (a * w, a * w * w, a * w ** 3)
         return [peak if m else (0.0, 0.0, 0.0) for m in spec.axes_mask], 'amplitude and omega'
+    if spec.shape != 'sweep':
+        return None
     v = a = j = 0.0
     for d, va, vb in _sweep_segments(spec):      # cosine blends: a = dv pi/(2d) sin(..)
         dv = abs(vb - va)
@@ -216,13 +221,27 @@ def peak_motion(spec: 'TrajectorySpec') -> tuple[list[tuple[float, float, float]
         'speeds and blend_time'
 
 
+def reference_peaks(ref: 'Reference') -> list[tuple[float, float, float]]:
+    """Per axis the largest |velocity|, |acceleration| and |jerk| of sampled points."""
+    jerk = ref.jerk
+    return [(float(np.abs(ref.v[:, i]).max(initial=0.0)),
+             float(np.abs(ref.a[:, i]).max(initial=0.0)),
+             float(np.abs(jerk[:, i]).max(initial=0.0))) for i in range(ref.p.shape[1])]
+
+
 def check_limits(spec: 'TrajectorySpec', axes, limits) -> None:
     """ConfigError naming the axis limit a reference of ``spec`` would exceed.
 
     ``axes``: the axis names (x, y order of the spec); ``limits``: a mapping from axis
     name to :class:`AxisLimits` (:data:`DEFAULT_AXIS_LIMITS` for an axis not in it).
+    Peaks in closed form (:func:`peak_motion`), else of the generated points (a shape
+    without a closed form; call :func:`check_sampling` first, which bounds them).
     """
-    peaks, source = peak_motion(spec)
+    closed = peak_motion(spec)
+    if closed is None:
+        peaks, source = reference_peaks(generate(spec)), 'its points'
+    else:
+        peaks, source = closed
     for axis, peak in zip(axes, peaks):
         lim = limits.get(axis, DEFAULT_AXIS_LIMITS)
         lim.validate(axis)

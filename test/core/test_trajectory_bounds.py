@@ -13,7 +13,8 @@ from feeddrive_ros.core.trajectory import (DEFAULT_AXIS_LIMITS, MAX_POINTS, PRES
                                            point_count, spec_with)
 
 
-@pytest.mark.parametrize('preset', sorted(PRESETS))
+@pytest.mark.parametrize('preset', sorted(k for k, v in PRESETS.items()
+                                            if v.shape in ('circle', 'sine', 'sweep')))
 def test_the_presets_are_within_every_bound(preset):
     spec = PRESETS[preset]
     check_sampling(spec)
@@ -96,3 +97,14 @@ def test_axis_limits_refuse_a_fast_circle_naming_axis_limit_and_peak():
     with pytest.raises(ConfigError, match="'x.limits.velocity' must be a finite number"):
         check_limits(sine, ['x', 'y'], {'x': AxisLimits(math.nan, 1.0, 1.0)})
     assert DEFAULT_AXIS_LIMITS == AxisLimits(0.05, 1.0, 20.0)
+
+
+def test_peaks_of_the_points_for_a_shape_without_a_closed_form():
+    from feeddrive_ros.core.trajectory import reference_peaks
+    spec = spec_with(PRESETS['paper_circle_high'], sample_period=0.001)
+    ref = generate(spec)
+    closed, _ = peak_motion(spec)
+    for got, want in zip(reference_peaks(ref), closed):
+        np.testing.assert_allclose(got[:2], want[:2], rtol=1e-3)
+        np.testing.assert_allclose(got[2], want[2], rtol=2e-2)
+    assert peak_motion(spec_with(spec, shape='other')) is None
