@@ -6,6 +6,7 @@ plain values the core takes, and counts what it had to refuse.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -63,6 +64,75 @@ def params_files_from_args(args: Sequence[str] | None) -> list[str]:
         elif in_ros and a == '--params-file' and i + 1 < len(args):
             files.append(args[i + 1])
     return files
+
+
+#: ``unknown_parameters``: what a node does with an override it did not declare.
+UNKNOWN_PARAMETER_POLICIES = ('error', 'warn', 'ignore')
+
+
+class UnknownParameterError(ValueError):
+    """Overrides a node did not declare (a start-up error: exit 2)."""
+
+
+def axis_file_keys(files: Sequence[str]) -> set[str]:
+    """Dotted keys of every axis section (a mapping with ``mass`` or ``friction``, the
+    rule of :func:`~feeddrive_ros.io.axis_yaml.load_axis_file`, which has validated them)
+    in the node sections of ``files``: what a per-axis file gives a node under ``/**``."""
+    import yaml
+    keys: set[str] = set()
+    for path in files:
+        try:
+            doc = yaml.safe_load(Path(path).read_text())
+        except (OSError, yaml.YAMLError):
+            continue                    # load_axis_file has already named the problem
+        for body in (doc.values() if isinstance(doc, dict) else ()):
+            params = body.get('ros__parameters') if isinstance(body, dict) else None
+            for name, section in (params.items() if isinstance(params, dict) else ()):
+                if isinstance(section, dict) and ('mass' in section or 'friction' in section):
+                    keys.update(flatten(section, str(name)))
+    return keys
+
+
+def unknown_parameters(node: Node, files: Sequence[str] = ()) -> list[str]:
+    """The overrides (``-p``, ``--params-file`` sections ``/**`` and the node's name) that
+    ``node`` did not declare, sorted. A node that reads axes (``reads_axis_files``) also
+    knows every key of the per-axis files among ``files``: the whole axis schema, for
+    any axis, since one file serves every node (``fit.*``, another table's axis)."""
+    known = set(node._parameters)
+    if getattr(node, 'reads_axis_files', False):
+        known |= axis_file_keys(files)
+    return sorted(set(node._parameter_overrides) - known)
+
+
+def unknown_parameters_text(node: Node, unknown: Sequence[str]) -> str:
+    """'unknown parameter 'confguration' (did you mean 'configuration'?), ...'."""
+    import difflib
+    known = sorted(node._parameters)
+    parts = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+        parts.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ''))
+    what = 'parameter' if len(parts) == 1 else 'parameters'
+    return (f"unknown {what} {', '.join(parts)}: not declared by {node.get_fully_qualified_name()}"
+            " (from -p or a --params-file section /** or of this node); set "
+            "unknown_parameters:=warn to accept parameters meant for other nodes")
+
+
+def check_unknown_parameters(node: Node, files: Sequence[str] = ()) -> None:
+    """Apply the ``unknown_parameters`` policy (declared by every node): ``error`` raises
+    ConfigError naming every unknown override and the closest known name; ``warn`` logs
+    the same text; ``ignore`` says nothing (the leniency of rclpy itself)."""
+    policy = node.get_parameter('unknown_parameters').value
+    if policy not in UNKNOWN_PARAMETER_POLICIES:
+        raise ConfigError('unknown_parameters',
+                          f'must be one of {", ".join(UNKNOWN_PARAMETER_POLICIES)}', policy)
+    unknown = unknown_parameters(node, files)
+    if not unknown or policy == 'ignore':
+        return
+    text = unknown_parameters_text(node, unknown)
+    if policy == 'error':
+        raise UnknownParameterError(text)
+    node.get_logger().warning(text)
 
 
 def flatten(mapping: dict[str, Any], prefix: str) -> dict[str, Any]:
@@ -266,8 +336,11 @@ def status(node: Node, name: str, level: int, message: str,
            values: Iterable[tuple[str, Any]]) -> DiagnosticArray:
     arr = DiagnosticArray()
     arr.header.stamp = node.get_clock().now().to_msg()
-    arr.status = [DiagnosticStatus(level=bytes([level]), name=f'{node.get_name()}: {name}',
-                                   message=message, hardware_id=PACKAGE,
+    # the fully qualified name and the namespace tell tables apart (/table1/plant ...)
+    arr.status = [DiagnosticStatus(level=bytes([level]),
+                                   name=f'{node.get_fully_qualified_name()}: {name}',
+                                   message=message,
+                                   hardware_id=f'{PACKAGE}:{node.get_namespace()}',
                                    values=[KeyValue(key=k, value=str(v)) for k, v in values])]
     return arr
 
@@ -302,6 +375,14 @@ class _Feeddrive:
     prefixes such reasons with the parameter and the refused value.
     """
 
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # declared first, before the node's own parameter callbacks exist (declaring later
+        # would run them: a controller rebuilt, a reference published again)
+        self.declare_parameter('unknown_parameters', 'error', descriptor(
+            'what to do with a parameter this node did not declare: error (exit 2) | warn | '
+            'ignore (for params files shared by several nodes)', read_only=True))
+
     @staticmethod
     def _named(params, result) -> SetParametersResult:
         if result.successful or any(p.name in result.reason for p in params):
@@ -319,9 +400,13 @@ class _Feeddrive:
     def destroy_node(self):
         # let reliable subscribers (a recorder) acknowledge the last messages first
         from rclpy.duration import Duration
+        until = time.monotonic() + 0.5          # in all: a signal is honoured within 1 s
         for pub in list(self.publishers):
+            left = until - time.monotonic()
+            if left <= 0:
+                break
             try:
-                pub.wait_for_all_acked(Duration(seconds=0.5))
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
             except Exception:  # noqa: BLE001 - the context may already be shut down
                 break
         counts = getattr(self, 'publish_counts', None)
@@ -368,6 +453,23 @@ def validating(check: Callable[[dict[str, Any]], None]):
     return callback
 
 
+_INTERRUPTIBLE = [0]
+
+
+class interruptible:
+    """``with interruptible():`` SIGINT/SIGTERM raise KeyboardInterrupt in the block (main
+    thread) instead of only asking the spin loop of :func:`run_node` to stop: for work
+    that can run longer than the 1 s a node has to honour a signal (node construction,
+    building a large reference)."""
+
+    def __enter__(self):
+        _INTERRUPTIBLE[0] += 1
+        return self
+
+    def __exit__(self, *exc) -> None:
+        _INTERRUPTIBLE[0] -= 1
+
+
 def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     """The ``main()`` body of every node (demo_nodes_py pattern).
 
@@ -389,9 +491,23 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
         # so destroy_node still can flush a bag and wait for the last acknowledgements
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         stop = []
+
+        def on_signal(*_):
+            stop.append(True)
+            if _INTERRUPTIBLE[0]:
+                raise KeyboardInterrupt
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.append(True))
-        node = factory(params_files=files)
+            signal.signal(sig, on_signal)
+        # a node whose construction may take long (a large reference) is ended by a
+        # signal at once; the others finish it first (a recorder closes its bag)
+        with interruptible() if getattr(factory, 'interruptible_start', False) else \
+                contextlib.nullcontext():
+            node = factory(params_files=files)
+        try:
+            check_unknown_parameters(node, files)
+        except BaseException:
+            node.destroy_node()
+            raise
     except STARTUP_ERRORS as exc:
         print(f'[{name}] invalid configuration: {exc}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
@@ -413,7 +529,7 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
         if stop and rclpy.ok():
             # messages DDS already took in are still handed to their callbacks (a
             # recorder stopped by a signal keeps everything received before the stop)
-            drain_until = time.monotonic() + 0.3
+            drain_until = time.monotonic() + getattr(node, 'drain_on_stop', 0.3)
             while time.monotonic() < drain_until:
                 executor.spin_once(timeout_sec=0.02)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -488,3 +604,26 @@ class LoopEvents:
             level, text = WARN, (f'rate not held: {loop.measured_rate:.1f} Hz measured for '
                                  f'{1e9 / loop.period_ns:.1f} Hz requested')
         return level, text, values
+
+
+def publisher_conflict(node: Node, topic: str, own: bool) -> str | None:
+    """A text naming the nodes that publish ``topic`` (fully qualified, after remapping)
+    beside the one expected: ``own`` true if ``node`` itself is that publisher, else
+    one publisher (a plant, a controller) is expected. None when there is no other.
+
+    Two tables on one network without namespaces meet on the same topics; nothing else
+    tells the controller that its samples come from two plants."""
+    n = node.count_publishers(topic)
+    if n <= 1:
+        return None
+    names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                   for i in node.get_publishers_info_by_topic(topic))
+    if own and node.get_fully_qualified_name() in names:
+        names.remove(node.get_fully_qualified_name())
+        who = 'besides this node'
+    else:
+        who = 'where one is expected'
+    if not names:
+        return None
+    return (f'{topic} has {n} publishers; {who}: {", ".join(names)} (two tables on one '
+            'network? run each in its own namespace, with /clock remapped)')

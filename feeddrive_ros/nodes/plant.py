@@ -64,8 +64,8 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, run_node, status,
-                      validating)
+                      axis_order, check_values, descriptor, publisher_conflict, run_node,
+                      status, validating)
 from ._datapath import DataPath
 from ._msgs import raw_to_reference
 
@@ -121,6 +121,9 @@ class PlantNode(FeeddriveLifecycleNode):
     """Thin ROS wrapper around :class:`~feeddrive_ros.core.plant.SimulatedPlant` or
     :class:`~feeddrive_ros.drives.master.Cia402Backend`."""
 
+    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    reads_axis_files = True
+
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('plant', **kwargs)
         d = descriptor
@@ -148,9 +151,10 @@ class PlantNode(FeeddriveLifecycleNode):
         self.declare_parameter('clock_period', 0.0, d(
             'lockstep: simulated time between /clock messages [s], rounded to whole periods; '
             '0 = every step. Each /clock wakes every use_sim_time node, which costs more than '
-            'a step here: 0.02 lets the lockstep loop run about twice as fast. Keep it well '
-            "below the controller's feedback timeout (feedback_timeout_periods x period, "
-            '50 ms by default), which it measures on this clock', 0.0, 3600.0))
+            'a step here: 0.02 lets the lockstep loop run about twice as fast. The '
+            "controller's feedback age is this clock minus the last sample's stamp, so a "
+            'sparse clock raises no false alarm but delays the detection of stale feedback '
+            'by up to clock_period', 0.0, 3600.0))
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
@@ -240,6 +244,8 @@ class PlantNode(FeeddriveLifecycleNode):
         self.create_timer(0.1, self._drain_events, clock=self.steady)
         if self.data_path is not None:
             self.data_path.start()
+        self.conflict: str | None = None        # other publishers on our topics
+        self.create_timer(0.25, self._check_publishers, clock=self.steady)
         self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=self.steady)
         self.get_logger().info(f'plant: backend={self.backend} mode={self.mode} '
                                f'rate={self._p("rate")} Hz')
@@ -590,6 +596,9 @@ class PlantNode(FeeddriveLifecycleNode):
                 return
             if stamp_ns != self.t0_ns + plant.steps * self.period_ns:
                 return                          # an answer to another sample: not ours
+            if self.conflict:                   # two tables on our topics: no step
+                self.drops.drop('several_publishers', self.conflict)
+                return
             if self.done:
                 return
             if not self._subscribers_ready():
@@ -612,6 +621,21 @@ class PlantNode(FeeddriveLifecycleNode):
             self.events.post(20, text)          # from the loop thread: logged later
         else:
             self.get_logger().info(text)
+
+    def _check_publishers(self) -> None:
+        """ERROR (and, in lockstep, no step) while another node publishes joint_states
+        or joint_commands: two tables meeting on one network."""
+        texts = [t for t in (publisher_conflict(self, self.pub_state.topic_name, own=True),
+                             publisher_conflict(self, self.sub_command.topic_name, own=False))
+                 if t]
+        conflict = '; '.join(texts) or None
+        if conflict != self.conflict:
+            if conflict:
+                self.get_logger().error(conflict + (': not stepping (lockstep)'
+                                                    if self.mode == 'lockstep' else ''))
+            else:
+                self.get_logger().info('one publisher per topic again')
+            self.conflict = conflict
 
     def _subscribers_ready(self) -> bool:
         """``wait_for_subscribers`` is met (latched once it is)."""
@@ -688,6 +712,8 @@ class PlantNode(FeeddriveLifecycleNode):
             fault = self.drive.fault
             if fault is not None:
                 level, text = ERROR, f'drive fault latched: {fault}; call ~/reset'
+            elif self.conflict:                  # another plant or controller on our topics
+                level, text = ERROR, self.conflict
             elif self.active and any(s.name != 'OPERATION_ENABLED' for s in self.drive.states):
                 level, text = WARN, 'drives not all in operation enabled'
             elif self.drops.total:
@@ -705,6 +731,9 @@ class PlantNode(FeeddriveLifecycleNode):
             level, text = ERROR, self.data_path.failure_text()
         elif self.plant is None:
             level, text = OK, state
+        elif self.conflict:
+            level, text = ERROR, self.conflict + (': not stepping (lockstep)'
+                                                  if self.mode == 'lockstep' else '')
         elif self.in_timeout:
             level, text = ERROR, 'joint_commands stale: zero force applied'
         elif self.drops.total:

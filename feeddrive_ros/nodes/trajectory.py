@@ -24,6 +24,11 @@ with ``use_sim_time``); a negative ``start_time`` means "now + start_delay".
     at once and then every ``stream_period`` seconds a message with the points of
     the next ``lookahead`` seconds (wall-clock operation only: refused under
     ``use_sim_time``, where a lockstep plant could outrun it).
+
+Refused before any point is generated: more than ``core.trajectory.MAX_POINTS`` points
+(a stream's messages are parts of that reference), a ``sample_period`` too long for the
+motion, a non-finite value in any numeric parameter given, and a motion beyond
+``<axis>.limits.{velocity,acceleration,jerk}``.
 """
 
 from __future__ import annotations
@@ -35,9 +40,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
-from ..core.trajectory import PRESETS, Reference, TrajectorySpec, generate, spec_with
-from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, run_node, status,
-                      validating)
+from ..core.trajectory import (DEFAULT_AXIS_LIMITS, PRESETS, AxisLimits, Reference,
+                               TrajectorySpec, check_limits, check_sampling, generate, spec_with)
+from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, interruptible,
+                      run_node, status, validating)
 from ._msgs import reference_to_msg
 
 #: override parameters: name -> (unset value, help)
@@ -69,11 +75,19 @@ def _is_unset(value) -> bool:
 class TrajectoryNode(FeeddriveNode):
     """Thin ROS wrapper around :func:`feeddrive_ros.core.trajectory.generate`."""
 
+    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    reads_axis_files = True
+    #: it takes in no messages worth handing on after a signal (run_node)
+    drain_on_stop = 0.05
+    #: a signal ends its construction (building the reference) at once (run_node)
+    interruptible_start = True
+
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('trajectory', **kwargs)
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
         self.axes = list(self.get_parameter('axes').value)
+        self._declare_limits()
         self.declare_parameter('preset', 'paper_circle_high',
                                d(f'one of {", ".join(PRESETS)}'))
         for name, (unset, text) in OVERRIDES.items():
@@ -102,6 +116,7 @@ class TrajectoryNode(FeeddriveNode):
         self.create_timer(1.0, self._diagnostics)
 
     def _build(self, changes: dict) -> tuple[Reference, TrajectorySpec]:
+        self._finite(changes)
         preset = self._p('preset', changes)
         if preset not in PRESETS:
             raise ConfigError('preset', f'must be one of {", ".join(PRESETS)}', preset)
@@ -122,6 +137,7 @@ class TrajectoryNode(FeeddriveNode):
         if self._p('program', changes):
             return self._program(changes)
         spec.validate()
+        self._bounded(spec, changes)
         return generate(spec), spec
 
     # --- part programs (G-code) -------------------------------------------------------------
@@ -171,8 +187,9 @@ class TrajectoryNode(FeeddriveNode):
     def _apply(self, params) -> None:
         if all(p.name in ('lookahead', 'stream_period', 'frame_id') for p in params):
             return
-        self.ref, self.spec = self._build({})
-        self._start()
+        with interruptible():                   # a signal ends a long build at once
+            self.ref, self.spec = self._build({})
+            self._start()
 
     def _start(self) -> None:
         t0 = self._p('start_time')
@@ -197,6 +214,45 @@ class TrajectoryNode(FeeddriveNode):
     def _publish(self, ref: Reference) -> None:
         self.pub.publish(reference_to_msg(ref, self.axes, self._p('frame_id')))
         self.published += 1
+
+    # --- bounds (issue 13): finite values, a bounded number of points, axis limits -----
+    NUMERIC = tuple(OVERRIDES) + ('start_time', 'start_delay', 'lookahead', 'stream_period')
+
+    def _declare_limits(self) -> None:
+        """``<axis>.limits.{velocity,acceleration,jerk}``: from a per-axis file when it has
+        them (the same keys, under /**), else core's DEFAULT_AXIS_LIMITS."""
+        for axis in self.axes:
+            for k in ('velocity', 'acceleration', 'jerk'):
+                name = f'{axis}.limits.{k}'
+                if not self.has_parameter(name):
+                    self.declare_parameter(name, float(getattr(DEFAULT_AXIS_LIMITS, k)),
+                                           descriptor(f'largest |{k}| of the reference on '
+                                                      f'axis {axis}', dynamic=True))
+
+    def _finite(self, changes: dict) -> None:
+        """ConfigError unless every numeric parameter given (now or at start-up) is finite;
+        NaN stays the declared default of an unset override, which may not be given."""
+        given = set(changes) | set(self._parameter_overrides)
+        for name in self.NUMERIC:
+            if name not in given:
+                continue
+            value = self._p(name, changes)
+            items = list(enumerate(value)) if isinstance(value, (list, tuple)) else [(None, value)]
+            for i, v in items:
+                if isinstance(v, float) and not math.isfinite(v):
+                    key = name if i is None else f'{name}[{i}]'
+                    raise ConfigError(key, 'must be finite' + (
+                        " (leave it unset for the preset's value)" if i is None and
+                        name in OVERRIDES else ''), v)
+
+    def _bounded(self, spec: TrajectorySpec, changes: dict) -> None:
+        """ConfigError unless the reference has at most core's MAX_POINTS points and
+        enough for its motion, and stays within the axis limits; before it is generated."""
+        check_sampling(spec)
+        limits = {a: AxisLimits(**{k: self._p(f'{a}.limits.{k}', changes)
+                                   for k in ('velocity', 'acceleration', 'jerk')})
+                  for a in self.axes}
+        check_limits(spec, self.axes, limits)
 
     def _stream(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
