@@ -38,12 +38,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from .errors import ConfigError
 from .gcode import ARC, LINE, Program
+from .limits import DEFAULT_LIMITS, AxisLimits
 from .trajectory import Reference
 
 BLEND = 2
@@ -64,41 +65,6 @@ _CAP_WINDOW = 8
 _DEV_MARGIN = 0.97
 
 
-@dataclass(frozen=True)
-class AxisLimits:
-    """One axis' limits for the planner (``<axis>.limits.*`` of the per-axis file)."""
-
-    velocity: float = 0.05          # m/s
-    acceleration: float = 1.0       # m/s^2
-    jerk: float = 20.0              # m/s^3
-
-    KEYS = ('velocity', 'acceleration', 'jerk')
-
-    @classmethod
-    def from_mapping(cls, m: Any, key: str = 'limits') -> 'AxisLimits':
-        """Validate a ``limits`` mapping (any subset of the keys; the rest default)."""
-        if not isinstance(m, Mapping):
-            raise ConfigError(key, 'must be a mapping with velocity, acceleration, jerk', m)
-        vals = {}
-        for k, v in m.items():
-            if k not in cls.KEYS:
-                raise ConfigError(f'{key}.{k}', f'is not a limit (one of {", ".join(cls.KEYS)})')
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise ConfigError(f'{key}.{k}', 'must be a number', v)
-            v = float(v)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f'{key}.{k}', 'must be > 0 and finite', v)
-            vals[k] = v
-        return cls(**vals)
-
-    @classmethod
-    def from_axis(cls, axis) -> 'AxisLimits | None':
-        """The limits of an :class:`~feeddrive_ros.core.axis.AxisParams`, None when absent."""
-        sec = (axis.extra or {}).get('limits')
-        return None if sec is None else cls.from_mapping(sec, f'{axis.name}.limits')
-
-
-DEFAULT_LIMITS = AxisLimits()
 
 
 def _as_limits(limits: Sequence[AxisLimits]):
@@ -555,7 +521,7 @@ def plan(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIMITS, DEFAULT_
     w = np.empty(m + 1)                              # boundary speeds
     w[0] = 0.0
     w[1:] = np.where(iv_stop, 0.0, np.minimum(iv_cap, np.append(iv_cap[1:], 0.0)))
-    lens, caps, aa, jj = iv_len.tolist(), iv_cap.tolist(), iv_a.tolist(), iv_j.tolist()
+    lens, aa, jj = iv_len.tolist(), iv_a.tolist(), iv_j.tolist()
     wl = w.tolist()
     for i in range(m):                               # forward: what a rise can reach
         if wl[i + 1] > wl[i]:
@@ -688,11 +654,21 @@ def program_reference(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIM
                                                                      DEFAULT_LIMITS),
                       sample_period: float = 0.005, start_time: float = 0.0,
                       feed_override: float = 1.0, scale: float = 1.0,
-                      offset=(0.0, 0.0)) -> PlannedReference:
-    """Transform, plan and sample a program: what the trajectory node publishes."""
+                      offset=(0.0, 0.0), max_points: int | None = None) -> PlannedReference:
+    """Transform, plan and sample a program: what the trajectory node publishes.
+
+    ``max_points``: refuse (ConfigError naming ``sample_period``) a plan that would be
+    sampled into more points, before any is allocated (the node's MAX_POINTS)."""
     if scale != 1.0 or tuple(offset) != (0.0, 0.0):
         prog = prog.transformed(scale, offset)
-    return sample(plan(prog, limits, feed_override), sample_period, start_time)
+    pl = plan(prog, limits, feed_override)
+    if max_points is not None:
+        n = math.ceil(pl.duration / sample_period - 1e-9) + 1
+        if n > max_points:
+            raise ConfigError('sample_period', f'gives {n} points over the program\'s '
+                              f'{pl.duration:.6g} s; at most {max_points} (sample_period >= '
+                              f'{pl.duration / (max_points - 1):.3g} s)', sample_period)
+    return sample(pl, sample_period, start_time)
 
 
 def limits_from_axes(axes, n: int = 2) -> list[AxisLimits]:

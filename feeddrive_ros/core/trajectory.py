@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import ConfigError
+from .limits import DEFAULT_LIMITS, AxisLimits  # noqa: F401 (AxisLimits: re-exported)
 
 #: Sec. 3.3: the 23 constant velocities of the conventional-model identification [m/s].
 PAPER_SWEEP_SPEEDS = tuple(v * 1e-3 for v in (
@@ -153,29 +154,8 @@ MIN_POINTS_PER_CYCLE = 100
 MIN_POINTS_PER_BLEND = 10
 
 
-@dataclass(frozen=True)
-class AxisLimits:
-    """Per-axis motion limits a reference must stay within: ``velocity`` [m/s],
-    ``acceleration`` [m/s^2], ``jerk`` [m/s^3] (``<axis>.limits.*`` in a per-axis file).
-    The defaults are the feed planner's (the G-code branch's ``core.feed.AxisLimits``,
-    the same fields and values: one of the two is to go when both are merged)."""
-
-    velocity: float = 0.05
-    acceleration: float = 1.0
-    jerk: float = 20.0
-
-    def validate(self, axis: str) -> None:
-        for k in ('velocity', 'acceleration', 'jerk'):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f'{axis}.limits.{k}', 'must be a finite number > 0', v)
-
-
-#: The limits of an axis whose file gives none (the one place here they are defined):
-#: 0.05 m/s, five times the paper's fastest reference (9.5 mm/s, eq. 13); 1 m/s^2, below
-#: the 3.5 m/s^2 the controller's default 200 N max_force gives the paper's 57.65 kg x
-#: axis; 20 m/s^3. The sweep's blends need 0.11 m/s^2 and 1.4 m/s^3.
-DEFAULT_AXIS_LIMITS = AxisLimits()
+#: The limits of an axis whose file gives none (defined once, in :mod:`.limits`).
+DEFAULT_AXIS_LIMITS = DEFAULT_LIMITS
 
 
 def point_count(spec: 'TrajectorySpec') -> int:

@@ -40,8 +40,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
-from ..core.trajectory import (DEFAULT_AXIS_LIMITS, PRESETS, AxisLimits, Reference,
-                               TrajectorySpec, check_limits, check_sampling, generate, spec_with)
+from ..core.trajectory import (DEFAULT_AXIS_LIMITS, MAX_POINTS, PRESETS, AxisLimits,
+                               Reference, TrajectorySpec, check_limits, check_sampling,
+                               generate, spec_with)
 from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, interruptible,
                       run_node, status, validating)
 from ._msgs import reference_to_msg
@@ -176,7 +177,10 @@ class TrajectoryNode(FeeddriveNode):
         try:
             prog = read(path)
             planned = program_reference(prog, self.limits, ts, feed_override=override,
-                                        scale=scale, offset=[float(v) for v in offset])
+                                        scale=scale, offset=[float(v) for v in offset],
+                                        max_points=MAX_POINTS)
+        except ConfigError:
+            raise
         except ValueError as exc:
             raise ConfigError('program', f'refused: {exc}', path) from None
         for w in prog.warnings:

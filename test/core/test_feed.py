@@ -318,3 +318,11 @@ def test_a_sample_just_past_an_exact_stop_keeps_the_direction_it_arrived_in():
     text, lim = FOUND
     pr = sample(plan(parse(text), lim), 2e-4)
     _limits_ok(pr.reference, lim)
+
+
+def test_program_reference_refuses_more_points_than_max_points_before_sampling():
+    prog = parse('G21 G90 G64 P0.001\nG1 X10 F600\nM2\n', 'line.ngc')
+    with pytest.raises(ConfigError, match='sample_period') as exc:
+        program_reference(prog, LIMITS, 1e-6, max_points=100_000)
+    assert exc.value.args and 'at most 100000' in str(exc.value)
+    assert program_reference(prog, LIMITS, 0.005, max_points=100_000).reference.p.shape[0] > 0
