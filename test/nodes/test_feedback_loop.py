@@ -21,6 +21,9 @@ from feeddrive_ros.nodes.plant import PlantNode
 from feeddrive_ros.nodes.trajectory import TrajectoryNode
 
 BOGUS = 1e6                                            # a stamp 11.6 days ahead
+#: the wall-clock loop's stall rule (a tick 10 periods late -> safe state) is not what these
+#: tests check; a pause of the machine must not pre-empt the feedback rule they do check
+NO_STALL = [Parameter('loop.stall_periods', value=100000)]
 
 
 def stamp_ns(msg) -> int:
@@ -30,7 +33,7 @@ def stamp_ns(msg) -> int:
 @pytest.mark.parametrize('mode', ['event', 'wallclock'])
 def test_a_future_stamp_is_dropped_and_the_wall_clock_loop_carries_on(ros_context, mode):
     h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=100000),
-                              Parameter('mode', value=mode)])
+                              Parameter('mode', value=mode), *NO_STALL])
     try:
         t0 = h.ctrl.get_clock().now().nanoseconds * 1e-9
         h.send_reference(t0)
@@ -172,7 +175,7 @@ def test_a_future_stamp_injected_into_a_running_lockstep_loop(ros_context):
 def test_wallclock_loop_names_the_dropped_run_when_feedback_goes_stale(ros_context):
     h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=100000),
                               Parameter('mode', value='wallclock'),
-                              Parameter('diagnostics_period', value=0.05)])
+                              Parameter('diagnostics_period', value=0.05), *NO_STALL])
     try:
         t0 = h.ctrl.get_clock().now().nanoseconds * 1e-9
         h.send_reference(t0)
