@@ -1,4 +1,4 @@
-"""Per-axis parameters: nominal mass and friction (the per-axis YAML schema).
+"""Per-axis parameters: nominal mass, force offset and friction (the per-axis YAML schema).
 
 One :class:`AxisParams` holds what ``config/axis_<name>.yaml`` holds under
 ``<name>:`` (see ``CONTRACT.md``). Validation here is the single place where a
@@ -15,6 +15,8 @@ from .errors import ConfigError
 from .friction import AxisFriction, _finite
 
 AXIS_KEYS = ('mass', 'friction')
+#: optional keys (CONTRACT.md, Additions): absent means the default
+OPTIONAL_KEYS = ('force_offset',)
 
 
 @dataclass(frozen=True)
@@ -32,12 +34,22 @@ class AxisParams:
     extra : dict
         Other sections found under the axis (e.g. fit quality written by the
         identifier); kept so that a file round-trips unchanged.
+    force_offset : float or None
+        Constant force on the axis [N] (amplifier offset, cable drag), part of the
+        force every feed-forward adds: ``f = m x'' + F(v) + force_offset``. None when
+        the file has no such key (then 0, and it is not written back).
     """
 
     name: str
     mass: float
     friction: AxisFriction
     extra: Mapping[str, Any] | None = None
+    force_offset: float | None = None
+
+    @property
+    def offset(self) -> float:
+        """``force_offset`` [N], 0 when absent."""
+        return 0.0 if self.force_offset is None else float(self.force_offset)
 
     @classmethod
     def from_mapping(cls, name: str, m: Any) -> 'AxisParams':
@@ -53,11 +65,17 @@ class AxisParams:
         if not isinstance(m['friction'], Mapping):
             raise ConfigError(f'{name}.friction', 'must be a mapping', m['friction'])
         friction = AxisFriction.from_mapping(m['friction'], f'{name}.friction')
-        extra = {k: v for k, v in m.items() if k not in AXIS_KEYS}
-        return cls(name, mass, friction, extra or None)
+        offset = None
+        if 'force_offset' in m:
+            offset = _finite(f'{name}.force_offset', m['force_offset'])
+        extra = {k: v for k, v in m.items() if k not in AXIS_KEYS + OPTIONAL_KEYS}
+        return cls(name, mass, friction, extra or None, offset)
 
     def to_mapping(self) -> dict[str, Any]:
-        out: dict[str, Any] = {'mass': self.mass, 'friction': self.friction.to_mapping()}
+        out: dict[str, Any] = {'mass': self.mass}
+        if self.force_offset is not None:
+            out['force_offset'] = float(self.force_offset)
+        out['friction'] = self.friction.to_mapping()
         if self.extra:
             out.update(self.extra)
         return out

@@ -92,8 +92,8 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
     Parameters
     ----------
     controller_axes : sequence of AxisParams
-        What the controller knows: nominal masses and both friction models (the
-        identified files, or Table 1).
+        What the controller knows: nominal masses, force offsets and both friction
+        models (the identified files, or Table 1).
     truth_axes : sequence of AxisParams
         The plant: masses and the friction truth (``truth_model`` of it).
     controller : ControllerConfig, optional
@@ -107,7 +107,8 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
     ref = generate(spec, start_time)
     mass = tuple(a.mass for a in controller_axes)
     cfg = controller or ControllerConfig()
-    cfg = replace(cfg, mass=mass, period=plant.period)
+    cfg = replace(cfg, mass=mass, period=plant.period,
+                  force_offset=tuple(a.offset for a in controller_axes))
     shape = (len(configurations), len(seeds))
     maps = friction_maps or {m: FrictionMap.for_axes(m, controller_axes)
                              for m in ('conventional', 'gaussian')}

@@ -161,6 +161,9 @@ class ControllerConfig:
         Command saturation per axis [N].
     v_min : float
         Path-frame freeze speed [m/s], see :func:`path_frame`.
+    force_offset : tuple of float
+        Constant force per axis [N] (``<axis>.force_offset``) that every friction
+        feed-forward adds to its model: F_f = F(v) + offset. Empty = 0 on every axis.
     """
 
     mass: tuple[float, ...] = (57.65, 58.93)
@@ -176,6 +179,7 @@ class ControllerConfig:
     period: float = 0.005
     max_force: tuple[float, ...] = (200.0, 200.0)
     v_min: float = 1e-6
+    force_offset: tuple[float, ...] = ()
 
     def validate(self) -> None:
         if self.law not in ('contouring', 'pd'):
@@ -207,6 +211,10 @@ class ControllerConfig:
                 raise ConfigError(k if k == 'period' else f'observer.{k}', 'must be > 0', v)
         if not (math.isfinite(self.v_min) and self.v_min >= 0):
             raise ConfigError('v_min', 'must be >= 0', self.v_min)
+        if self.force_offset and (len(self.force_offset) != n or not all(
+                math.isfinite(c) for c in self.force_offset)):
+            raise ConfigError('force_offset', f'must have {n} finite entries [N]',
+                              list(self.force_offset))
 
 
 @dataclass
@@ -272,6 +280,9 @@ class ContouringController:
         #: (weight, map) of each feed-forward model: F_f = sum of weight * map(v); a weight
         #: of None applies the map to every trial (no multiplication in the node's step)
         self._ff = [(weights[m], maps[m]) for m in maps]
+        #: <axis>.force_offset [N], added to every feed-forward model's F(v)
+        self.force_offset = (np.asarray(config.force_offset, dtype=float)
+                             if config.force_offset else np.zeros(self.mass.size))
         self.friction = maps[next(iter(maps))] if len(maps) == 1 else (maps or None)
         self._w_observer = use_observer
         self.observer = (DisturbanceObserver(self.mass, config.k_ev, config.k_ed, config.period,
@@ -328,8 +339,9 @@ class ContouringController:
         ff = None
         if self._ff:
             v_ff = r_d if cfg.friction_velocity == 'reference' else q_d
-            for w, fmap in self._ff:                      # F_f of eq. (10)
-                term = fmap(v_ff) if w is None else w * fmap(v_ff)
+            off = self.force_offset
+            for w, fmap in self._ff:                      # F_f of eq. (10), plus the offset
+                term = fmap(v_ff) + off if w is None else w * (fmap(v_ff) + off)
                 ff = term if ff is None else ff + term
         if ff is None:
             ff = np.zeros_like(acc)
@@ -384,7 +396,7 @@ class ContouringController:
             raise ValueError(f'step_scalar is not available for this controller: '
                              f'{self._scalar_reason}; use step')
         (contouring, use_ff, ff_x, ff_y, ff_measured, observer, obs_measured, m_x, m_y,
-         fmax_x, fmax_y, kv0, kv1, kp0, kp1, vmin2, adx, bdx, ady, bdy) = sc
+         fmax_x, fmax_y, kv0, kv1, kp0, kp1, vmin2, adx, bdx, ady, bdy, off_x, off_y) = sc
         nd = _ndarray
         if type(r) is nd:
             r = r.tolist()
@@ -453,10 +465,12 @@ class ContouringController:
             raw_y += dh_y
         ff_fx = ff_fy = 0.0
         if use_ff:                                        # F_f: eq. (1) or eq. (2) per axis
+            ff_fx = off_x                                 # + force_offset, as step adds it
+            ff_fy = off_y
             if ff_x is not None:
-                ff_fx = _friction_scalar(wx if ff_measured else vx, ff_x)
+                ff_fx += _friction_scalar(wx if ff_measured else vx, ff_x)
             if ff_y is not None:
-                ff_fy = _friction_scalar(wy if ff_measured else vy, ff_y)
+                ff_fy += _friction_scalar(wy if ff_measured else vy, ff_y)
             raw_x += ff_fx
             raw_y += ff_fy
         f_x = fmax_x if raw_x > fmax_x else (-fmax_x if raw_x < -fmax_x else raw_x)
@@ -551,7 +565,7 @@ def _scalar_constants(ctrl: 'ContouringController', variants):
             cfg.friction_velocity == 'measured',
             obs is not None, cfg.observer_velocity == 'measured', m[0], m[1], fmax[0], fmax[1],
             k_v[0], k_v[1], k_p[0], k_p[1], cfg.v_min * cfg.v_min,
-            ad[0], bd[0], ad[1], bd[1]), None
+            ad[0], bd[0], ad[1], bd[1], *(float(c) for c in ctrl.force_offset)), None
 
 
 @dataclass(frozen=True)

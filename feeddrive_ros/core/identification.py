@@ -107,6 +107,13 @@ class Estimate:
     steady : ndarray of bool
         As ``valid`` but at any speed: what plateau detection may use (a slow
         constant-velocity plateau of a sweep is steady sliding, not standstill).
+    f : ndarray
+        The filtered applied force [N] of eq. (7), so that ``d = f - m * a_model``.
+    a_model : ndarray
+        The acceleration [m/s^2] that multiplies the mass in ``d`` (as filtered as
+        ``f``): the regressor of the inverse dynamic model ``f = m a + c + F(v)``.
+    inner : ndarray of bool
+        Inside a stretch (not its filter edges) and finite, at any speed.
     """
 
     v: np.ndarray
@@ -115,6 +122,9 @@ class Estimate:
     ref_a: np.ndarray | None
     valid: np.ndarray
     steady: np.ndarray
+    f: np.ndarray | None = None
+    a_model: np.ndarray | None = None
+    inner: np.ndarray | None = None
 
 
 def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=None,
@@ -164,9 +174,11 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
         raise ValueError(f'acceleration source {source!r} needs the reference')
     n = t.size
     v_out, a_out, d_out = np.zeros(n), np.zeros(n), np.zeros(n)
+    f_out, am_out = np.zeros(n), np.zeros(n)
     valid = np.zeros(n, dtype=bool)
     if n < 2:
-        return Estimate(v_out, d_out, a_out, None, valid, valid.copy())
+        return Estimate(v_out, d_out, a_out, None, valid, valid.copy(), f_out, am_out,
+                        valid.copy())
     period = float(np.median(np.diff(t)))
     min_len = max(int(np.ceil(2 * edge / period)) + 16, 32)
     refs = [None if r is None else np.asarray(r, dtype=float) for r in (ref_p, ref_v, ref_a)]
@@ -184,26 +196,31 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
         fs = g(f)
         # re-centre the held force on the stamps: f(t_k) ~ (f_k + f_{k+1}) / 2
         fk = np.concatenate([0.5 * (fs[:-1] + fs[1:]), fs[-1:]])
+        ff = lowpass(fk, period, cutoff_hz)
         if source == 'position':
             xf = lowpass(g(x), period, cutoff_hz)
             v = np.gradient(xf, period)
             a = np.gradient(v, period)
-            d = lowpass(fk, period, cutoff_hz) - mass * a              # eq. (7)
+            am = a
+            d = ff - mass * a                                          # eq. (7)
         else:
             rp, rv, ra = (g(r) for r in refs)
             base = lowpass(fk - mass * ra, period, cutoff_hz)         # eq. (7) with r''
+            ra_f = lowpass(ra, period, cutoff_hz)
             if source == 'reference':
-                v, a, d = rv, ra, base
+                v, a, d, am = rv, ra, base, ra_f
             else:
                 ef = lowpass(g(x) - rp, period, cutoff_hz)
                 e_d = np.gradient(ef, period)
                 e_dd = np.gradient(e_d, period)
                 v, a, d = rv + e_d, ra + e_dd, base - mass * e_dd    # x'' = r'' + e''
+                am = ra_f + e_dd
         if not on_grid:
-            v, a, d = (np.interp(ts, grid, y) for y in (v, a, d))
+            v, a, d, ff, am = (np.interp(ts, grid, y) for y in (v, a, d, ff, am))
         v_out[seg], a_out[seg], d_out[seg] = v, a, d
+        f_out[seg], am_out[seg] = ff, am
         valid[seg] = (ts >= ts[0] + edge) & (ts <= ts[-1] - edge)
-    inner = valid & np.isfinite(d_out) & np.isfinite(v_out)
+    inner = valid & np.isfinite(d_out) & np.isfinite(v_out) & np.isfinite(am_out)
     valid = inner & (np.abs(v_out) >= v_min)
     steady = inner
     if valid.any() and max_inertia_ratio > 0:
@@ -215,7 +232,162 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
         valid &= ~fast
         steady = inner & ~fast
     return Estimate(v_out, d_out, a_out, np.asarray(ref_a, float) if have_ref else None,
-                    valid, steady)
+                    valid, steady, f_out, am_out, inner)
+
+
+def auto_cutoff(sample_period: float) -> float:
+    """Default low-pass cut-off [Hz] for a sampling period [s]: a tenth of the Nyquist
+    frequency (10 Hz at the paper's 200 Hz), at most 25 Hz (the friction of a feed
+    drive moves slower; a higher cut-off only lets encoder noise into x'')."""
+    return float(min(0.05 / sample_period, 25.0))
+
+
+def auto_bins(counts, span: float) -> int:
+    """Default velocity bins per direction: about 40 samples per bin on the sparser
+    direction, bins no narrower than 20 um/s over the speed span [m/s], 20..150."""
+    n = min(int(c) for c in counts) // 40
+    return int(np.clip(min(n, int(span / 2e-5)), 20, 150))
+
+
+def near_reversal(v, t, guard: float) -> np.ndarray:
+    """Samples within ``guard`` [s] of a sign change of ``v`` (filtered velocity): the
+    filter smears the friction step of a reversal over about a cut-off period, and the
+    bristles of the pre-sliding regime do not follow the static map there."""
+    v = np.asarray(v, dtype=float)
+    t = np.asarray(t, dtype=float)
+    out = np.zeros(v.size, dtype=bool)
+    if v.size < 2:
+        return out
+    k = np.flatnonzero(np.sign(v[1:]) * np.sign(v[:-1]) <= 0) + 1
+    if k.size == 0:
+        return out
+    tk = t[k]
+    i = np.searchsorted(tk, t)
+    before = np.abs(t - tk[np.maximum(i - 1, 0)])
+    after = np.abs(tk[np.minimum(i, tk.size - 1)] - t)
+    return np.minimum(before, after) <= guard
+
+
+# --- inverse dynamic model: f = m a + c + F(v) ------------------------------------------
+
+@dataclass(frozen=True)
+class MassEstimate:
+    """The mass of ``f = m a + c + F(v)`` from the acceleration at equal speeds."""
+
+    mass: float             # [kg]
+    standard_error: float   # [kg], delete-one-block jackknife over time blocks
+    inertial_share: float   # RMS of m a within velocity bins / RMS of the friction
+    samples: int
+
+    @property
+    def relative_error(self) -> float:
+        return self.standard_error / abs(self.mass) if self.mass else math.inf
+
+
+def _within_bins(v, y, idx, nb):
+    """``y`` minus its per-bin straight line in ``v`` (bins ``idx`` in 0..nb-1)."""
+    cnt = np.bincount(idx, minlength=nb).astype(float)
+    c = np.maximum(cnt, 1.0)
+    mv = np.bincount(idx, weights=v, minlength=nb) / c
+    my = np.bincount(idx, weights=y, minlength=nb) / c
+    dv = v - mv[idx]
+    dy = y - my[idx]
+    svv = np.bincount(idx, weights=dv * dv, minlength=nb)
+    svy = np.bincount(idx, weights=dv * dy, minlength=nb)
+    slope = np.where(svv > 0, svy / np.where(svv > 0, svv, 1.0), 0.0)
+    return dy - slope[idx] * dv
+
+
+def estimate_mass(v, f, a, edges_pos, edges_neg, blocks: int = 20) -> MassEstimate:
+    """The mass of the inverse dynamic model without assuming a friction model.
+
+    Friction is a function of velocity alone, so within a narrow velocity bin of one
+    direction (a straight line in v per bin absorbs its slope, any offset and every
+    Gaussian) only the inertial force ``m a`` varies with the acceleration: ``m`` is
+    the least-squares slope of the force on the acceleration after both are
+    residualised per bin (fixed effects). Its standard error is the delete-one-block
+    jackknife over ``blocks`` contiguous stretches of samples (the filtered samples are
+    correlated over a cut-off period, so the textbook formula would flatter it).
+
+    Parameters
+    ----------
+    v, f, a : array_like, shape (N,)
+        Usable samples: filtered velocity [m/s], force [N], acceleration [m/s^2].
+    edges_pos, edges_neg : ndarray
+        Bin edges of |v| [m/s] per direction.
+    """
+    v, f, a = (np.asarray(x, dtype=float) for x in (v, f, a))
+    idx = np.full(v.size, -1)
+    nb_pos = edges_pos.size - 1
+    for positive, edges, base in ((True, edges_pos, 0), (False, edges_neg, nb_pos)):
+        side = v > 0 if positive else v < 0
+        k = np.searchsorted(edges, np.abs(v[side]), side='right') - 1
+        k = np.where((k >= 0) & (k < edges.size - 1), k + base, -1)
+        idx[side] = k
+    keep = idx >= 0
+    v, f, a, idx = v[keep], f[keep], a[keep], idx[keep]
+    nb = nb_pos + edges_neg.size - 1
+    if v.size < 10:
+        return MassEstimate(math.nan, math.inf, 0.0, int(v.size))
+    at = _within_bins(v, a, idx, nb)
+    ft = _within_bins(v, f, idx, nb)
+    blk = np.minimum((np.arange(v.size) * blocks) // v.size, blocks - 1)
+    saf = np.bincount(blk, weights=at * ft, minlength=blocks)
+    saa = np.bincount(blk, weights=at * at, minlength=blocks)
+    if not saa.sum() > 0:
+        return MassEstimate(math.nan, math.inf, 0.0, int(v.size))
+    m = float(saf.sum() / saa.sum())
+    loo = (saf.sum() - saf) / np.maximum(saa.sum() - saa, 1e-300)
+    se = float(np.sqrt((blocks - 1) / blocks * np.sum((loo - loo.mean()) ** 2)))
+    d = f - m * a
+    share = float(np.sqrt(np.mean((m * at) ** 2)) / max(np.sqrt(np.mean(d * d)), 1e-300))
+    return MassEstimate(m, se, share, int(v.size))
+
+
+@dataclass(frozen=True)
+class InverseLSQ:
+    """Coulomb + viscous + offset inverse model ``f = m a + c + Fc sgn(v) + Fv v``."""
+
+    mass: float
+    offset: float
+    coulomb: float
+    viscous: float
+    condition_number: float    # of the column-normalised regressor [a, 1, sgn v, v]
+
+    def predict(self, a, v) -> np.ndarray:
+        return (self.mass * np.asarray(a) + self.offset + self.coulomb * np.sign(v)
+                + self.viscous * np.asarray(v))
+
+
+def regressor_condition(a, v) -> float:
+    """Condition number of the column-normalised regressor ``[a, 1, sgn v, v]`` of the
+    inverse model: large when the excitation cannot tell the columns apart (no
+    acceleration at equal speeds, one direction only, one speed)."""
+    W = np.column_stack([np.asarray(a, float), np.ones(np.size(v)), np.sign(v),
+                         np.asarray(v, float)])
+    norm = np.sqrt(np.sum(W * W, axis=0))
+    if not np.all(norm > 0):
+        return math.inf
+    sv = np.linalg.svd(W / norm, compute_uv=False)
+    return float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+
+
+def fit_inverse_lsq(a, v, f) -> InverseLSQ:
+    """The least-squares baseline: mass, offset, Coulomb and viscous together."""
+    a, v, f = (np.asarray(x, dtype=float) for x in (a, v, f))
+    W = np.column_stack([a, np.ones(v.size), np.sign(v), v])
+    x, *_ = np.linalg.lstsq(W, f, rcond=None)
+    return InverseLSQ(float(x[0]), float(x[1]), float(x[2]), float(x[3]),
+                      regressor_condition(a, v))
+
+
+def force_error(f, f_hat) -> tuple[float, float]:
+    """(||f - f_hat|| / ||f||, RMS of f - f_hat [N])."""
+    f, f_hat = np.asarray(f, dtype=float), np.asarray(f_hat, dtype=float)
+    r = f - f_hat
+    nf = float(np.sqrt(np.sum(f * f)))
+    return (float(np.sqrt(np.sum(r * r)) / nf) if nf > 0 else math.inf,
+            float(np.sqrt(np.mean(r * r))) if r.size else math.inf)
 
 
 # --- passes, plateaus, bins -------------------------------------------------------------
@@ -390,6 +562,7 @@ class _Problem:
     v: np.ndarray
     f: np.ndarray
     positive: bool
+    free_level: bool = False      # eta0 of either sign (a force offset is in the data)
     b_lo: float = field(init=False)
     b_hi: float = field(init=False)
     c_lo: float = field(init=False)
@@ -416,7 +589,11 @@ class _Problem:
         squares.
         """
         A = self.design(b, c)
-        coef, rnorm = optimize.nnls(A, self.f)
+        if self.free_level:         # eta0 = p - q with p, q >= 0: either sign
+            coef, rnorm = optimize.nnls(np.column_stack([A, -A[:, 0]]), self.f)
+            coef = np.r_[coef[0] - coef[-1], coef[1:-1]]
+        else:
+            coef, rnorm = optimize.nnls(A, self.f)
         return coef, float(rnorm * rnorm) / self.f.size
 
     def design(self, b, c) -> np.ndarray:
@@ -488,7 +665,7 @@ def _polish(p: _Problem, br: GaussianBranch, mse: float, max_iter: int
 
     def cost(x):
         lin, speed_b, c = unpack(x)
-        if (not p.in_bounds(speed_b, c) or sgn * lin[0] < 0 or lin[1] < 0
+        if (not p.in_bounds(speed_b, c) or (sgn * lin[0] < 0 and not p.free_level) or lin[1] < 0
                 or np.any(sgn * lin[2:] < 0)):
             return _OUTSIDE
         r = _branch_force(p.v, lin[0], lin[1], lin[2:], sgn * speed_b, c) - p.f
@@ -526,7 +703,8 @@ def _branch_eval(br: GaussianBranch, v) -> np.ndarray:
 
 def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int = 3,
                           max_iter: int = 2000, polish: bool = True,
-                          warm: list[GaussianBranch] | None = None
+                          warm: list[GaussianBranch] | None = None,
+                          free_level: bool = False
                           ) -> list[tuple[GaussianBranch, float]]:
     """Eq. (2) fits with n = 0, 1, ..., n_max Gaussians on one direction.
 
@@ -557,7 +735,7 @@ def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int =
     v = np.asarray(v, dtype=float)
     f = np.asarray(friction, dtype=float)
     order = np.argsort(np.abs(v))
-    p = _Problem(v[order], f[order], positive)
+    p = _Problem(v[order], f[order], positive, free_level)
     speed = np.abs(p.v)
     out = [_to_branch(p, np.zeros(0), np.zeros(0))]
     line_resid = p.f - _branch_eval(out[0][0], p.v)
@@ -650,7 +828,8 @@ class GaussianSelection:
 
 
 def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
-                     n_force: int | None = None, min_count: int = 3) -> GaussianSelection:
+                     n_force: int | None = None, min_count: int = 3,
+                     free_level: bool = False) -> GaussianSelection:
     """Fit eq. (2) on one direction and choose n by cross-validation.
 
     For every fold the whole sequence n = 0..n_max is fitted on the other folds' bins
@@ -668,12 +847,14 @@ def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
         Bin edges of |v| [m/s].
     n_force : int, optional
         Use this n instead of choosing (its held-out RMS is still evaluated).
+    free_level : bool
+        Let eta0 take either sign (the data hold a force offset still to be split off).
     """
     v, d, fold = np.asarray(v, float), np.asarray(d, float), np.asarray(fold)
     side = v > 0 if positive else v < 0
     all_bins = bin_samples(v, d, edges, positive, min_count)
     top = n_max if n_force is None else n_force
-    seq = fit_gaussian_sequence(all_bins.v, all_bins.d, positive, top)
+    seq = fit_gaussian_sequence(all_bins.v, all_bins.d, positive, top, free_level=free_level)
     if n_force is not None and len(seq) <= n_force:
         raise ValueError(f'{all_bins.size} velocity bins cannot fit {n_force} Gaussians')
     ks = np.unique(fold[side & (fold >= 0)])
@@ -685,7 +866,7 @@ def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
             if train.size == 0 or test.size == 0:
                 continue
             fits = fit_gaussian_sequence(train.v, train.d, positive, len(seq) - 1,
-                                         starts=2, polish=False)
+                                         starts=2, polish=False, free_level=free_level)
             for n, (br, _) in enumerate(fits):
                 r = branch_rms(br, test.v, test.d)
                 sse[n] += r * r * test.size

@@ -15,6 +15,8 @@ The friction truth is deliberately *not* the controller's static model:
   Karnopp stick-slip model on the base curve instead;
 * position-dependent ripple ``A sin(2 pi x / lead)`` (ball-screw lead);
 * white force noise, held over each sample period, from a seeded generator.
+* a constant force offset (``force_offset``: amplifier offset, cable drag), which the
+  identifier estimates as ``<axis>.force_offset``.
 
 Sensing and actuation: the force command is saturated and held for one period
 (zero-order hold); the state is integrated with ``substeps`` sub-steps: velocity
@@ -65,6 +67,9 @@ class PlantConfig:
         Standard deviation of the additive force noise [N].
     mass_scale : float
         True mass = nominal mass x this factor.
+    force_offset : float
+        Constant force on every axis [N] (amplifier offset, cable drag), acting like
+        the ripple and the noise: ``m x'' = f - F_true - force_offset``.
     max_force : float
         Drive saturation [N].
     seed : int
@@ -80,6 +85,7 @@ class PlantConfig:
     ripple_period: float = 0.005
     force_noise_std: float = 0.01
     mass_scale: float = 1.0
+    force_offset: float = 0.0
     max_force: float = 500.0
     seed: int = 0
 
@@ -96,6 +102,8 @@ class PlantConfig:
         check('ripple_period', math.isfinite(self.ripple_period) and self.ripple_period > 0,
               'must be > 0 m')
         check('mass_scale', math.isfinite(self.mass_scale) and self.mass_scale > 0, 'must be > 0')
+        check('force_offset', isinstance(self.force_offset, (int, float))
+              and math.isfinite(self.force_offset), 'must be a finite number [N]')
         check('max_force', math.isfinite(self.max_force) and self.max_force > 0, 'must be > 0 N')
         check('seed', isinstance(self.seed, int) and self.seed >= 0, 'must be an integer >= 0')
 
@@ -194,6 +202,8 @@ class SimulatedPlant:
             noise = c.force_noise_std * self._noise.next()
         else:
             noise = self.rng.normal(0.0, c.force_noise_std, self.x.shape)
+        if c.force_offset:
+            noise = noise + c.force_offset          # a constant force, held like the noise
         h = c.period / c.substeps
         m = self.mass
         x, v, z = self.x, self.v, self.z
@@ -293,7 +303,7 @@ class SimulatedPlant:
                 or sc[2] is not self.truth:
             sc = self._scalar = self._scalar_constants()
         (_, _, _, n, shape, fmax, std, lugre, substeps, h, hh, s0, s1, amp, k_rip, period,
-         res, axes) = sc
+         res, axes, offset) = sc
         if type(force) is _ndarray:
             force = force.tolist()
         if isinstance(force, (float, int, np.number)):
@@ -313,6 +323,8 @@ class SimulatedPlant:
             noise = (std * self._noise.next()).tolist()
         else:
             noise = self.rng.normal(0.0, std, shape).tolist()
+        if offset:                              # a constant force, held like the noise
+            noise = [nz + offset for nz in noise]
         exp, expm1, sin = _exp, _expm1, _sin
         xs, vs, zs = self.x.tolist(), self.v.tolist(), self.z.tolist()
         rng_sub = range(substeps)
@@ -411,7 +423,7 @@ class SimulatedPlant:
                 float(c.force_noise_std), lugre, c.substeps, h, 0.5 * h,
                 float(c.bristle_stiffness), float(c.bristle_damping),
                 float(c.ripple_amplitude), 2.0 * math.pi / c.ripple_period, c.period,
-                float(c.encoder_resolution), tuple(axes))
+                float(c.encoder_resolution), tuple(axes), float(c.force_offset))
 
 
 # --- float kernels of step_scalar ------------------------------------------------------

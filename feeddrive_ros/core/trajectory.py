@@ -6,6 +6,13 @@
   (-20 mm + 20 mm cos(0.475 t)), 0 < t < 4 pi / w, repeated ``repeat`` times.
 * ``sweep``: Sec. 3.3: constant-velocity plateaus at the 23 speeds, each speed
   driven forward and then backward, joined by cosine velocity blends.
+* ``multisine`` (beyond the paper, for identification with an unknown mass): per axis
+  ``r_i = offset + e(t) sum_k A_k sin(k w t + phi_k)``, k = 1..``harmonics``, with equal
+  velocity amplitudes ``A_k k w`` scaled so that the peak speed is ``max_speed``, and
+  random phases (seeded; of ``PHASE_DRAWS`` draws the one with the lowest velocity
+  crest factor, so the speed range is swept evenly). It reverses about once per
+  second at every speed and acceleration, so mass, offset and friction separate.
+  ``e(t)`` is a quintic fade-in / fade-out over ``blend_time`` (starts and ends at rest).
 
 A :class:`Reference` is sampled on a uniform grid (default 5 ms) with positions,
 velocities and accelerations, all consistent analytic derivatives; the jerk
@@ -28,7 +35,9 @@ PAPER_SWEEP_SPEEDS = tuple(v * 1e-3 for v in (
     0.01, 0.04, 0.08, 0.15, 0.2, 0.4, 0.5, 1.0, 1.5, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5,
     6.0, 6.5, 7.0, 7.5, 8.0, 8.5, 9.0))
 
-SHAPES = ('circle', 'sine', 'sweep')
+SHAPES = ('circle', 'sine', 'sweep', 'multisine')
+#: random phase sets drawn per axis for ``multisine``; the lowest crest factor is kept
+PHASE_DRAWS = 32
 
 
 @dataclass(frozen=True)
@@ -63,6 +72,12 @@ class TrajectorySpec:
         Sweep velocity-blend time between plateaus [s].
     sample_period : float
         Grid spacing [s].
+    harmonics : int
+        Multisine: number of harmonics of ``omega``.
+    max_speed : float
+        Multisine: peak speed [m/s].
+    seed : int
+        Multisine: seed of the random phases (axis i uses ``seed + i``).
     """
 
     shape: str = 'circle'
@@ -78,6 +93,9 @@ class TrajectorySpec:
     plateau_time: float = 3.0
     blend_time: float = 0.25
     sample_period: float = 0.005
+    harmonics: int = 8
+    max_speed: float = 0.010
+    seed: int = 0
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first invalid field."""
@@ -99,6 +117,17 @@ class TrajectorySpec:
                 raise ConfigError(k, 'must be finite', getattr(self, k))
         if self.repeat < 1:
             raise ConfigError('repeat', 'must be >= 1', self.repeat)
+        if self.shape == 'multisine':
+            if not (isinstance(self.harmonics, int) and 1 <= self.harmonics <= 1000):
+                raise ConfigError('harmonics', 'must be an integer in 1..1000', self.harmonics)
+            if not (math.isfinite(self.max_speed) and self.max_speed > 0):
+                raise ConfigError('max_speed', 'must be > 0 m/s', self.max_speed)
+            if not (isinstance(self.seed, int) and self.seed >= 0):
+                raise ConfigError('seed', 'must be an integer >= 0', self.seed)
+            if 2 * self.blend_time >= self.duration:
+                raise ConfigError('blend_time', f'must be below half the duration '
+                                  f'({self.duration:g} s) for the multisine fade-in and out',
+                                  self.blend_time)
         if self.shape == 'sweep':
             if not self.speeds:
                 raise ConfigError('speeds', 'must not be empty', list(self.speeds))
@@ -121,6 +150,11 @@ PRESETS: dict[str, TrajectorySpec] = {
     'paper_sine': TrajectorySpec(shape='sine', amplitude=0.020, omega=0.475,          # eq. (6)
                                  offset=(-0.020, -0.020), repeat=3),
     'paper_sweep': TrajectorySpec(shape='sweep'),                                     # Sec. 3.3
+    # identification with unknown mass and offset: 8 harmonics of 0.1 Hz up to 10 mm/s,
+    # 60 s, 2 s fade-in and fade-out (both axes, independent phases)
+    'ident_multisine': TrajectorySpec(shape='multisine', omega=2 * math.pi / 10.0,
+                                      cycles=6.0, harmonics=8, max_speed=0.010,
+                                      blend_time=2.0, offset=(-0.020, -0.020), seed=1),
 }
 
 
@@ -175,6 +209,8 @@ def generate(spec: TrajectorySpec, start_time: float = 0.0) -> Reference:
         p, v, a = _circle(spec, tau)
     elif spec.shape == 'sine':
         p, v, a = _sine(spec, tau)
+    elif spec.shape == 'multisine':
+        p, v, a = _multisine(spec, tau)
     else:
         p, v, a = _sweep(spec, tau)
     return Reference(tau + start_time, p, v, a)
@@ -199,6 +235,60 @@ def _sine(spec: TrajectorySpec, tau: np.ndarray):
     p = np.where(mask > 0, p, off + amp)
     v = mask * (-amp * w * s)
     a = mask * (-amp * w * w * c)
+    return p, v, a
+
+
+def _multisine_phases(spec: TrajectorySpec, axis: int) -> np.ndarray:
+    """Phases of one axis: of :data:`PHASE_DRAWS` seeded draws, the one whose velocity
+    (equal amplitudes) has the lowest crest factor max|v| / rms(v)."""
+    rng = np.random.default_rng(spec.seed + axis)
+    k = np.arange(1, spec.harmonics + 1)
+    u = np.linspace(0.0, 2.0 * math.pi, 64 * spec.harmonics, endpoint=False)
+    best, best_cf = None, math.inf
+    for _ in range(PHASE_DRAWS):
+        phi = rng.uniform(0.0, 2.0 * math.pi, k.size)
+        vel = np.cos(np.outer(u, k) + phi).sum(axis=1)
+        cf = float(np.max(np.abs(vel)) / np.sqrt(np.mean(vel * vel)))
+        if cf < best_cf:
+            best, best_cf = phi, cf
+    return best
+
+
+def _multisine(spec: TrajectorySpec, tau: np.ndarray):
+    """Random-phase multisine position per axis with a quintic fade-in and fade-out."""
+    w = spec.omega * np.arange(1, spec.harmonics + 1)
+    mask = np.array(spec.axes_mask, dtype=bool)
+    off = np.array(spec.offset, dtype=float)
+    dur, tb = spec.duration, spec.blend_time
+    # envelope e(t) and its derivatives: smoothstep 10u^3 - 15u^4 + 6u^5 at both ends
+    u_in = np.clip(tau / tb, 0.0, 1.0)
+    u_out = np.clip((dur - tau) / tb, 0.0, 1.0)
+
+    def step(u):
+        return (u ** 3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2,
+                60 * u * (1 - u) * (1 - 2 * u))
+    e1, d1, dd1 = step(u_in)
+    e2, d2, dd2 = step(u_out)
+    e = e1 * e2
+    e_d = (d1 * e2 - e1 * d2) / tb
+    e_dd = (dd1 * e2 - 2 * d1 * d2 + e1 * dd2) / (tb * tb)
+    n = tau.size
+    p, v, a = np.tile(off, (n, 1)), np.zeros((n, 2)), np.zeros((n, 2))
+    grid = np.linspace(0.0, 2.0 * math.pi / spec.omega, 64 * spec.harmonics, endpoint=False)
+    for i in range(2):
+        if not mask[i]:
+            continue
+        phi = _multisine_phases(spec, i)
+        amp = 1.0 / w                                   # equal velocity amplitudes
+        peak = np.max(np.abs(np.cos(np.outer(grid, w) + phi) @ (amp * w)))
+        amp = amp * spec.max_speed / peak
+        arg = np.outer(tau, w) + phi
+        s = np.sin(arg) @ amp
+        s_d = np.cos(arg) @ (amp * w)
+        s_dd = -(np.sin(arg) @ (amp * w * w))
+        p[:, i] = off[i] + e * s
+        v[:, i] = e_d * s + e * s_d
+        a[:, i] = e_dd * s + 2 * e_d * s_d + e * s_dd
     return p, v, a
 
 

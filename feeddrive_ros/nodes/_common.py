@@ -103,7 +103,8 @@ def descriptor(text: str, lo: float | None = None, hi: float | None = None, inte
 
 
 class AxisParameters:
-    """Declares ``<axis>.mass`` and ``<axis>.friction.*`` for each axis and validates them.
+    """Declares ``<axis>.mass``, ``<axis>.force_offset`` and ``<axis>.friction.*`` for each
+    axis and validates them.
 
     Each ``--params-file`` is read with :func:`~feeddrive_ros.io.axis_yaml.load_axis_file`
     first, so an axis section with a missing key, a typo or a bad value stops the node
@@ -133,9 +134,11 @@ class AxisParameters:
                                       f"axis '{axis}' and no {shipped} is shipped")
                 params = next(a for a in load_axis_file(shipped) if a.name == axis)
                 self.sources[axis] = str(shipped)
-            for key, value in flatten(params.to_mapping(), axis).items():
-                if key.startswith((f'{axis}.mass', f'{axis}.friction.', f'{axis}.lugre.',
-                                   f'{axis}.drive.')):
+            mapping = params.to_mapping()
+            mapping.setdefault('force_offset', params.offset)     # optional key, default 0
+            for key, value in flatten(mapping, axis).items():
+                if key.startswith((f'{axis}.mass', f'{axis}.force_offset', f'{axis}.friction.',
+                                   f'{axis}.lugre.', f'{axis}.drive.')):
                     node.declare_parameter(key, value, descriptor(
                         f'per-axis parameter (from {self.sources[axis]})', dynamic=True))
                     self.names.append(key)

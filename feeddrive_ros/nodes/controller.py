@@ -211,7 +211,8 @@ class ControllerNode(FeeddriveNode):
             observer_velocity=self._p('observer.velocity', changes),
             friction_velocity=self._p('friction_velocity', changes),
             period=float(self._p('period', changes)), max_force=(max_force,) * len(axes),
-            v_min=float(self._p('v_min', changes)))
+            v_min=float(self._p('v_min', changes)),
+            force_offset=tuple(a.offset for a in axes))
         if fc == 'lugre':
             try:
                 s0, s1 = bristle_parameters(axes)

@@ -102,7 +102,7 @@ CAN_HELP = {
 }
 #: sim.* parameters that may change while running (the others are read-only).
 LIVE_SIM = ('encoder_resolution', 'bristle_stiffness', 'bristle_damping', 'ripple_amplitude',
-            'ripple_period', 'force_noise_std', 'mass_scale', 'max_force')
+            'ripple_period', 'force_noise_std', 'mass_scale', 'force_offset', 'max_force')
 SIM_HELP = {
     'substeps': ('integration sub-steps per period', 1, 10000),
     'encoder_resolution': ('encoder quantum [m] (0.025 um in the paper)', 0.0, 1.0),
@@ -112,6 +112,8 @@ SIM_HELP = {
     'ripple_period': ('ripple spatial period (screw lead) [m]', 1e-9, 10.0),
     'force_noise_std': ('white force noise, std [N]', 0.0, 1e6),
     'mass_scale': ('true mass / nominal mass', 1e-3, 1e3),
+    'force_offset': ('constant force on every axis [N] (amplifier offset, cable drag)',
+                     -1e6, 1e6),
     'max_force': ('drive force limit [N]', 1e-6, 1e9),
     'seed': ('random seed of the force noise', 0, 2**31 - 1),
 }
