@@ -25,7 +25,7 @@ import math
 import os
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
@@ -44,6 +44,16 @@ SINE_HINT = ('the sine experiment of Sec. 3.4 (trajectory preset paper_sine, '
              'e.g. bags/identification_sine)')
 EXPERIMENT_HINT = f'{SINE_HINT} or {SWEEP_HINT}'
 MODEL_CHOICES = ('auto', 'conventional', 'gaussian')
+OFFSET_CHOICES = ('auto', 'estimate', 'zero')
+#: what to record when the mass cannot be separated from friction
+EXCITATION_HINT = ('an excitation that accelerates and decelerates at every speed, e.g. '
+                   'the trajectory preset ident_multisine (or the sine of Sec. 3.4)')
+#: the estimated mass is refused when its standard error exceeds this fraction
+MASS_MAX_RELATIVE_ERROR = 0.02
+#: or when the inertial force at equal speeds is below this fraction of the friction
+MASS_MIN_INERTIAL_SHARE = 0.05
+#: samples this many cut-off periods around a velocity reversal are not fitted
+REVERSAL_GUARD_PERIODS = 1.0
 STRIBECK_CHOICES = ('auto', 'on', 'off')
 SOURCE_CHOICES = ('auto',) + idf.ACCELERATION_SOURCES
 
@@ -65,7 +75,8 @@ class Options:
     Attributes
     ----------
     cutoff_hz : float
-        Zero-phase low-pass cut-off [Hz].
+        Zero-phase low-pass cut-off [Hz]; 0 = from each bag's sample rate
+        (:func:`~feeddrive_ros.core.identification.auto_cutoff`).
     n_gaussians : int
         Gaussians per direction; -1 chooses by cross-validation.
     max_gaussians : int
@@ -79,11 +90,20 @@ class Options:
     folds : int
         Cross-validation folds (passes dealt round-robin).
     bins : int
-        Velocity bins per direction.
+        Velocity bins per direction; 0 = from the samples and the speed range
+        (:func:`~feeddrive_ros.core.identification.auto_bins`).
     edge : float
         Seconds dropped at both ends of every contiguous stretch.
     max_inertia_ratio : float
-        Transient exclusion, see :func:`~feeddrive_ros.core.identification.estimate`.
+        Transient exclusion, see :func:`~feeddrive_ros.core.identification.estimate`;
+        -1 = automatic: 0.5 with a given mass (eq. (7) as before), 0 (keep every
+        sample) when the mass is estimated (acceleration is then a regressor).
+    force_offset : str
+        ``auto`` (estimate the offset when the mass is estimated, else 0 as eq. (7)
+        has it), ``estimate`` or ``zero``. The offset is the mean of the fitted
+        eq. (2) curve's limits at v -> 0+ and v -> 0-: the friction keeps a breakaway
+        force of the same size both ways (as eq. (1) has it); any asymmetry of it is
+        the offset.
     model : str
         ``auto`` (lower held-out RMS), ``conventional`` or ``gaussian``.
     stribeck : str
@@ -93,19 +113,20 @@ class Options:
         velocity reversals (written as ``<axis>.lugre``; configuration G uses them).
     """
 
-    cutoff_hz: float = 10.0
+    cutoff_hz: float = 0.0
     n_gaussians: int = -1
     max_gaussians: int = 4
     velocity_min: float = 2e-4
     velocity_max: float = 0.0
     acceleration_source: str = 'auto'
     folds: int = 3
-    bins: int = 150
+    bins: int = 0
     edge: float = 1.0
-    max_inertia_ratio: float = 0.5
+    max_inertia_ratio: float = -1.0
     model: str = 'auto'
     stribeck: str = 'auto'
     lugre: bool = True
+    force_offset: str = 'auto'
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first invalid setting."""
@@ -113,8 +134,12 @@ class Options:
             v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(key, 'must be > 0', v)
-        for key in ('cutoff_hz', 'velocity_min', 'edge'):
+        for key in ('velocity_min', 'edge'):
             positive(key)
+        if not (isinstance(self.cutoff_hz, (int, float)) and math.isfinite(self.cutoff_hz)
+                and self.cutoff_hz >= 0):
+            raise ConfigError('cutoff_hz', 'must be > 0 Hz, or 0 (from the sample rate)',
+                              self.cutoff_hz)
         if not (math.isfinite(self.velocity_max) and self.velocity_max >= 0):
             raise ConfigError('velocity_max', 'must be >= 0 m/s (0 = no limit)', self.velocity_max)
         if self.velocity_max and self.velocity_max <= self.velocity_min:
@@ -126,13 +151,15 @@ class Options:
             raise ConfigError('n_gaussians', 'must be -1 (automatic) or 0..8', self.n_gaussians)
         if not 2 <= self.folds <= 20:
             raise ConfigError('folds', 'must be in 2..20', self.folds)
-        if not 10 <= self.bins <= 5000:
-            raise ConfigError('bins', 'must be in 10..5000', self.bins)
-        if not (math.isfinite(self.max_inertia_ratio) and self.max_inertia_ratio >= 0):
-            raise ConfigError('max_inertia_ratio', 'must be >= 0 (0 = keep transients)',
-                              self.max_inertia_ratio)
+        if not (self.bins == 0 or 10 <= self.bins <= 5000):
+            raise ConfigError('bins', 'must be 0 (automatic) or in 10..5000', self.bins)
+        if not (math.isfinite(self.max_inertia_ratio) and (self.max_inertia_ratio >= 0
+                                                           or self.max_inertia_ratio == -1)):
+            raise ConfigError('max_inertia_ratio', 'must be >= 0 (0 = keep transients) or '
+                              '-1 (automatic)', self.max_inertia_ratio)
         for key, choices in (('acceleration_source', SOURCE_CHOICES),
-                             ('model', MODEL_CHOICES), ('stribeck', STRIBECK_CHOICES)):
+                             ('model', MODEL_CHOICES), ('stribeck', STRIBECK_CHOICES),
+                             ('force_offset', OFFSET_CHOICES)):
             if getattr(self, key) not in choices:
                 raise ConfigError(key, f'must be one of {", ".join(choices)}', getattr(self, key))
 
@@ -151,6 +178,10 @@ class AxisSeries:
     ref_v: np.ndarray | None = None
     ref_a: np.ndarray | None = None
     dropped: dict[str, int] = field(default_factory=dict)
+    #: the reference was read at ``t + reference_shift`` [s] (it lagged the samples)
+    reference_shift: float = 0.0
+    #: why a recorded reference is not used ('' when it is, or there is none)
+    reference_note: str = ''
 
 
 def _topic_name(name: str) -> str:
@@ -252,21 +283,63 @@ def read_bag(path: str | os.PathLike, axes: Sequence[str] | None = None,
         s = AxisSeries(bag, t, x, f, dropped=dropped)
         if ref is not None:
             rt, rp, rv, ra = ref
+            shift = reference_lag(t, x, rt, rv[:, j])
+            if shift:
+                rt = rt - shift
             # covered: within two reference periods of a point (no made-up ramp across a
             # gap between two runs in one bag)
             step = float(np.median(np.diff(rt))) if rt.size > 1 else 0.0
             i = np.clip(np.searchsorted(rt, t), 1, max(rt.size - 1, 1))
             near = np.minimum(np.abs(t - rt[i - 1]), np.abs(rt[np.minimum(i, rt.size - 1)] - t))
             inside = (t >= rt[0]) & (t <= rt[-1]) & (near <= 2.0 * step + 1e-9)
-            if inside.sum() >= 2:
+            if inside.sum() >= max(64, t.size // 2):
                 s = AxisSeries(bag, t[inside], x[inside], f[inside],
                                np.interp(t[inside], rt, rp[:, j]),
                                np.interp(t[inside], rt, rv[:, j]),
-                               np.interp(t[inside], rt, ra[:, j]), dropped)
+                               np.interp(t[inside], rt, ra[:, j]), dropped, shift)
                 if (~inside).sum():
                     s.dropped['outside reference'] = int((~inside).sum())
+            else:
+                s.reference_note = (f'the reference covers {int(inside.sum())} of {t.size} '
+                                    'samples (another clock, or another run?): not used')
         out[name] = s
     return out
+
+
+def reference_lag(t, x, rt, rv, max_lag: float = 2.0) -> float:
+    """How late [s] the reference was stamped against the samples, 0 when within two
+    sample periods: the lag of the cross-correlation peak of the measured velocity
+    (filtered position differentiated) and the reference velocity, within ``max_lag``.
+    A controller tracks its reference to within a few periods, so a larger lag is the
+    recording's (another clock, a latency) and the reference is read that much later."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 64 or np.size(rt) < 2:
+        return 0.0
+    period = float(np.median(np.diff(t)))
+    grid = np.arange(t[0], t[-1], period)
+    if grid.size < 64:
+        return 0.0
+    xg = np.interp(grid, t, x)
+    cutoff = min(idf.auto_cutoff(period), 0.2 / period)
+    vm = np.gradient(idf.lowpass(xg, period, cutoff), period)
+    vr = np.interp(grid, rt, rv, left=0.0, right=0.0)
+    vm, vr = vm - vm.mean(), vr - vr.mean()
+    if not (np.any(vm) and np.any(vr)):
+        return 0.0
+    n = 1 << int(np.ceil(np.log2(2 * grid.size)))
+    cc = np.fft.irfft(np.conj(np.fft.rfft(vm, n)) * np.fft.rfft(vr, n), n)
+    k_max = min(int(max_lag / period), grid.size - 1)
+    lags = np.r_[np.arange(0, k_max + 1), np.arange(-k_max, 0)]
+    vals = np.r_[cc[:k_max + 1], cc[n - k_max:]]
+    i = int(np.argmax(vals))
+    k = int(lags[i])
+    if abs(k) <= 2:
+        return 0.0
+    # sub-sample: the parabola through the peak and its neighbours
+    c0, cm, cp = cc[k % n], cc[(k - 1) % n], cc[(k + 1) % n]
+    den = cm - 2 * c0 + cp
+    frac = 0.5 * (cm - cp) / den if den < 0 else 0.0
+    return float((k + frac) * period)
 
 
 # --- identification --------------------------------------------------------------------
@@ -278,9 +351,74 @@ class AxisResult:
     params: AxisParams
     fit: dict
     v: np.ndarray                      # valid samples' velocities [m/s]
-    d: np.ndarray                      # and friction estimates [N]
+    d: np.ndarray                      # and friction estimates [N] (offset removed)
     bins: dict[bool, idf.Bins]
     plateaus: list[idf.Plateau]
+    #: (title, t [s], measured f [N], {label: predicted f [N]}) for the force plot
+    trace: tuple | None = None
+
+
+@dataclass
+class _Prepared:
+    """One bag's eq. (7) ingredients for one axis (see :func:`_prepare`)."""
+
+    series: AxisSeries
+    est: idf.Estimate
+    usable: np.ndarray          # moving, inside a stretch, away from reversals, finite
+    period: float
+    cutoff: float
+    source: str
+
+
+def _prepare(name: str, s: AxisSeries, mass: float, opts: Options, inertia: float,
+             inverse: bool) -> _Prepared | None:
+    """The filtered force, acceleration and velocity of one bag (None: too short)."""
+    if s.t.size < 64:
+        return None
+    src = opts.acceleration_source
+    if src == 'auto':
+        src = 'reference_corrected' if s.ref_a is not None else 'position'
+    if src != 'position' and s.ref_a is None:
+        raise IdentificationError(f'{s.bag}: acceleration_source {src} needs the reference '
+                                  f'topic, which the bag does not have for axis {name}')
+    period = float(np.median(np.diff(s.t)))
+    cutoff = opts.cutoff_hz or idf.auto_cutoff(period, inverse)
+    if not cutoff < 0.5 / period:
+        raise ConfigError('cutoff_hz', f'must be below the Nyquist frequency '
+                          f'{0.5 / period:g} Hz of {s.bag}', opts.cutoff_hz)
+    est = idf.estimate(s.t, s.position, s.effort, mass, ref_p=s.ref_p, ref_v=s.ref_v,
+                       ref_a=s.ref_a, source=src, cutoff_hz=cutoff,
+                       v_min=opts.velocity_min, edge=opts.edge, max_inertia_ratio=inertia)
+    usable = (est.inner & (np.abs(est.v) >= opts.velocity_min)
+              & ~idf.near_reversal(est.v, s.t, REVERSAL_GUARD_PERIODS / cutoff))
+    if opts.velocity_max:
+        usable &= np.abs(est.v) <= opts.velocity_max
+    return _Prepared(s, est, usable, period, cutoff, src)
+
+
+def _inverse_samples(preps: Sequence[_Prepared]):
+    """(t, f, a, v) of the usable samples of the bags, concatenated."""
+    if not preps:
+        z = np.zeros(0)
+        return z, z, z, z
+    cat = [np.concatenate(x) for x in zip(*[
+        (p.series.t[p.usable], p.est.f[p.usable], p.est.a_model[p.usable],
+         p.est.v[p.usable]) for p in preps])]
+    return tuple(cat)
+
+
+def _figures(f, f_hat) -> dict:
+    rel, rms = idf.force_error(f, f_hat)
+    return {'relative_error': round(rel, 6), 'rms': round(rms, 6)}
+
+
+def _inverse_figures(f, a, v, mass, offset, fmaps, base: idf.InverseLSQ) -> dict:
+    """||f - f_hat|| / ||f|| and RMS [N] of each inverse model on (f, a, v)."""
+    out = {'samples': int(f.size)}
+    for model, fmap in fmaps.items():
+        out[model] = _figures(f, mass * a + offset + fmap(v[:, None])[:, 0])
+    out['baseline_lsq'] = _figures(f, base.predict(a, v))
+    return out
 
 
 def _side_check(name: str, v: np.ndarray, min_bins: int) -> None:
@@ -325,39 +463,77 @@ def _cv_conventional(v, d, fold, edges, plateaus_by_fold, stribeck: bool):
     return math.sqrt(sse / cnt) if cnt else math.inf
 
 
-def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Options,
-                  progress: Progress | None = None) -> AxisResult:
-    """Identify eq. (1) and eq. (2) for one axis from its series (one per bag)."""
+def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, opts: Options,
+                  progress: Progress | None = None,
+                  validation: Sequence[AxisSeries] = ()) -> AxisResult:
+    """Identify one axis from its series (one per bag).
+
+    With ``mass`` the friction is eq. (7), ``d = f - m x''``, as the paper does. With
+    ``mass`` None the inverse dynamic model ``f = m a + c + F(v)`` is identified: the
+    mass from the acceleration at equal speeds (:func:`~feeddrive_ros.core.identification.estimate_mass`),
+    then F and the offset c on ``f - m a`` of every usable sample. ``validation``
+    series are not fitted: the inverse models' force errors are measured on them.
+    """
     opts.validate()
+    estimated = mass is None
+    inertia = opts.max_inertia_ratio if opts.max_inertia_ratio >= 0 else (
+        0.0 if estimated else 0.5)
+    with_offset = opts.force_offset == 'estimate' or (opts.force_offset == 'auto'
+                                                      and estimated)
     vs, ds, pids, plats, plat_pass, plat_sign, sources = [], [], [], [], [], [], set()
     pass_base = 0
     dropped: dict[str, int] = {}
     n_samples = stick_slip = 0
     windows: dict[float, list] = {}             # reversal windows by sample period
+    preps, accs = [], []
     for s in series:
         for k, c in s.dropped.items():
             dropped[k] = dropped.get(k, 0) + c
         n_samples += s.t.size
-        if s.t.size < 64:
-            continue
-        src = opts.acceleration_source
-        if src == 'auto':
-            src = 'reference_corrected' if s.ref_a is not None else 'position'
-        if src != 'position' and s.ref_a is None:
-            raise IdentificationError(f'{s.bag}: acceleration_source {src} needs the reference '
-                                      f'topic, which the bag does not have for axis {name}')
-        sources.add(src)
-        period = float(np.median(np.diff(s.t)))
-        if not opts.cutoff_hz < 0.5 / period:
-            raise ConfigError('cutoff_hz', f'must be below the Nyquist frequency '
-                              f'{0.5 / period:g} Hz of {s.bag}', opts.cutoff_hz)
-        est = idf.estimate(s.t, s.position, s.effort, mass, ref_p=s.ref_p, ref_v=s.ref_v,
-                           ref_a=s.ref_a, source=src, cutoff_hz=opts.cutoff_hz,
-                           v_min=opts.velocity_min, edge=opts.edge,
-                           max_inertia_ratio=opts.max_inertia_ratio)
-        valid = est.valid
-        if opts.velocity_max:
-            valid = valid & (np.abs(est.v) <= opts.velocity_max)
+        p = _prepare(name, s, 0.0 if estimated else float(mass), opts, inertia, estimated)
+        if p is not None:
+            preps.append(p)
+    if n_samples < 200:
+        raise IdentificationError(f'axis {name}: too few joint_states samples ({n_samples}, '
+                                  f'need 200 or more); record {EXPERIMENT_HINT}')
+    mass_fit = None
+    if estimated:
+        _, f_u, a_u, v_u = _inverse_samples(preps)
+        _side_check(name, v_u, 5)
+        counts = [(v_u > 0).sum(), (v_u < 0).sum()]
+        edges_m = []
+        for side in (v_u > 0, v_u < 0):
+            sp = np.abs(v_u[side])
+            nb = opts.bins or idf.auto_bins(counts, float(sp.max() - sp.min()),
+                                            preps[0].period)
+            edges_m.append(idf.bin_edges(float(sp.min()), float(sp.max()), nb))
+        mass_fit = idf.estimate_mass(v_u, f_u, a_u, *edges_m)
+        m_est, rse = mass_fit.mass, mass_fit.relative_error
+        if progress:
+            progress(f'axis {name}: mass {m_est:.4g} kg +- {mass_fit.standard_error:.2g} kg '
+                     f'estimated from {mass_fit.samples} samples (not given)')
+        if (not (m_est > 0) or not rse <= MASS_MAX_RELATIVE_ERROR
+                or not mass_fit.inertial_share >= MASS_MIN_INERTIAL_SHARE):
+            raise IdentificationError(
+                f'axis {name}: the mass cannot be separated from friction: at equal speeds '
+                f'the bags hardly accelerate (inertial force {100 * mass_fit.inertial_share:.1f} % '
+                f'of the friction, need {100 * MASS_MIN_INERTIAL_SHARE:g} %; mass estimate '
+                f'{m_est:.4g} kg with a standard error of {100 * rse:.1f} %, need '
+                f'{100 * MASS_MAX_RELATIVE_ERROR:g} %), as constant-velocity plateaus '
+                f'alone do; record {EXCITATION_HINT}, or give the mass (masses, or a '
+                f'--params-file with {name}.mass)')
+        mass = m_est
+    mass = float(mass)
+    for p in preps:
+        s, est, period = p.series, p.est, p.period
+        sources.add(p.source)
+        if estimated:                   # f = m a + c + F(v): every usable sample
+            est.d = est.f - mass * est.a_model
+            valid = p.usable
+        else:
+            valid = est.valid
+            if opts.velocity_max:
+                valid = valid & (np.abs(est.v) <= opts.velocity_max)
         # plateaus may be slower than velocity_min (Sec. 3.3 goes down to 0.01 mm/s):
         # steady, moving samples; with a reference "moving" is a non-zero r'
         moving = (s.ref_v != 0) if s.ref_v is not None else (np.abs(est.v) > 5e-6)
@@ -384,11 +560,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
                  s.position[k0 + 1:k0 + 1 + length]))
         vs.append(est.v[valid])
         ds.append(est.d[valid])
+        accs.append(est.a_model[valid])
         pids.append(pid[valid] + pass_base)
         pass_base += int(pid.max()) + 1 if steady.any() else 0
-    if n_samples < 200:
-        raise IdentificationError(f'axis {name}: too few joint_states samples ({n_samples}, '
-                                  f'need 200 or more); record {EXPERIMENT_HINT}')
     v = np.concatenate(vs) if vs else np.zeros(0)
     d = np.concatenate(ds) if ds else np.zeros(0)
     pid = np.concatenate(pids) if pids else np.zeros(0, int)
@@ -398,22 +572,81 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
                             np.concatenate([v, np.where(plat_sign, 1.0, -1.0)]))
     fold, plat_fold = fold_all[:pid.size], fold_all[pid.size:]
     edges, sel, bins, ranges = {}, {}, {}, {}
+    counts = [(v > 0).sum(), (v < 0).sum()]
+    n_bins = opts.bins or min(idf.auto_bins(counts, float(np.ptp(np.abs(v[m]))),
+                                            max(p.period for p in preps))
+                              for m in (v > 0, v < 0))
     for positive in (True, False):
         side = 'positive' if positive else 'negative'
         speed = np.abs(v[v > 0] if positive else v[v < 0])
-        edges[positive] = idf.bin_edges(float(speed.min()), float(speed.max()), opts.bins)
+        edges[positive] = idf.bin_edges(float(speed.min()), float(speed.max()), n_bins)
         ranges[side] = [float(speed.min()), float(speed.max())]
         if progress:
-            progress(f'axis {name}: fitting eq. (2), {side} direction ({opts.bins} velocity '
+            progress(f'axis {name}: fitting eq. (2), {side} direction ({n_bins} velocity '
                      'bins)')
         try:
             sel[positive] = idf.select_gaussians(
                 v, d, fold, edges[positive], positive, n_max=opts.max_gaussians,
-                n_force=None if opts.n_gaussians < 0 else opts.n_gaussians)
+                n_force=None if opts.n_gaussians < 0 else opts.n_gaussians,
+                free_level=with_offset)
         except ValueError as exc:
             raise IdentificationError(f'axis {name}, {side} direction: {exc}; record a run '
                                       f'that covers more speeds: {EXPERIMENT_HINT}') from None
         bins[positive] = sel[positive].bins
+    def breakaway_offset() -> float:
+        """The offset: the mean of the fitted eq. (2) curve's limits at v -> 0+ and 0-
+        (the breakaway force is taken to be the same both ways, as in eq. (1))."""
+        fm = FrictionMap(['gaussian'], [None],
+                         [GaussianParams(sel[True].branch, sel[False].branch)])
+        return 0.5 * float(fm.limit_at_zero(True)[0] + fm.limit_at_zero(False)[0])
+
+    if estimated:
+        # second pass: the bristle terms of the fitted curve as regressors beside the
+        # acceleration (estimate_mass), then the branches again from the first pass's
+        # fits with the corrected mass (warm starts: n stays)
+        acc = np.concatenate(accs)
+        c1 = breakaway_offset() if with_offset else 0.0
+        first = FrictionMap(['gaussian'], [None], [GaussianParams(
+            replace(sel[True].branch, coulomb=sel[True].branch.coulomb - c1),
+            replace(sel[False].branch, coulomb=sel[False].branch.coulomb - c1))])
+        f_all = d + mass * acc
+        second = idf.estimate_mass(v, f_all, acc, edges[True], edges[False],
+                                   extra=idf.bristle_regressors(first, v, acc))
+        if second.mass > 0 and second.relative_error <= MASS_MAX_RELATIVE_ERROR:
+            if progress:
+                progress(f'axis {name}: mass {second.mass:.4g} kg +- '
+                         f'{second.standard_error:.2g} kg with the bristle terms')
+            d = f_all - second.mass * acc
+            mass, mass_fit = second.mass, second
+            for positive in (True, False):
+                sl = sel[positive]
+                b = idf.bin_samples(v, d, edges[positive], positive)
+                seq = idf.fit_gaussian_sequence(b.v, b.d, positive, sl.n, warm=sl.sequence,
+                                                free_level=with_offset)
+                if len(seq) > sl.n:
+                    sl.branch, mse = seq[sl.n]
+                    sl.fit_rms, sl.bins = float(np.sqrt(mse)), b
+                    bins[positive] = b
+    offset = 0.0
+    if with_offset:
+        offset = breakaway_offset()
+        for positive in (True, False):
+            sl = sel[positive]
+            sgn = 1.0 if positive else -1.0
+            br = replace(sl.branch, coulomb=sl.branch.coulomb - offset)
+            b = idf.Bins(sl.bins.v, sl.bins.d - offset, sl.bins.count)
+            if sgn * br.coulomb < 0:
+                # the level took the other sign (a Gaussian holds the breakaway force):
+                # the branch again on the data without the offset, eta0 of its sign
+                seq = idf.fit_gaussian_sequence(b.v, b.d, positive, sl.n, warm=sl.sequence)
+                if len(seq) > sl.n:
+                    br, mse = seq[sl.n]
+                    sl.fit_rms = float(np.sqrt(mse))
+            sl.branch, sl.bins = br, b
+            bins[positive] = b
+        d = d - offset
+        for i, q in enumerate(plats):
+            plats[i] = replace(q, friction=q.friction - offset)
     gauss = GaussianParams(sel[True].branch, sel[False].branch)
 
     # eq. (1): plateaus of a sweep when there are some in both directions, else bins
@@ -465,14 +698,30 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         model = 'gaussian' if fit_gauss <= fit_conv else 'conventional'
         selected_by = 'in-sample RMS (too few passes to hold data out)'
 
-    def finite(x):
-        return round(float(x), 9) if math.isfinite(x) else -1.0
+    def rounded(x):
+        return round(float(x), 9)
 
+    def evaluated(values):
+        """The cross-validated RMS per n up to the last n evaluated (no placeholders)."""
+        vals = [float(x) for x in values]
+        while vals and not math.isfinite(vals[-1]):
+            vals.pop()
+        return [rounded(x) if math.isfinite(x) else None for x in vals]
+
+    cutoffs = sorted({round(p.cutoff, 6) for p in preps})
     fit = {
         'selected_by': selected_by,
         'source': sorted({s.bag for s in series}),
         'acceleration_source': ','.join(sorted(sources)),
-        'cutoff_hz': float(opts.cutoff_hz),
+        'cutoff_hz': cutoffs[0] if len(cutoffs) == 1 else cutoffs,
+        'cutoff_source': ('cutoff_hz parameter' if opts.cutoff_hz else
+                          'automatic: a quarter of the Nyquist frequency, at most 25 Hz '
+                          '(mass estimated)' if estimated else
+                          'automatic: a tenth of the Nyquist frequency, at most 25 Hz'),
+        'bins': int(n_bins),
+        'bins_source': ('bins parameter' if opts.bins else 'automatic: about 0.2 s of '
+                        'samples a bin on the sparser direction, 20..150, at least 20 um/s '
+                        'wide'),
         'samples': int(n_samples),
         'samples_used': int(v.size),
         'dropped_nan': int(dropped.get('nan', 0)),
@@ -485,17 +734,82 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         'n_selection': ('forced by n_gaussians' if opts.n_gaussians >= 0 else
                         f'smallest n within {idf.N_TOLERANCE * 100:g} % of the peak friction '
                         f'of the best {opts.folds}-fold cross-validated RMS'),
-        'cv_rms_positive': [finite(x) for x in sel[True].cv_rms],
-        'cv_rms_negative': [finite(x) for x in sel[False].cv_rms],
-        'rms_heldout_conventional': finite(cv_conv),
-        'rms_heldout_gaussian': finite(cv_gauss),
-        'rms_fit_conventional': finite(fit_conv),
-        'rms_fit_gaussian': finite(fit_gauss),
-        'conventional_data': (f'{len(plats)} constant-velocity plateaus' if use_plateaus
-                              else 'velocity bins (no constant-velocity plateaus)'),
-        'plateaus_stick_slip': int(stick_slip),
-        'stribeck': bool(stribeck),
     }
+    for side, positive in (('positive', True), ('negative', False)):
+        cv = evaluated(sel[positive].cv_rms)
+        if cv and all(x is not None for x in cv):
+            fit[f'cv_rms_{side}'] = cv
+    for key, value in (('rms_heldout_conventional', cv_conv),
+                       ('rms_heldout_gaussian', cv_gauss)):
+        if math.isfinite(value):
+            fit[key] = rounded(value)
+    fit['rms_fit_conventional'] = rounded(fit_conv)
+    fit['rms_fit_gaussian'] = rounded(fit_gauss)
+    fit['conventional_data'] = (f'{len(plats)} constant-velocity plateaus' if use_plateaus
+                                else 'velocity bins (no constant-velocity plateaus)')
+    fit['plateaus_stick_slip'] = int(stick_slip)
+    fit['stribeck'] = bool(stribeck)
+    shifts = {s.bag: s.reference_shift for s in series if s.reference_shift}
+    if shifts:
+        fit['reference_shift_s'] = [round(x, 6) for x in shifts.values()]
+    notes = [f'{s.bag}: {s.reference_note}' for s in series if s.reference_note]
+    if notes:
+        fit['reference_note'] = notes
+
+    # the inverse dynamic model f = m a + c + F(v) and the least-squares baseline
+    _, f_u, a_u, v_u = _inverse_samples(preps)
+    base = idf.fit_inverse_lsq(a_u, v_u, f_u)
+    fit['mass_source'] = ('estimated: inverse dynamic model f = m a + c + F(v), the '
+                          'acceleration at equal speeds' if estimated else 'given')
+    if mass_fit is not None:
+        fit['mass_estimate'] = {
+            'mass': rounded(mass_fit.mass), 'standard_error': rounded(mass_fit.standard_error),
+            'relative_standard_error': round(mass_fit.relative_error, 6),
+            'inertial_share': round(mass_fit.inertial_share, 6), 'samples': mass_fit.samples}
+    fit['force_offset_source'] = (
+        'estimated: the mean of the fitted eq. (2) limits at v -> 0+ and 0- (the '
+        'breakaway force taken equal both ways)' if with_offset else
+        'not estimated (0): ' + ('force_offset parameter' if opts.force_offset == 'zero'
+                                 else 'the mass is given, eq. (7) as the paper'))
+    fit['excitation_condition_number'] = round(base.condition_number, 6)
+    fmaps = {m_: FrictionMap([m_], [conv], [gauss]) for m_ in ('gaussian', 'conventional')}
+    fit['inverse_model_training'] = _inverse_figures(f_u, a_u, v_u, mass, offset, fmaps, base)
+    fit['baseline_lsq'] = {'mass': rounded(base.mass), 'offset': rounded(base.offset),
+                           'coulomb': rounded(base.coulomb), 'viscous': rounded(base.viscous)}
+    trace_src = ('training', preps[0]) if preps else None
+    if validation:
+        vpreps = []
+        for s in validation:
+            p = _prepare(name, s, mass, opts, inertia, estimated)
+            if p is None or not p.usable.any():
+                raise IdentificationError(f'{s.bag}: validation bag has no usable samples of '
+                                          f'axis {name} (moving, away from reversals)')
+            vpreps.append(p)
+        _, f_v, a_v, v_v = _inverse_samples(vpreps)
+        val = {'bags': [s.bag for s in validation]}
+        val.update(_inverse_figures(f_v, a_v, v_v, mass, offset, fmaps, base))
+        val['selected'] = model
+        val['selected_vs_baseline'] = round(val[model]['relative_error']
+                                            / val['baseline_lsq']['relative_error'], 6)
+        fit['validation'] = val
+        trace_src = ('validation', vpreps[0])
+        if progress:
+            o = 'conventional' if model == 'gaussian' else 'gaussian'
+            progress(f'axis {name}: held-out force error on {len(validation)} validation '
+                     f'bag(s), {val["samples"]} samples: {model} (selected) '
+                     f'{100 * val[model]["relative_error"]:.2f} % ({val[model]["rms"]:.4f} N), '
+                     f'{o} {100 * val[o]["relative_error"]:.2f} %, least-squares Coulomb + '
+                     f'viscous + offset baseline {100 * val["baseline_lsq"]["relative_error"]:.2f} '
+                     f'% ({val["baseline_lsq"]["rms"]:.4f} N)')
+    trace = None
+    if trace_src is not None:
+        kind, p = trace_src
+        u = p.usable
+        t_, f_, a_, v_ = p.series.t, p.est.f, p.est.a_model, p.est.v
+        pred = {f'{model} (selected)': mass * a_ + offset + fmaps[model](v_[:, None])[:, 0],
+                'least-squares baseline': base.predict(a_, v_)}
+        trace = (f'{kind} bag {p.series.bag}', t_, np.where(u, f_, np.nan),
+                 {k: np.where(u, x, np.nan) for k, x in pred.items()})
     extra: dict = {'fit': fit}
     if opts.lugre:
         # bags of different rates: the period with the most windows
@@ -504,8 +818,11 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
         if len(wins) > LUGRE_MAX_WINDOWS:       # a long bag: an even spread is plenty
             keep = np.linspace(0, len(wins) - 1, LUGRE_MAX_WINDOWS).round().astype(int)
             wins = [wins[i] for i in keep]
+        if offset:                      # the bristles see the force beyond the offset
+            wins = [(x0, v0, fw - offset, xw) for x0, v0, fw, xw in wins]
         if progress:
             progress(f'axis {name}: fitting LuGre bristles at {len(wins)} reversals')
+        fit['lugre_windows'] = len(wins)
         try:
             br = idf.fit_bristles(wins, mass, FrictionMap(['gaussian'], [None], [gauss]),
                                   window_period)
@@ -513,13 +830,13 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float, opts: Op
             fit['lugre_windows'] = br.windows
             fit['lugre_rms_position'] = round(br.rms, 12)
         except ValueError as exc:
-            fit['lugre_windows'] = len(wins)
-            fit['lugre_rms_position'] = -1.0
+            fit['lugre_note'] = f'not fitted: {exc}'
             if progress:
                 progress(f'axis {name}: LuGre bristles not fitted ({exc})')
-    params = AxisParams(name, float(mass), AxisFriction(model, conv, gauss), extra)
+    params = AxisParams(name, float(mass), AxisFriction(model, conv, gauss), extra,
+                        round(float(offset), 9) if (with_offset or estimated) else None)
     AxisParams.from_mapping(name, params.to_mapping())          # refuse invalid results
-    return AxisResult(params, fit, v, d, bins, plats)
+    return AxisResult(params, fit, v, d, bins, plats, trace)
 
 
 # --- output ----------------------------------------------------------------------------
@@ -530,7 +847,12 @@ def plot_axis(result: AxisResult, path: Path) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     p = result.params
-    fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
+    if result.trace is None:
+        fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
+    else:
+        fig, (ax, ax_t) = plt.subplots(1, 2, figsize=(15, 5), dpi=110,
+                                       gridspec_kw={'width_ratios': [1.0, 1.2]})
+        _plot_trace(ax_t, result)
     step = max(1, result.v.size // 20000)
     ax.plot(result.v[::step] * 1e3, result.d[::step], ',', color='0.75',
             label='eq. (7) estimate (samples)')
@@ -557,15 +879,41 @@ def plot_axis(result: AxisResult, path: Path) -> Path:
     ax.axvline(0, color='k', lw=0.5)
     ax.set_xlabel('velocity [mm/s]')
     ax.set_ylabel('friction [N]')
-    ax.set_title(f'axis {p.name}: identified friction (held-out RMS: conventional '
-                 f'{result.fit["rms_heldout_conventional"]:.4f} N, Gaussian '
-                 f'{result.fit["rms_heldout_gaussian"]:.4f} N)', fontsize=9)
+    held = {m: result.fit.get(f'rms_heldout_{m}') for m in ('conventional', 'gaussian')}
+    if all(x is not None for x in held.values()):
+        quality = (f'held-out RMS: conventional {held["conventional"]:.4f} N, Gaussian '
+                   f'{held["gaussian"]:.4f} N')
+    else:
+        quality = 'in-sample RMS only (too few passes to hold data out)'
+    ax.set_title(f'axis {p.name}: identified friction, m = {p.mass:.4g} kg '
+                 f'({result.fit.get("mass_source", "given").split(":")[0]}), offset '
+                 f'{p.offset:.4f} N\n{quality}', fontsize=9)
     ax.legend(fontsize=8, loc='upper left')
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, format='png')
     plt.close(fig)
     return Path(path)
+
+
+def _plot_trace(ax, result: AxisResult) -> None:
+    """Measured force and the inverse models' predictions over time (one bag)."""
+    title, t, f, preds = result.trace
+    step = max(1, t.size // 20000)
+    t0 = float(t[0])
+    ax.plot((t[::step] - t0), f[::step], color='k', lw=0.8, label='measured force (filtered)')
+    for (label, fh), color in zip(preds.items(), ('tab:red', 'tab:green')):
+        ax.plot((t[::step] - t0), fh[::step], color=color, lw=0.8, alpha=0.8, label=label)
+    val = result.fit.get('validation') or result.fit.get('inverse_model_training', {})
+    sel = result.params.friction.model
+    if sel in val:
+        ax.set_title(f'{title}: ||f - f_hat|| / ||f|| = {100 * val[sel]["relative_error"]:.2f} % '
+                     f'({sel}), {100 * val["baseline_lsq"]["relative_error"]:.2f} % '
+                     '(least squares Coulomb + viscous + offset)', fontsize=8)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('force [N] (gaps: standstill, reversals, edges)')
+    ax.legend(fontsize=8, loc='upper right')
+    ax.grid(alpha=0.3)
 
 
 def _stage(output_dir: Path, name: str) -> Path:
@@ -643,8 +991,8 @@ def run(bags: Sequence[str], output_dir: str | os.PathLike,
         masses: Mapping[str, float] | Callable[[str], float | None],
         opts: Options = Options(), axes: Sequence[str] = (), overwrite: bool = False,
         plot: bool = True, joint_states_topic: str = 'joint_states',
-        reference_topic: str = 'reference', progress: Progress | None = None
-        ) -> list[AxisResult]:
+        reference_topic: str = 'reference', progress: Progress | None = None,
+        validation_bags: Sequence[str] = ()) -> list[AxisResult]:
     """Identify every axis of ``bags`` and write ``output_dir/axis_<name>.yaml`` (+ PNG).
 
     Nothing is written unless every axis succeeds; an existing output file stops the
@@ -654,7 +1002,11 @@ def run(bags: Sequence[str], output_dir: str | os.PathLike,
     ----------
     masses : mapping or callable
         Nominal mass [kg] per axis name (or a function of the name returning it or
-        None); an axis without one is an error.
+        None); an axis without one has its mass estimated (inverse dynamic model).
+    validation_bags : sequence of str
+        Held-out bags: not fitted; the inverse models' force errors on them are written
+        in ``<axis>.fit.validation`` (a bag may also be a training bag: then the figures
+        are the training ones).
 
     Raises
     ------
@@ -676,6 +1028,7 @@ def run(bags: Sequence[str], output_dir: str | os.PathLike,
     if axes and not overwrite:
         _refuse_existing(output_paths(output_dir, axes, plot))
     series: dict[str, list[AxisSeries]] = {}
+    held: dict[str, list[AxisSeries]] = {}
     t0 = time.monotonic()
     for bag in bags:
         if progress:
@@ -683,22 +1036,34 @@ def run(bags: Sequence[str], output_dir: str | os.PathLike,
         for name, s in read_bag(bag, axes or None, joint_states_topic, reference_topic,
                                 progress).items():
             series.setdefault(name, []).append(s)
+    for bag in validation_bags:
+        if progress:
+            progress(f'reading validation bag {bag}')
+        for name, s in read_bag(bag, axes or None, joint_states_topic, reference_topic,
+                                progress).items():
+            held.setdefault(name, []).append(s)
     names = list(axes) if axes else list(series)
     mass: dict[str, float | None] = {}
     for n in names:
         if n not in series:
             raise IdentificationError(f'axis {n}: not in the joint_states of '
                                       f'{", ".join(map(str, bags))} (found {", ".join(series)})')
+        if validation_bags and n not in held:
+            raise IdentificationError(f'axis {n}: not in the joint_states of the validation '
+                                      f'bags {", ".join(map(str, validation_bags))} (found '
+                                      f'{", ".join(held) or "none"})')
         mass[n] = masses(n) if callable(masses) else masses.get(n)
-        if mass[n] is None:
-            raise ConfigError(f'{n}.mass', 'is not known: pass masses (one per axis) or a '
-                              f'--params-file with {n}.mass')
+        if mass[n] is not None and not (math.isfinite(mass[n]) and mass[n] > 0):
+            raise ConfigError(f'{n}.mass', 'must be > 0 kg', mass[n])
+        if mass[n] is None and progress:
+            progress(f'axis {n}: no mass given, it is estimated (inverse dynamic model)')
     if not overwrite:
         _refuse_existing(output_paths(output_dir, names, plot))
     if progress:
         progress(f'read {sum(s.t.size for v in series.values() for s in v)} samples of '
                  f'{len(names)} axes in {time.monotonic() - t0:.1f} s')
-    results = [identify_axis(n, series[n], float(mass[n]), opts, progress) for n in names]
+    results = [identify_axis(n, series[n], mass[n], opts, progress, held.get(n, ()))
+               for n in names]
     header = (f'identified by feeddrive_ros identifier from {", ".join(map(str, bags))}\n'
               'fit: quality of this identification (velocities m/s, RMS N); not a node '
               'parameter')
@@ -727,10 +1092,13 @@ def run(bags: Sequence[str], output_dir: str | os.PathLike,
     if progress:
         for r in results:
             f = r.fit
+            held = ', '.join(f'{m} {f[f"rms_heldout_{m}"]:.4f} N' for m in
+                             ('conventional', 'gaussian') if f'rms_heldout_{m}' in f)
             progress(f'axis {r.params.name}: model {r.params.friction.model} '
-                     f'(held-out RMS conventional {f["rms_heldout_conventional"]:.4f} N, '
-                     f'gaussian {f["rms_heldout_gaussian"]:.4f} N; n = {f["n_positive"]}/'
-                     f'{f["n_negative"]}) -> {output_dir / ("axis_" + r.params.name + ".yaml")}')
+                     f'(held-out RMS {held or "not computed"}; n = {f["n_positive"]}/'
+                     f'{f["n_negative"]}; mass {r.params.mass:.4g} kg {f["mass_source"].split(":")[0]}, '
+                     f'force_offset {r.params.offset:.4f} N) -> '
+                     f'{output_dir / ("axis_" + r.params.name + ".yaml")}')
     return results
 
 

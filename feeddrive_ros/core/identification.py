@@ -235,17 +235,24 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
                     valid, steady, f_out, am_out, inner)
 
 
-def auto_cutoff(sample_period: float) -> float:
-    """Default low-pass cut-off [Hz] for a sampling period [s]: a tenth of the Nyquist
-    frequency (10 Hz at the paper's 200 Hz), at most 25 Hz (the friction of a feed
-    drive moves slower; a higher cut-off only lets encoder noise into x'')."""
+def auto_cutoff(sample_period: float, inverse: bool = False) -> float:
+    """Default low-pass cut-off [Hz] for a sampling period [s].
+
+    Eq. (7) with a given mass: a tenth of the Nyquist frequency (10 Hz at the paper's
+    200 Hz), at most 25 Hz. The inverse model (mass estimated) fits the fast samples
+    near reversals too, where the filter smears the friction step over about a cut-off
+    period: a quarter of the Nyquist frequency (25 Hz at 200 Hz), at most 25 Hz (beyond,
+    the encoder's quantisation and the controller's reaction to it enter x'' and f)."""
+    if inverse:
+        return float(min(0.125 / sample_period, 25.0))
     return float(min(0.05 / sample_period, 25.0))
 
 
-def auto_bins(counts, span: float) -> int:
-    """Default velocity bins per direction: about 40 samples per bin on the sparser
-    direction, bins no narrower than 20 um/s over the speed span [m/s], 20..150."""
-    n = min(int(c) for c in counts) // 40
+def auto_bins(counts, span: float, sample_period: float = 0.005) -> int:
+    """Default velocity bins per direction: about 0.2 s of samples per bin on the
+    sparser direction (40 samples at 200 Hz: filtered samples closer than that are not
+    independent), bins no narrower than 20 um/s over the speed span [m/s], 20..150."""
+    n = int(min(int(c) for c in counts) * sample_period / 0.2 + 1e-9)
     return int(np.clip(min(n, int(span / 2e-5)), 20, 150))
 
 
@@ -298,7 +305,8 @@ def _within_bins(v, y, idx, nb):
     return dy - slope[idx] * dv
 
 
-def estimate_mass(v, f, a, edges_pos, edges_neg, blocks: int = 20) -> MassEstimate:
+def estimate_mass(v, f, a, edges_pos, edges_neg, blocks: int = 20,
+                  extra=None) -> MassEstimate:
     """The mass of the inverse dynamic model without assuming a friction model.
 
     Friction is a function of velocity alone, so within a narrow velocity bin of one
@@ -315,6 +323,10 @@ def estimate_mass(v, f, a, edges_pos, edges_neg, blocks: int = 20) -> MassEstima
         Usable samples: filtered velocity [m/s], force [N], acceleration [m/s^2].
     edges_pos, edges_neg : ndarray
         Bin edges of |v| [m/s] per direction.
+    extra : array_like, shape (N, k), optional
+        Further regressors beside ``a`` (see :func:`bristle_regressors`): friction with
+        bristles lags the static curve in proportion to the acceleration, which would
+        otherwise bias ``m``.
     """
     v, f, a = (np.asarray(x, dtype=float) for x in (v, f, a))
     idx = np.full(v.size, -1)
@@ -325,23 +337,59 @@ def estimate_mass(v, f, a, edges_pos, edges_neg, blocks: int = 20) -> MassEstima
         k = np.where((k >= 0) & (k < edges.size - 1), k + base, -1)
         idx[side] = k
     keep = idx >= 0
-    v, f, a, idx = v[keep], f[keep], a[keep], idx[keep]
+    cols = [a] if extra is None else [a] + list(np.asarray(extra, dtype=float).T)
+    v, f, idx = v[keep], f[keep], idx[keep]
+    cols = [c[keep] for c in cols]
     nb = nb_pos + edges_neg.size - 1
     if v.size < 10:
         return MassEstimate(math.nan, math.inf, 0.0, int(v.size))
-    at = _within_bins(v, a, idx, nb)
+    X = np.column_stack([_within_bins(v, c, idx, nb) for c in cols])
     ft = _within_bins(v, f, idx, nb)
     blk = np.minimum((np.arange(v.size) * blocks) // v.size, blocks - 1)
-    saf = np.bincount(blk, weights=at * ft, minlength=blocks)
-    saa = np.bincount(blk, weights=at * at, minlength=blocks)
-    if not saa.sum() > 0:
+    k = X.shape[1]
+    xx = np.stack([np.bincount(blk, weights=X[:, i] * X[:, j], minlength=blocks)
+                   for i in range(k) for j in range(k)], axis=1).reshape(blocks, k, k)
+    xf = np.stack([np.bincount(blk, weights=X[:, i] * ft, minlength=blocks)
+                   for i in range(k)], axis=1)
+    XX, XF = xx.sum(axis=0), xf.sum(axis=0)
+    if not np.linalg.cond(XX) < 1e12:
         return MassEstimate(math.nan, math.inf, 0.0, int(v.size))
-    m = float(saf.sum() / saa.sum())
-    loo = (saf.sum() - saf) / np.maximum(saa.sum() - saa, 1e-300)
+    beta = np.linalg.solve(XX, XF)
+    m = float(beta[0])
+    loo = np.array([np.linalg.solve(XX - xx[b], XF - xf[b])[0] for b in range(blocks)])
     se = float(np.sqrt((blocks - 1) / blocks * np.sum((loo - loo.mean()) ** 2)))
-    d = f - m * a
-    share = float(np.sqrt(np.mean((m * at) ** 2)) / max(np.sqrt(np.mean(d * d)), 1e-300))
+    d = f - m * cols[0]
+    share = float(np.sqrt(np.mean((m * X[:, 0]) ** 2)) / max(np.sqrt(np.mean(d * d)), 1e-300))
     return MassEstimate(m, se, share, int(v.size))
+
+
+def bristle_regressors(fmap: FrictionMap, v, a) -> np.ndarray:
+    """The acceleration terms of LuGre friction in steady sliding, shape (N, 2).
+
+    Linearised about the static curve ``g(v) sgn(v) + sigma2 v`` (g without the viscous
+    term), the bristle force lags by ``g / (sigma0 |v|)`` and its damping adds
+    ``sigma1 z'``: ``F ~ F(v) + a g' (sigma1 - g / |v|) / sigma0``. The columns are
+    ``g' a`` and ``g g' a / |v|`` (g' = dg/dv); their coefficients are sigma1/sigma0 and
+    -1/sigma0. ``fmap`` is one axis of eq. (2).
+    """
+    v = np.asarray(v, dtype=float)
+    a = np.asarray(a, dtype=float)
+    g, _ = fmap.sliding(v[:, None])
+    g = np.abs(g[:, 0])
+    h = 1e-7
+    g_d = (np.abs(fmap.sliding((v + h)[:, None])[0][:, 0])
+           - np.abs(fmap.sliding((v - h)[:, None])[0][:, 0])) / (2 * h) * np.sign(v)
+    return np.column_stack([g_d * a, g * g_d * a / np.maximum(np.abs(v), 1e-9)])
+
+
+def gaussian_slope(branch: GaussianBranch, v) -> np.ndarray:
+    """d/dv of the Gaussian terms of one branch of eq. (2) [N s/m] (no eta0, no eta1)."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape)
+    for a_i, b_i, c_i in zip(branch.height, branch.center, branch.width):
+        u = (v - b_i) / c_i
+        out += a_i * (-2.0 * u / c_i) * np.exp(-u * u)
+    return out
 
 
 @dataclass(frozen=True)
@@ -589,18 +637,21 @@ class _Problem:
         squares.
         """
         A = self.design(b, c)
-        if self.free_level:         # eta0 = p - q with p, q >= 0: either sign
-            coef, rnorm = optimize.nnls(np.column_stack([A, -A[:, 0]]), self.f)
-            coef = np.r_[coef[0] - coef[-1], coef[1:-1]]
-        else:
-            coef, rnorm = optimize.nnls(A, self.f)
+        coef, rnorm = optimize.nnls(A, self.f)
+        if self.free_level:         # eta0 = p - q with p, q >= 0 (last column): either sign
+            q = coef[-1]
+            coef = coef[:-1]
+            coef[0] -= q
         return coef, float(rnorm * rnorm) / self.f.size
 
     def design(self, b, c) -> np.ndarray:
-        A = np.empty((self.v.size, 2 + b.size))
+        extra = 1 if self.free_level else 0
+        A = np.empty((self.v.size, 2 + b.size + extra))
         A[:, 0] = self.sign()
         A[:, 1] = self.v
-        A[:, 2:] = self.sign() * np.exp(-(((self.v[:, None] - b) / c) ** 2))
+        A[:, 2:2 + b.size] = self.sign() * np.exp(-(((self.v[:, None] - b) / c) ** 2))
+        if extra:
+            A[:, -1] = -self.sign()
         return A
 
     def in_bounds(self, speed_b, c) -> bool:
@@ -903,7 +954,8 @@ class BristleFit:
 
 def reversal_windows(v, t, v_min: float, pre: float = 0.15, post: float = 0.15) -> list[int]:
     """Start indices of windows ``[k - pre, k + post]`` around velocity reversals ``k``:
-    moving (``|v| >= v_min``) in opposite directions at both ends, stamps uniform."""
+    moving (``|v| >= v_min``) in opposite directions at both ends, stamps uniform to
+    10 % of the period (a real recording's jitter)."""
     v = np.asarray(v, dtype=float)
     t = np.asarray(t, dtype=float)
     if t.size < 3:
@@ -919,7 +971,7 @@ def reversal_windows(v, t, v_min: float, pre: float = 0.15, post: float = 0.15) 
         if not (abs(v[k - a]) >= v_min and abs(v[k + b]) >= v_min
                 and np.sign(v[k - a]) != np.sign(v[k + b])):
             continue
-        if np.max(np.abs(np.diff(t[k - a:k + b + 2]) - period)) > 0.01 * period:
+        if np.max(np.abs(np.diff(t[k - a:k + b + 2]) - period)) > 0.1 * period:
             continue
         out.append(int(k - a))
         last = k - a

@@ -9,7 +9,10 @@ which experiment supplies it; nothing is written), 2 for an invalid parameter. T
 is :func:`feeddrive_ros.identify.run`; this wrapper turns parameters into its arguments.
 
 Masses: ``masses`` (one per entry of ``axes``), else ``<axis>.mass`` from a
-``--params-file``, else the shipped ``config/axis_<axis>.yaml``.
+``--params-file``; an axis without either has its mass estimated with its force offset
+(the inverse dynamic model ``f = m a + c + F(v)``), which the log and ``fit`` say.
+``validation_bag`` (one or a list) holds bags out of the fit: the force errors of the
+inverse models on them go to ``<axis>.fit.validation``.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from rcl_interfaces.msg import ParameterType
 
 from .. import identify
 from ..core.errors import ConfigError
-from ._common import FeeddriveNode, config_dir, descriptor, run_node
+from ._common import FeeddriveNode, descriptor, run_node
 
 
 class Interrupted(Exception):
@@ -46,8 +49,9 @@ class IdentifierNode(FeeddriveNode):
         self.declare_parameter('masses', [0.0], d('nominal mass per entry of axes [kg]; '
                                                   '[0.0] = from params files / config',
                                                   read_only=True))
-        self.declare_parameter('cutoff_hz', o.cutoff_hz, d('zero-phase low-pass cut-off [Hz]',
-                                                           0.01, 1e4, read_only=True))
+        self.declare_parameter('cutoff_hz', o.cutoff_hz, d(
+            'zero-phase low-pass cut-off [Hz]; 0 = from the sample rate', 0.0, 1e4,
+            read_only=True))
         self.declare_parameter('n_gaussians', o.n_gaussians, d(
             'Gaussians per direction, -1 = choose by cross-validation', -1, 8, integer=True,
             read_only=True))
@@ -62,13 +66,21 @@ class IdentifierNode(FeeddriveNode):
             read_only=True))
         self.declare_parameter('folds', o.folds, d('cross-validation folds', 2, 20,
                                                    integer=True, read_only=True))
-        self.declare_parameter('bins', o.bins, d('velocity bins per direction', 10, 5000,
-                                                 integer=True, read_only=True))
+        self.declare_parameter('bins', o.bins, d(
+            'velocity bins per direction; 0 = from the samples and speed range', 0, 5000,
+            integer=True, read_only=True))
         self.declare_parameter('edge', o.edge, d('seconds dropped at both ends of a stretch',
                                                  1e-3, 60.0, read_only=True))
         self.declare_parameter('max_inertia_ratio', o.max_inertia_ratio, d(
             'transients: drop samples with |m a| above this fraction of the median friction '
-            '(0 = keep)', 0.0, 1e6, read_only=True))
+            '(0 = keep; -1 = 0.5 with a given mass, 0 when it is estimated)', -1.0, 1e6,
+            read_only=True))
+        self.declare_parameter('force_offset', o.force_offset, d(
+            'constant force offset: auto (estimated when the mass is) | estimate | zero',
+            read_only=True))
+        self.declare_parameter('validation_bag', '', d(
+            'held-out bag folder(s), not fitted: force errors in <axis>.fit.validation',
+            dynamic=True, read_only=True))
         self.declare_parameter('model', o.model, d(
             'friction.model written: auto (lower held-out RMS) | conventional | gaussian',
             read_only=True))
@@ -79,14 +91,8 @@ class IdentifierNode(FeeddriveNode):
             'JointState topic in the bag', read_only=True))
         self.declare_parameter('reference_topic', 'reference', d(
             'JointTrajectory topic in the bag (optional)', read_only=True))
-        p = self.get_parameter('bag').get_parameter_value()
-        if p.type == ParameterType.PARAMETER_STRING:
-            self.bags = [p.string_value] if p.string_value else []
-        elif p.type == ParameterType.PARAMETER_STRING_ARRAY:
-            self.bags = [b for b in p.string_array_value if b]
-        else:
-            raise ConfigError('bag', 'must be a path or a list of paths',
-                              self.get_parameter('bag').value)
+        self.bags = self._paths('bag')
+        self.validation_bags = self._paths('validation_bag')
         if not self.bags:
             raise ConfigError('bag', 'must name a rosbag2 bag folder', self._p('bag'))
         if not self._p('output_dir'):
@@ -94,7 +100,7 @@ class IdentifierNode(FeeddriveNode):
         self.options = identify.Options(**{k: self._p(k) for k in (
             'cutoff_hz', 'n_gaussians', 'max_gaussians', 'velocity_min', 'velocity_max',
             'acceleration_source', 'folds', 'bins', 'edge', 'max_inertia_ratio', 'model',
-            'stribeck')})
+            'stribeck', 'force_offset')})
         self.options.validate()
         self.axes = [a for a in self._p('axes') if a]
         masses = [m for m in self._p('masses') if m != 0.0]
@@ -118,18 +124,23 @@ class IdentifierNode(FeeddriveNode):
             signal.signal(sig, handler)
         self._timer = self.create_timer(0.01, self._run)
 
+    def _paths(self, name: str) -> list[str]:
+        """A string or string-list parameter as a list of non-empty paths."""
+        p = self.get_parameter(name).get_parameter_value()
+        if p.type == ParameterType.PARAMETER_STRING:
+            return [p.string_value] if p.string_value else []
+        if p.type == ParameterType.PARAMETER_STRING_ARRAY:
+            return [b for b in p.string_array_value if b]
+        raise ConfigError(name, 'must be a path or a list of paths',
+                          self.get_parameter(name).value)
+
     def _mass(self, name: str) -> float | None:
-        """``masses``, else the last --params-file with the axis, else the shipped file."""
+        """``masses``, else the last --params-file with the axis, else None (estimated)."""
         from ..io.axis_yaml import load_axis_file
         if name in self.masses:
             return self.masses[name]
         for path in reversed(self.params_files):
             for a in load_axis_file(path, require=False):
-                if a.name == name:
-                    return a.mass
-        shipped = config_dir() / f'axis_{name}.yaml'
-        if shipped.is_file():
-            for a in load_axis_file(shipped):
                 if a.name == name:
                     return a.mass
         return None
@@ -146,7 +157,8 @@ class IdentifierNode(FeeddriveNode):
             identify.run(self.bags, self._p('output_dir'), self._mass, self.options,
                          axes=self.axes, overwrite=self._p('overwrite'), plot=self._p('plot'),
                          joint_states_topic=self._p('joint_states_topic'),
-                         reference_topic=self._p('reference_topic'), progress=self._progress)
+                         reference_topic=self._p('reference_topic'), progress=self._progress,
+                         validation_bags=self.validation_bags)
         except Interrupted:
             log.error('interrupted: nothing written')
             self.exit_code = 1
