@@ -743,8 +743,13 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
                        ('rms_heldout_gaussian', cv_gauss)):
         if math.isfinite(value):
             fit[key] = rounded(value)
-    fit['rms_fit_conventional'] = rounded(fit_conv)
-    fit['rms_fit_gaussian'] = rounded(fit_gauss)
+    # in-sample RMS only where the bins outnumber the parameters (else it is 0 by
+    # construction, not a figure of the fit)
+    n_bins_fit = bins[True].size + bins[False].size
+    if n_bins_fit > 2 + (4 if stribeck else 2):
+        fit['rms_fit_conventional'] = rounded(fit_conv)
+    if all(bins[p].size > 2 + 3 * sel[p].n for p in (True, False)):
+        fit['rms_fit_gaussian'] = rounded(fit_gauss)
     fit['conventional_data'] = (f'{len(plats)} constant-velocity plateaus' if use_plateaus
                                 else 'velocity bins (no constant-velocity plateaus)')
     fit['plateaus_stick_slip'] = int(stick_slip)

@@ -242,14 +242,55 @@ def test_existing_output_is_not_overwritten(tmp_path, two_on_one_bags):
 
 def test_missing_mass_and_bad_options_are_named(tmp_path, two_on_one_bags):
     from feeddrive_ros.core.errors import ConfigError
-    with pytest.raises(ConfigError, match=r"y\.mass.*is not known"):
-        identify.run([str(two_on_one_bags / 'sine')], tmp_path / 'out', {'x': 57.65})
+    with pytest.raises(ConfigError, match=r"y\.mass.*must be > 0 kg.*-1"):
+        identify.run([str(two_on_one_bags / 'sine')], tmp_path / 'out', {'x': 57.65, 'y': -1})
     with pytest.raises(ConfigError, match=r'cutoff_hz.*Nyquist.*100 Hz'):
         identify.run([str(two_on_one_bags / 'sine')], tmp_path / 'out', MASS,
                      identify.Options(cutoff_hz=150.0))
     with pytest.raises(ConfigError, match=r"model.*one of auto, conventional, gaussian.*'best'"):
         identify.Options(model='best').validate()
     assert not (tmp_path / 'out').exists()
+
+
+def test_a_missing_mass_is_estimated_and_said_so(tmp_path, two_on_one_bags):
+    """No mass for y: the inverse dynamic model estimates it (the sine accelerates both
+    ways at every speed); x keeps the given mass and eq. (7) with no offset."""
+    res = {r.params.name: r for r in identify.run([str(two_on_one_bags / 'sine')],
+                                                   tmp_path / 'out', {'x': 57.65}, FILES_ONLY,
+                                                   plot=False)}
+    assert res['x'].fit['mass_source'] == 'given' and res['x'].params.mass == 57.65
+    assert res['x'].params.force_offset is None
+    assert 'force_offset' not in yaml.safe_load(
+        (tmp_path / 'out' / 'axis_x.yaml').read_text())['/**']['ros__parameters']['x']
+    y = res['y']
+    assert y.fit['mass_source'].startswith('estimated')
+    assert y.params.mass == pytest.approx(58.93, rel=0.01)
+    assert y.fit['mass_estimate']['standard_error'] > 0
+    assert isinstance(y.params.force_offset, float)
+
+
+def _figures(tree, key=''):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _figures(v, f'{key}.{k}')
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            yield from _figures(v, f'{key}[{i}]')
+    elif isinstance(tree, float):
+        yield key, tree
+
+
+def test_no_placeholder_figures_with_no_gaussians(tmp_path, two_on_one_bags):
+    """n = 0: every figure in fit is a computed one (no -1.0, no 0.0 RMS, no inf)."""
+    _, fitted, _ = run(tmp_path, [two_on_one_bags / 'sweep'],
+                       opts=identify.Options(n_gaussians=0, lugre=False), plot=False)
+    for f in fitted.values():
+        fit = f.extra['fit']
+        assert f.friction.gaussian.positive.n == 0 and fit['rms_fit_gaussian'] > 0
+        for key, x in _figures(fit):
+            assert np.isfinite(x) and x != -1.0, (key, x)
+            if 'rms' in key or 'error' in key:
+                assert x > 0, (key, x)
 
 
 def test_forced_n_is_written(tmp_path, two_on_one_bags):
@@ -328,3 +369,187 @@ def test_a_later_reference_replaces_the_rest_of_an_earlier_one():
                                             ['x'])
     assert np.all(p[t < 5.0025, 0] == 0.0) and np.all(p[t >= 5.0025, 0] == 1.0)
     assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(10.0025)
+
+
+# --- inverse dynamic model: unknown mass, force offset, any recording ---------------------
+
+from dataclasses import replace as _replace                      # noqa: E402
+
+from feeddrive_ros.core.plant import PlantConfig                 # noqa: E402
+from feeddrive_ros.core.simulation import RunLog                 # noqa: E402
+
+
+def breakaway_axis(name, mass, breakaway, pos, neg) -> AxisParams:
+    """An eq. (2) truth whose limits at v -> 0+ and 0- are +-breakaway: the convention
+    under which the identifier splits a force offset off (README); the Gaussians are
+    those of TRUTH_TWO_ON_ONE."""
+    def level(s, heights, centres, widths):
+        return s * breakaway - sum(h * np.exp(-(b / c) ** 2)
+                                   for h, b, c in zip(heights, centres, widths))
+    p = GaussianBranch(float(level(1, *pos[1:])), pos[0], *pos[1:])
+    n = GaussianBranch(float(level(-1, *neg[1:])), neg[0], *neg[1:])
+    return AxisParams(name, mass, AxisFriction('gaussian', CONV, GaussianParams(p, n)))
+
+
+TRUTH_INVERSE = [
+    breakaway_axis('x', 57.65, 0.8, (90.0, (0.8, 1.2), (0.002, 0.007), (0.0015, 0.002)),
+                   (110.0, (-1.5,), (-0.004,), (0.003,))),
+    breakaway_axis('y', 58.93, 1.0, (60.0, (0.6, 0.9, 0.5), (0.001, 0.0045, 0.008),
+                                     (0.001, 0.0015, 0.002)),
+                   (70.0, (-0.7, -0.4), (-0.0025, -0.006), (0.002, 0.0025))),
+]
+#: 30 s of the identification preset: 3 periods of its 8-harmonic multisine
+EXCITATION = spec_with(PRESETS['ident_multisine'], cycles=3.0)
+
+
+def excitation_bag(path, period, mass_scale, offset, seed=1, names=('x', 'y'),
+                   reference_delay=0.0):
+    """A bag of the multisine on the simulated plant whose true masses are
+    ``mass_scale`` times the truth's and whose axes carry ``offset`` [N]. ``names``
+    of one entry keeps the first axis only, under that joint name; ``reference_delay``
+    [s] stamps the reference that much late against the samples."""
+    spec = spec_with(EXCITATION, sample_period=period, seed=seed)
+    log = simbag.simulate(spec, TRUTH_INVERSE, PlantConfig(
+        period=period, mass_scale=mass_scale, force_offset=offset), kernels='scalar')
+    if reference_delay:
+        k = int(round(reference_delay / period))
+        ref = {}
+        for key in ('ref_p', 'ref_v', 'ref_a'):
+            x = np.asarray(getattr(log, key))
+            late = np.concatenate([np.repeat(x[:1], k, axis=0), x[:-k]])
+            if key != 'ref_p':
+                late[:k] = 0.0
+            ref[key] = late
+        log = _replace(log, **ref)
+    if len(names) == 1:
+        log = RunLog(**{k: (np.asarray(v)[:, :1] if np.ndim(v) == 2 else np.asarray(v))
+                        for k, v in vars(log).items()})
+    simbag.write_bag(path, log, list(names))
+    return path
+
+
+@pytest.fixture(scope='session')
+def excitation_bags(tmp_path_factory):
+    d = tmp_path_factory.mktemp('excitation')
+    return {
+        'train': excitation_bag(d / 'train', 0.005, 0.8, 0.3),
+        'held_out': excitation_bag(d / 'held_out', 0.005, 0.8, 0.3, seed=2),
+        'spindle': excitation_bag(d / 'spindle', 0.001, 1.3, -0.2, names=('spindle',),
+                                  reference_delay=0.2),
+    }
+
+
+def inverse_errors(result: identify.AxisResult, truth: AxisParams) -> dict:
+    """Mass error [fraction], offset error [N] and per direction the RMS error of the
+    friction curve against the truth's over the excited speeds (|v| >= 0.5 mm/s),
+    relative to the truth's peak there."""
+    fitted = result.params
+    out = {'mass': fitted.mass / truth.mass - 1.0}
+    for side in ('positive', 'negative'):
+        lo, hi = sorted(abs(x) for x in result.fit[f'velocity_range_{side}'])
+        g = np.linspace(max(lo, 5e-4), hi, 2000) * (1 if side == 'positive' else -1)
+        true = FrictionMap(['gaussian'], [None], [truth.friction.gaussian])(g[:, None])[:, 0]
+        got = FrictionMap([fitted.friction.model], [fitted.friction.conventional],
+                          [fitted.friction.gaussian])(g[:, None])[:, 0]
+        out[side] = float(np.sqrt(np.mean((got - true) ** 2)) / np.max(np.abs(true)))
+    return out
+
+
+@pytest.fixture(scope='module')
+def identified_without_mass(tmp_path_factory, excitation_bags):
+    out = tmp_path_factory.mktemp('inverse') / 'out'
+    results = identify.run([str(excitation_bags['train'])], out, {},
+                           identify.Options(lugre=False),
+                           validation_bags=[str(excitation_bags['held_out'])])
+    return {r.params.name: r for r in results}, out
+
+
+def test_unknown_mass_and_offset_at_200_hz(identified_without_mass):
+    results, out = identified_without_mass
+    for truth in TRUTH_INVERSE:
+        r = results[truth.name]
+        e = inverse_errors(r, _replace(truth, mass=0.8 * truth.mass))
+        print(truth.name, r.params.mass, r.params.offset, {k: f'{100 * x:.3f} %'
+                                                            for k, x in e.items()})
+        assert abs(e['mass']) < 0.01, e
+        assert abs(r.params.offset - 0.3) < 0.02, r.params.offset
+        assert e['positive'] < 0.01 and e['negative'] < 0.01, e
+        fit = r.fit
+        assert fit['mass_source'].startswith('estimated')
+        assert fit['mass_estimate']['relative_standard_error'] < 0.01
+        assert fit['force_offset_source'].startswith('estimated')
+        assert fit['cutoff_hz'] == 25.0 and fit['cutoff_source'].startswith('automatic')
+        assert 1.0 < fit['excitation_condition_number'] < 100.0
+        # acceleration is a regressor: most samples are used (standstill, edges and the
+        # reversals' neighbourhoods are what is left out)
+        assert fit['samples_used'] > 0.75 * fit['samples']
+    (f,) = load_axis_file(out / 'axis_x.yaml')
+    assert f.force_offset == pytest.approx(results['x'].params.offset)
+    assert f.mass == pytest.approx(results['x'].params.mass)
+
+
+def test_validation_figures_beat_the_least_squares_baseline(identified_without_mass,
+                                                             excitation_bags):
+    results, _ = identified_without_mass
+    for r in results.values():
+        val = r.fit['validation']
+        assert val['bags'] == [str(excitation_bags['held_out'])]
+        assert val['selected'] == r.params.friction.model == 'gaussian'
+        print(r.params.name, val)
+        assert val['gaussian']['relative_error'] < 0.9 * val['baseline_lsq']['relative_error']
+        assert val['selected_vs_baseline'] == pytest.approx(
+            val['gaussian']['relative_error'] / val['baseline_lsq']['relative_error'], rel=1e-4)
+        for k in ('gaussian', 'conventional', 'baseline_lsq'):
+            assert val[k]['rms'] > 0 and val[k] != r.fit['inverse_model_training'][k]
+
+
+def test_validation_figures_come_from_the_held_out_bags_only(tmp_path, excitation_bags):
+    quick = identify.Options(n_gaussians=1, lugre=False)
+    train = str(excitation_bags['train'])
+    same = identify.run([train], tmp_path / 'same', {}, quick, axes=['x'], plot=False,
+                        validation_bags=[train])[0].fit
+    other = identify.run([train], tmp_path / 'other', {}, quick, axes=['x'], plot=False,
+                         validation_bags=[str(excitation_bags['held_out'])])[0].fit
+    training = {k: v for k, v in same['inverse_model_training'].items()}
+    assert {k: same['validation'][k] for k in training} == training
+    assert other['inverse_model_training'] == training          # the fit is the same
+    for k in ('gaussian', 'conventional', 'baseline_lsq'):
+        assert other['validation'][k] != training[k]
+    assert other['validation']['samples'] != training['samples']
+
+
+def test_one_axis_1_khz_another_joint_name_and_a_late_reference(tmp_path, excitation_bags):
+    (r,) = identify.run([str(excitation_bags['spindle'])], tmp_path / 'out', {},
+                        identify.Options())
+    assert r.params.name == 'spindle'
+    assert (tmp_path / 'out' / 'axis_spindle.yaml').is_file()
+    e = inverse_errors(r, _replace(TRUTH_INVERSE[0], mass=1.3 * TRUTH_INVERSE[0].mass))
+    print('spindle', r.params.mass, r.params.offset, {k: f'{100 * x:.3f} %'
+                                                      for k, x in e.items()})
+    assert abs(e['mass']) < 0.01, e
+    assert abs(r.params.offset + 0.2) < 0.02, r.params.offset
+    assert e['positive'] < 0.01 and e['negative'] < 0.01, e
+    fit = r.fit
+    # the recording's 0.2 s less the loop's own lag of a few periods
+    assert fit['reference_shift_s'] == [pytest.approx(0.2, abs=0.01)]
+    assert fit['acceleration_source'] == 'reference_corrected'
+    assert fit['cutoff_hz'] == 25.0
+    # reversals found on the filtered measured velocity: the LuGre fit ran on them
+    assert fit['lugre_windows'] >= 2 and 'lugre' in r.params.extra
+
+
+def test_plateaus_alone_cannot_give_the_mass(tmp_path):
+    """Constant-velocity plateaus only (a sweep with its blends cut out): no mass is
+    given, so it must be estimated, and the bag has no acceleration to do it with."""
+    spec = spec_with(PRESETS['paper_sweep'], speeds=(0.002, 0.005, 0.008), plateau_time=4.0)
+    log = simbag.simulate(spec, TRUTH_INVERSE, kernels='scalar')
+    flat = (np.abs(log.ref_a).max(axis=1) == 0) & (np.abs(log.ref_v).max(axis=1) > 0)
+    log = RunLog(**{k: np.asarray(v)[flat] for k, v in vars(log).items()})
+    simbag.write_bag(tmp_path / 'plateaus', log, ['x', 'y'])
+    out = tmp_path / 'out'
+    with pytest.raises(identify.IdentificationError,
+                       match=r'axis x: the mass cannot be separated from friction.*'
+                             r'hardly accelerate.*constant-velocity plateaus.*ident_multisine'
+                             r'.*give the mass'):
+        identify.run([str(tmp_path / 'plateaus')], out, {}, FILES_ONLY)
+    assert not out.exists()

@@ -19,6 +19,7 @@ from numpy.testing import assert_allclose
 
 from feeddrive_ros.core.contouring import (CONFIGURATIONS, ContouringController,
                                            ControllerConfig, Variants)
+from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.lugre import LuGreFeedForward
 from feeddrive_ros.core.trajectory import PRESETS, generate
@@ -288,3 +289,26 @@ def test_refuses_one_axis():
 def test_is_capable_for_the_paper_configurations(maps):
     for fc, dob in CONFIGURATIONS.values():
         assert _controller(maps, fc, dob).scalar_capable is True
+
+
+@pytest.mark.parametrize('fc', ['conventional', 'gaussian'])
+def test_force_offset_is_added_to_the_feedforward(maps, fc):
+    """<axis>.force_offset: F_f = F(v) + offset in step and step_scalar alike, at any
+    velocity (also at rest, where F(0) = 0); none without friction compensation."""
+    off = (0.25, -0.4)
+    for v in ((0.004, -0.003), (0.0, 0.0)):
+        cfg = ControllerConfig(mass=MASS, friction_compensation=fc, disturbance_observer=False,
+                               force_offset=off)
+        fx, fy, _, _, _ = ContouringController(cfg, maps[fc]).step_scalar(
+            (0.0, 0.0), v, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), v)
+        out = ContouringController(cfg, maps[fc]).step(
+            np.zeros(2), np.array(v), np.zeros(2), np.zeros(2), np.zeros(2), np.array(v))
+        want = maps[fc](np.array(v)) + np.array(off)
+        assert_allclose([fx, fy], want, rtol=1e-13, atol=1e-15)
+        assert_allclose(out.force, want, rtol=1e-13, atol=1e-15)
+        assert_allclose(out.feedforward, want, rtol=1e-13, atol=1e-15)
+    cfg = ControllerConfig(mass=MASS, friction_compensation='none', disturbance_observer=False,
+                           force_offset=off)
+    assert ContouringController(cfg, None).step_scalar(*[(0.0, 0.0)] * 6)[:2] == (0.0, 0.0)
+    with pytest.raises(ConfigError, match='force_offset'):
+        ControllerConfig(mass=MASS, force_offset=(0.1,)).validate()

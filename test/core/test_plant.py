@@ -413,3 +413,16 @@ def test_position_ripple_known_answer_energy():
     flat.v[:] = v0
     _, vs0, _ = run(flat, [[0.0, 0.0]] * 200)
     assert_array_equal(vs0, v0)
+
+
+def test_force_offset_is_a_constant_force():
+    """sim.force_offset: m x'' = f - F - offset; a force equal to the offset holds a
+    frictionless axis at rest, zero force pushes it back as -offset would (both kernels)."""
+    cfg = ideal(force_offset=0.3)
+    for step in ('step', 'step_scalar'):
+        plant = SimulatedPlant(MASS, no_friction(), cfg)
+        for _ in range(100):
+            getattr(plant, step)([0.3, 0.0])
+        assert_allclose(plant.v, [0.0, -0.3 * 100 * 0.005 / MASS[1]], rtol=1e-12, atol=1e-15)
+    with pytest.raises(ConfigError, match='sim.force_offset'):
+        PlantConfig(force_offset=float('nan')).validate()

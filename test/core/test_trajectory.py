@@ -289,3 +289,29 @@ def test_buffer_rejects_wrong_axis_count():
     with pytest.raises(ValueError):
         buf.insert(Reference(np.array([0.0]), np.zeros((1, 3)), np.zeros((1, 3)),
                              np.zeros((1, 3))))
+
+
+def test_identification_multisine_reverses_often_and_sweeps_the_speeds():
+    spec = PRESETS['ident_multisine']
+    ref = generate(spec)
+    assert ref.t[-1] == pytest.approx(60.0)
+    assert_allclose(ref.p[0], spec.offset, atol=1e-15)
+    assert_allclose(ref.p[-1], spec.offset, atol=1e-15)
+    assert_allclose([ref.v[0], ref.v[-1], ref.a[0], ref.a[-1]], 0.0, atol=1e-15)
+    for i in range(2):
+        v = ref.v[:, i]
+        assert np.max(np.abs(v)) == pytest.approx(spec.max_speed, rel=0.05)
+        reversals = np.count_nonzero(np.sign(v[1:]) * np.sign(v[:-1]) < 0)
+        assert reversals >= 40                                  # about one a second
+        # every tenth of the speed range is visited for at least 1.5 s
+        counts = np.histogram(np.abs(v), bins=10, range=(0, spec.max_speed))[0]
+        assert counts.min() * spec.sample_period > 1.5, counts
+        # consistent derivatives
+        assert_allclose(np.gradient(ref.p[:, i], ref.t)[1:-1], v[1:-1], atol=2e-6)
+        assert_allclose(np.gradient(v, ref.t)[1:-1], ref.a[1:-1, i], atol=3e-4)
+    assert not np.allclose(ref.v[:, 0], ref.v[:, 1])           # independent phases
+    assert_array_equal(generate(spec).p, ref.p)                  # seeded: reproducible
+    with pytest.raises(ConfigError, match='harmonics'):
+        spec_with(spec, harmonics=0).validate()
+    with pytest.raises(ConfigError, match='blend_time'):
+        spec_with(spec, blend_time=40.0).validate()

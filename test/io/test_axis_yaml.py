@@ -237,3 +237,21 @@ def test_center_on_the_wrong_side_of_zero_is_rejected(tmp_path):
     msg = str(exc.value)
     assert str(bad) in msg and 'x.friction.gaussian.negative.center[1]' in msg
     assert '0.00591' in msg
+
+
+def test_force_offset_is_optional_validated_and_written_back(tmp_path):
+    """<axis>.force_offset [N]: absent = 0 and not written; present = kept; bad = named."""
+    (a,) = load_axis_file(CONFIG / 'axis_x.yaml')
+    assert a.force_offset is None and a.offset == 0.0
+    assert 'force_offset' not in a.to_mapping()
+    doc = yaml.safe_load((CONFIG / 'axis_x.yaml').read_text())
+    doc['/**']['ros__parameters']['x']['force_offset'] = -0.125
+    (tmp_path / 'a.yaml').write_text(yaml.safe_dump(doc))
+    (b,) = load_axis_file(tmp_path / 'a.yaml')
+    assert b.force_offset == -0.125 and b.offset == -0.125
+    save_axis_file(tmp_path / 'b.yaml', b)
+    assert load_axis_file(tmp_path / 'b.yaml')[0].force_offset == -0.125
+    doc['/**']['ros__parameters']['x']['force_offset'] = 'a lot'
+    (tmp_path / 'c.yaml').write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=r"c\.yaml.*x\.force_offset.*must be a number"):
+        load_axis_file(tmp_path / 'c.yaml')
