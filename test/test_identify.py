@@ -264,7 +264,9 @@ def test_a_missing_mass_is_estimated_and_said_so(tmp_path, two_on_one_bags):
         (tmp_path / 'out' / 'axis_x.yaml').read_text())['/**']['ros__parameters']['x']
     y = res['y']
     assert y.fit['mass_source'].startswith('estimated')
-    assert y.params.mass == pytest.approx(58.93, rel=0.01)
+    # one Gaussian forced on a 3/2-Gaussian truth: the curve's misfit leaves a bias of a
+    # few per cent (the accuracy tests above choose n)
+    assert y.params.mass == pytest.approx(58.93, rel=0.05)
     assert y.fit['mass_estimate']['standard_error'] > 0
     assert isinstance(y.params.force_offset, float)
 
