@@ -181,6 +181,7 @@ def test_stale_feedback_gives_zero_force_and_error(ros_context):
     ('y.friction.gaussian.negative.height', [-0.3, -0.2],
      ['y.friction.gaussian.negative', 'height']),
     ('x.mass', -1.0, ['x.mass']),
+    ('x.force_offset', 'a lot', ['x.force_offset', 'must be a number']),
     ('x.friction.model', 'magic', ['x.friction.model', 'magic']),
 ])
 def test_invalid_parameter_refused_old_value_kept(harness, name, value, words):
@@ -192,6 +193,16 @@ def test_invalid_parameter_refused_old_value_kept(harness, name, value, words):
         assert w in result.reason, result.reason
     assert harness.ctrl.get_parameter(name).value == old
     assert harness.ctrl.ctrl is old_ctrl
+
+
+def test_force_offset_parameter_reaches_the_feedforward(harness):
+    """<axis>.force_offset is declared for every axis (0 when the file has none) and is
+    added to the friction feed-forward of the rebuilt controller."""
+    assert harness.ctrl.get_parameter('y.force_offset').value == 0.0
+    result = harness.ctrl.set_parameters([Parameter('x.force_offset', value=0.25)])[0]
+    assert result.successful, result.reason
+    assert list(harness.ctrl.ctrl.force_offset) == [0.25, 0.0]
+    assert harness.ctrl.ctrl.config.force_offset == (0.25, 0.0)
 
 
 def _bad_ref(kind):
