@@ -813,7 +813,7 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
         t_, f_, a_, v_ = p.series.t, p.est.f, p.est.a_model, p.est.v
         pred = {f'{model} (selected)': mass * a_ + offset + fmaps[model](v_[:, None])[:, 0],
                 'least-squares baseline': base.predict(a_, v_)}
-        trace = (f'{kind} bag {p.series.bag}', t_, np.where(u, f_, np.nan),
+        trace = (f'{kind} bag {Path(p.series.bag).name}', t_, np.where(u, f_, np.nan),
                  {k: np.where(u, x, np.nan) for k, x in pred.items()})
     extra: dict = {'fit': fit}
     if opts.lugre:
@@ -913,8 +913,8 @@ def _plot_trace(ax, result: AxisResult) -> None:
     sel = result.params.friction.model
     if sel in val:
         ax.set_title(f'{title}: ||f - f_hat|| / ||f|| = {100 * val[sel]["relative_error"]:.2f} % '
-                     f'({sel}), {100 * val["baseline_lsq"]["relative_error"]:.2f} % '
-                     '(least squares Coulomb + viscous + offset)', fontsize=8)
+                     f'({sel}),\n{100 * val["baseline_lsq"]["relative_error"]:.2f} % '
+                     '(least-squares Coulomb + viscous + offset, mass unknown)', fontsize=8)
     ax.set_xlabel('time [s]')
     ax.set_ylabel('force [N] (gaps: standstill, reversals, edges)')
     ax.legend(fontsize=8, loc='upper right')
