@@ -6,17 +6,26 @@ the same functions. Nothing here imports rclpy.
 Pipeline, per axis (the math is in :mod:`feeddrive_ros.core.identification`):
 
 1. read ``joint_states`` (stamp, position, effort = applied force) and, where the bag
-   has it, ``reference`` (points at ``header.stamp + time_from_start``, linearly
-   interpolated at the joint_states stamps); NaN samples are dropped and counted;
+   has it, ``reference`` (points at ``header.stamp + time_from_start``, read at the
+   joint_states stamps plus the reference's lag found by cross-correlation); NaN
+   samples are dropped and counted;
 2. the eq. (7) estimate of every bag, standstill, filter edges and transients excluded;
+   or, with no mass given, the inverse dynamic model ``f = m a + c + F(v)``: the mass
+   from the acceleration at equal speeds on every sample away from standstill and
+   reversals, ``d = f - m a`` (:func:`identify_axis`);
 3. velocity bins per direction; the number of Gaussians per direction by K-fold
-   cross-validation over passes; eq. (2) by Nelder-Mead;
+   cross-validation over passes; eq. (2) by Nelder-Mead; with the mass estimated, a
+   second mass pass with the bristle terms of that curve, and the force offset split
+   off (equal breakaway both ways);
 4. eq. (1) on the constant-velocity plateaus (Sec. 3.3) when the bags have them, else
    on the bins; the Stribeck term kept only if it lowers the held-out RMS by 10 %;
 5. ``friction.model`` = the model with the lower held-out RMS (``model`` forces one);
-6. ``axis_<name>.yaml`` (contract schema plus a ``fit`` section) and ``axis_<name>.png``
-   (the paper's Figs. 2 and 5), all written only after every axis succeeded, atomically,
-   never over an existing file unless ``overwrite``.
+6. the inverse models' relative force error and RMS on the training samples and on the
+   ``validation_bags`` (held out), beside a Coulomb + viscous + offset least-squares
+   baseline with the mass unknown;
+7. ``axis_<name>.yaml`` (contract schema plus a ``fit`` section) and ``axis_<name>.png``
+   (the paper's Figs. 2 and 5, and the force over time), all written only after every
+   axis succeeded, atomically, never over an existing file unless ``overwrite``.
 """
 
 from __future__ import annotations
