@@ -26,6 +26,12 @@ tests run the same code:
 5. :func:`select_gaussians` -- the number of Gaussians per direction by K-fold
    cross-validation over passes (stretches of one direction): the smallest n whose
    held-out RMS is within :data:`N_TOLERANCE` (of the curve's peak) of the best.
+6. The inverse dynamic model ``f = m a + c + F(v)`` (eq. (3) with a force offset c) when
+   the mass is not known: :func:`estimate_mass` (fixed effects per velocity bin, with
+   :func:`bristle_regressors` for LuGre friction's acceleration terms), the
+   least-squares Coulomb + viscous + offset baseline :func:`fit_inverse_lsq`,
+   :func:`regressor_condition` and :func:`force_error`; :func:`near_reversal`,
+   :func:`auto_cutoff` and :func:`auto_bins` choose what is fitted from the data.
 
 Units: s, m, m/s, m/s^2, N, kg. Arrays are 1-D (one axis at a time) unless stated.
 """
