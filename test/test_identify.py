@@ -309,7 +309,8 @@ def test_axes_selects_a_subset(tmp_path, two_on_one_bags):
     (res,) = identify.run([str(two_on_one_bags / 'sine')], out, {'y': 58.93}, FILES_ONLY,
                           axes=['y'], plot=False)
     assert res.params.name == 'y' and [p.name for p in out.iterdir()] == ['axis_y.yaml']
-    with pytest.raises(identify.IdentificationError, match=r'axis z: not in the joint_states'):
+    with pytest.raises(identify.IdentificationError,
+                       match=r'axis z not in the /joint_states names \(found x, y\)'):
         identify.run([str(two_on_one_bags / 'sine')], tmp_path / 'o2', {'z': 1.0}, axes=['z'])
 
 
