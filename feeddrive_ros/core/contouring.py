@@ -240,12 +240,28 @@ class ContouringController:
         Per-trial feed-forward model and observer switch (configurations A-F side by
         side in one batch); ``config.friction_compensation`` and
         ``config.disturbance_observer`` are then ignored.
+    trial_gains : mapping, optional
+        Per-trial gains (tuning studies): ``k_v`` and ``k_p`` of shape
+        ``batch_shape + (2,)``, ``k_ev`` and ``k_ed`` of shape ``batch_shape``; each
+        replaces ``config``'s value, which is used where a key is absent.
     """
 
     def __init__(self, config: ControllerConfig, friction, batch_shape: tuple[int, ...] = (),
-                 variants: 'Variants | None' = None) -> None:
+                 variants: 'Variants | None' = None, trial_gains=None) -> None:
         config.validate()
         self.config = config
+        tg = dict(trial_gains or {})
+        for k, v in tg.items():
+            want = tuple(batch_shape) + ((2,) if k in ('k_v', 'k_p') else ())
+            if k not in ('k_v', 'k_p', 'k_ev', 'k_ed') or np.shape(v) != want:
+                raise ValueError(f'trial_gains: {k} must be one of k_v, k_p, k_ev, k_ed with '
+                                 f'shape {want}, got shape {np.shape(v)}')
+            if not np.all(np.isfinite(v)) or np.any(np.asarray(v) <= 0):
+                raise ConfigError(k if k in ('k_v', 'k_p') else f'observer.{k}',
+                                  'entries must be > 0', np.asarray(v).tolist())
+        #: gains of eq. (10) (tangential, normal) and of the observer, eq. (11)
+        self.k_v = np.asarray(tg.get('k_v', config.k_v), dtype=float)
+        self.k_p = np.asarray(tg.get('k_p', config.k_p), dtype=float)
         self.mass = np.asarray(config.mass, dtype=float)
         self.max_force = np.asarray(config.max_force, dtype=float)
         if variants is None:
@@ -274,7 +290,8 @@ class ContouringController:
         self._ff = [(weights[m], maps[m]) for m in maps]
         self.friction = maps[next(iter(maps))] if len(maps) == 1 else (maps or None)
         self._w_observer = use_observer
-        self.observer = (DisturbanceObserver(self.mass, config.k_ev, config.k_ed, config.period,
+        self.observer = (DisturbanceObserver(self.mass, tg.get('k_ev', config.k_ev),
+                                             tg.get('k_ed', config.k_ed), config.period,
                                              batch_shape)
                          if use_observer is not None else None)
         self.theta = np.zeros(batch_shape)
@@ -320,10 +337,10 @@ class ContouringController:
             self.theta = theta
             local = local_errors(e_w, e_w_d, theta, theta_d)
             acc = contour_acceleration(r_dd, e_w, e_w_d, theta, theta_d, theta_dd,
-                                       cfg.k_v, cfg.k_p, local)
+                                       self.k_v, self.k_p, local)
             e_l = local[0]
         else:
-            acc = pd_acceleration(r_dd, e_w, e_w_d, cfg.k_v, cfg.k_p)
+            acc = pd_acceleration(r_dd, e_w, e_w_d, self.k_v, self.k_p)
             e_l = e_w
         ff = None
         if self._ff:
@@ -546,7 +563,7 @@ def _scalar_constants(ctrl: 'ContouringController', variants):
     else:
         ad = bd = [None, None]
     m, fmax = ctrl.mass.tolist(), ctrl.max_force.tolist()
-    k_v, k_p = [float(x) for x in cfg.k_v], [float(x) for x in cfg.k_p]
+    k_v, k_p = [float(x) for x in ctrl.k_v], [float(x) for x in ctrl.k_p]
     return (cfg.law == 'contouring', fmap is not None, ff[0], ff[1],
             cfg.friction_velocity == 'measured',
             obs is not None, cfg.observer_velocity == 'measured', m[0], m[1], fmax[0], fmax[1],

@@ -49,10 +49,10 @@ class DisturbanceObserver:
     ----------
     mass : array_like, shape (n_axes,)
         Nominal masses m [kg].
-    k_ev : float
-        Velocity-error gain [s^-1] (> 0).
-    k_ed : float
-        Disturbance integrator gain [s^-2] (> 0).
+    k_ev : float or array_like of shape batch_shape
+        Velocity-error gain [s^-1] (> 0); an array gives each trial its own.
+    k_ed : float or array_like of shape batch_shape
+        Disturbance integrator gain [s^-2] (> 0); an array gives each trial its own.
     period : float
         Sample period T [s] (> 0).
     batch_shape : tuple of int, optional
@@ -63,22 +63,33 @@ class DisturbanceObserver:
                  batch_shape: tuple[int, ...] = ()) -> None:
         mass = np.atleast_1d(np.asarray(mass, dtype=float))
         for name, value in (('k_ev', k_ev), ('k_ed', k_ed), ('period', period)):
-            if not np.isfinite(value) or value <= 0:
+            if not np.all(np.isfinite(value)) or np.any(np.asarray(value) <= 0):
                 raise ConfigError(f'observer.{name}' if name != 'period' else 'period',
                                   'must be > 0', value)
         if np.any(~(mass > 0)):
             raise ConfigError('mass', 'must be > 0 kg', mass.tolist())
-        self.mass, self.k_ev, self.k_ed, self.period = mass, float(k_ev), float(k_ed), float(period)
+        self.mass, self.period = mass, float(period)
         n = mass.size
-        self.ad = np.empty((n, 2, 2))
-        self.bd = np.empty((n, 2, 2))
-        for i, m in enumerate(mass):
-            a, b = continuous_matrices(m, k_ev, k_ed)
-            # exact ZOH discretisation: expm([[A, B], [0, 0]] T) = [[Ad, Bd], [0, I]]
-            aug = np.zeros((4, 4))
-            aug[:2, :2], aug[:2, 2:] = a, b
-            e = expm(aug * period)
-            self.ad[i], self.bd[i] = e[:2, :2], e[:2, 2:]
+        per_trial = np.ndim(k_ev) > 0 or np.ndim(k_ed) > 0
+        if per_trial:               # one (Ad, Bd) per trial: shape batch_shape + (n, 2, 2)
+            self.k_ev, self.k_ed = (np.broadcast_to(np.asarray(k, dtype=float),
+                                                    tuple(batch_shape)).copy()
+                                    for k in (k_ev, k_ed))
+        else:
+            self.k_ev, self.k_ed = float(k_ev), float(k_ed)
+        gains = np.stack([np.ravel(self.k_ev), np.ravel(self.k_ed)], -1)
+        lead = np.shape(self.k_ev) if per_trial else ()
+        self.ad = np.empty(lead + (n, 2, 2))
+        self.bd = np.empty(lead + (n, 2, 2))
+        ad, bd = self.ad.reshape(-1, n, 2, 2), self.bd.reshape(-1, n, 2, 2)
+        for j, (kev, ked) in enumerate(gains):
+            for i, m in enumerate(mass):
+                a, b = continuous_matrices(m, kev, ked)
+                # exact ZOH discretisation: expm([[A, B], [0, 0]] T) = [[Ad, Bd], [0, I]]
+                aug = np.zeros((4, 4))
+                aug[:2, :2], aug[:2, 2:] = a, b
+                e = expm(aug * period)
+                ad[j, i], bd[j, i] = e[:2, :2], e[:2, 2:]
         self.state = np.zeros(tuple(batch_shape) + (n, 2))
 
     @property
@@ -102,9 +113,10 @@ class DisturbanceObserver:
         Both inputs have shape (..., n_axes).
         """
         u = np.stack(np.broadcast_arrays(force_minus_ff, velocity), axis=-1)
-        self.state = (np.einsum('nij,...nj->...ni', self.ad, self.state)
-                      + np.einsum('nij,...nj->...ni', self.bd, u))
+        sub = 'nij,...nj->...ni' if self.ad.ndim == 3 else '...nij,...nj->...ni'
+        self.state = np.einsum(sub, self.ad, self.state) + np.einsum(sub, self.bd, u)
 
     def discrete_poles(self) -> np.ndarray:
-        """Eigenvalues of the discrete transition matrix of each axis, shape (n_axes, 2)."""
+        """Eigenvalues of the discrete transition matrix of each axis, shape (n_axes, 2)
+        (per-trial gains: batch_shape + (n_axes, 2))."""
         return np.linalg.eigvals(self.ad)

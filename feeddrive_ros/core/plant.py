@@ -115,8 +115,9 @@ class SimulatedPlant:
 
     Parameters
     ----------
-    mass : array_like, shape (n_axes,)
-        Nominal masses [kg]; the true mass is ``mass * config.mass_scale``.
+    mass : array_like, shape (n_axes,) or batch_shape + (n_axes,)
+        Nominal masses [kg]; the true mass is ``mass * config.mass_scale`` (a batch of
+        masses gives each trial its own, e.g. a mass-error study).
     truth : FrictionMap
         Base static friction curve of each axis.
     config : PlantConfig
@@ -134,7 +135,7 @@ class SimulatedPlant:
                  initial_position=0.0, batch_shape: tuple[int, ...] = (),
                  seeds=None) -> None:
         self._set_physics(mass, truth, config)
-        n = self.mass.size
+        n = self.n_axes
         shape = tuple(batch_shape) + (n,)
         self.rng = np.random.default_rng(config.seed)
         self._noise = None if seeds is None else _SeededNoise(seeds, batch_shape, n)
@@ -149,7 +150,7 @@ class SimulatedPlant:
 
     @property
     def n_axes(self) -> int:
-        return self.mass.size
+        return self.mass.shape[-1]
 
     def reconfigure(self, mass, truth: FrictionMap, config: PlantConfig) -> None:
         """Change physical parameters while keeping the state (time, position, velocity).
@@ -165,8 +166,8 @@ class SimulatedPlant:
 
     def _set_physics(self, mass, truth: FrictionMap, config: PlantConfig) -> None:
         config.validate()
-        mass = np.asarray(mass, dtype=float) * config.mass_scale
-        if truth.n_axes != mass.size:
+        mass = np.atleast_1d(np.asarray(mass, dtype=float)) * config.mass_scale
+        if truth.n_axes != mass.shape[-1]:
             raise ValueError('truth and mass have different axis counts')
         self.config, self.mass, self.truth = config, mass, truth
         self._break_pos = truth.limit_at_zero(True)     # breakaway forces of the static map
