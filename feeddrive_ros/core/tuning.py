@@ -1,0 +1,453 @@
+"""Tuning and robustness studies on the batch engine: gains and plant draws per trial.
+
+The pieces :mod:`feeddrive_ros.study` builds on, without Optuna, Dask or ROS:
+
+* the **search space** (:func:`parse_space`): controller parameters by the names the
+  ``controller`` node declares (``k_v.tangential``, ``observer.k_ev``...), each with
+  bounds and a log or linear scale, refused before any work with the name and value;
+* the **plant sample** (:class:`PlantSample`): friction drift (the truth's whole curve
+  x k, as ``campaign --friction-drift``), mass error (true mass = nominal x s, the
+  plant's ``sim.mass_scale``) and the noise seed, per row;
+* :func:`simulate`: one closed-loop batch whose rows each have their own gains and
+  plant draw (the controller's ``trial_gains`` and the plant's per-row masses), with a
+  checkpoint after the first revolution where a study may stop hopeless trials;
+* the **constraints** (:func:`stability_margin`, :func:`observer_poles`): the linearised
+  sampled loop of one direction of eq. (10) with the observer of eq. (11), the plant's
+  sample-and-hold and the backward-difference velocity, stable over a loop-gain range.
+
+Units: SI (m, m/s, N, kg, s); objectives are reported in um.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from .batch import START_TIME, TAIL, evaluate
+from .contouring import ALL_CONFIGURATIONS, ContouringController, ControllerConfig, Variants
+from .errors import ConfigError
+from .friction import FrictionMap
+from .metrics import ContourMetrics
+from .observer import DisturbanceObserver
+from .plant import PlantConfig, SimulatedPlant
+from .trajectory import PRESETS, ReferenceBuffer, generate, spec_with
+
+#: tunable controller parameters: the node's parameter name -> (ControllerConfig field,
+#: component); the paper's values (Sec. 4.2, CONTRACT.md) are the defaults
+TUNABLE: dict[str, tuple[str, int | None]] = {
+    'k_v.tangential': ('k_v', 0), 'k_v.normal': ('k_v', 1),
+    'k_p.tangential': ('k_p', 0), 'k_p.normal': ('k_p', 1),
+    'observer.k_ev': ('k_ev', None), 'observer.k_ed': ('k_ed', None),
+}
+PAPER_GAINS: dict[str, float] = {
+    'k_v.tangential': 40.0, 'k_v.normal': 60.0, 'k_p.tangential': 1600.0,
+    'k_p.normal': 3600.0, 'observer.k_ev': 40.0, 'observer.k_ed': 20.0,
+}
+METRICS = ('max_error', 'max_glitch', 'rms')
+#: metrics that only grow as a run goes on: the first revolution's value bounds the
+#: whole run's from below (so a first revolution worse than the best is hopeless)
+MONOTONE = ('max_error', 'max_glitch')
+AGGREGATES = ('worst', 'mean')
+
+
+# --- search space --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched parameter: ``name`` in ``[low, high]``, log or linear scale."""
+
+    name: str
+    low: float
+    high: float
+    log: bool = False
+
+    def __str__(self) -> str:
+        return f'{self.name}={self.low:g}:{self.high:g}{":log" if self.log else ""}'
+
+
+def parse_dimension(text: str) -> Dimension:
+    """``NAME=LOW:HIGH[:log|:linear]`` -> :class:`Dimension`.
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter: unknown name, missing or non-numeric bound, a bound that
+        is not finite and > 0 (every tunable gain is), an empty range (LOW >= HIGH), or
+        an unknown scale.
+    """
+    name, eq, rng = text.partition('=')
+    name = name.strip()
+    if not eq:
+        raise ConfigError('space', 'must be NAME=LOW:HIGH[:log]', text)
+    if name not in TUNABLE:
+        raise ConfigError(f'space.{name}', 'is not a tunable controller parameter (one of '
+                          f'{", ".join(TUNABLE)})', text)
+    parts = rng.split(':')
+    if len(parts) not in (2, 3):
+        raise ConfigError(f'space.{name}', 'must be LOW:HIGH or LOW:HIGH:log', rng)
+    scale = parts[2].strip() if len(parts) == 3 else 'linear'
+    if scale not in ('log', 'linear'):
+        raise ConfigError(f'space.{name}', 'scale must be log or linear', scale)
+    bounds = []
+    for which, s in zip(('low', 'high'), parts[:2]):
+        try:
+            v = float(s)
+        except ValueError:
+            raise ConfigError(f'space.{name}', f'{which} bound is not a number', s) from None
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f'space.{name}', f'{which} bound must be finite and > 0 '
+                              '(a gain)', s)
+        bounds.append(v)
+    low, high = bounds
+    if not low < high:
+        raise ConfigError(f'space.{name}', 'is an empty range (LOW must be < HIGH)', rng)
+    return Dimension(name, low, high, scale == 'log')
+
+
+def parse_space(items: Sequence[str]) -> list[Dimension]:
+    """Every ``--space`` item parsed; a parameter named twice is refused."""
+    dims = [parse_dimension(t) for t in items]
+    seen = set()
+    for d in dims:
+        if d.name in seen:
+            raise ConfigError(f'space.{d.name}', 'is named twice', str(d))
+        seen.add(d.name)
+    if not dims:
+        raise ConfigError('space', 'is empty: name at least one parameter', '')
+    return dims
+
+
+def default_space() -> list[Dimension]:
+    """A decade around each of the paper's gains, log scale."""
+    return [Dimension(n, v / 10 ** 0.5 if n.startswith('observer') else v / 4, v * 4,
+                      True) for n, v in PAPER_GAINS.items()]
+
+
+def gains_of(values: Mapping[str, float], base: Mapping[str, float] | None = None
+             ) -> dict[str, float]:
+    """The paper's gains (or ``base``) with ``values`` replacing the named ones."""
+    out = dict(PAPER_GAINS if base is None else base)
+    for k, v in values.items():
+        if k not in TUNABLE:
+            raise ConfigError(k, f'is not a tunable controller parameter (one of '
+                              f'{", ".join(TUNABLE)})', v)
+        out[k] = float(v)
+    return out
+
+
+def trial_gains(rows: Sequence[Mapping[str, float]]) -> dict[str, np.ndarray]:
+    """Per-row gains as :class:`ContouringController`'s ``trial_gains`` arrays."""
+    g = [gains_of(r, PAPER_GAINS) if set(r) != set(PAPER_GAINS) else dict(r) for r in rows]
+    return {
+        'k_v': np.array([[r['k_v.tangential'], r['k_v.normal']] for r in g]),
+        'k_p': np.array([[r['k_p.tangential'], r['k_p.normal']] for r in g]),
+        'k_ev': np.array([r['observer.k_ev'] for r in g]),
+        'k_ed': np.array([r['observer.k_ed'] for r in g]),
+    }
+
+
+# --- plant sample --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PlantSample:
+    """Plant draws: friction drift k (truth curve x k), mass scale s, noise seed."""
+
+    drift: np.ndarray
+    mass_scale: np.ndarray
+    seed: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.drift)
+        if not (len(self.mass_scale) == len(self.seed) == n) or n == 0:
+            raise ValueError('PlantSample: drift, mass_scale and seed need one equal, '
+                             'non-zero length')
+        for key, arr in (('friction-drift', self.drift), ('mass-error', self.mass_scale)):
+            a = np.asarray(arr, dtype=float)
+            if not np.all(np.isfinite(a)) or np.any(a <= 0):
+                raise ConfigError(key, 'factors must be finite and > 0', a.tolist())
+
+    def __len__(self) -> int:
+        return len(self.drift)
+
+    @classmethod
+    def grid(cls, drift: tuple[float, float] = (0.9, 1.1),
+             mass_error: tuple[float, float] = (-0.1, 0.1), points: int = 3,
+             seeds: Sequence[int] = (1,)) -> 'PlantSample':
+        """``points`` x ``points`` x seeds: the corners, edges and centre of the box."""
+        d = np.linspace(drift[0], drift[1], points)
+        m = 1.0 + np.linspace(mass_error[0], mass_error[1], points)
+        dd, mm, ss = np.meshgrid(d, m, np.asarray(seeds), indexing='ij')
+        return cls(dd.ravel(), mm.ravel(), ss.ravel().astype(int))
+
+    @classmethod
+    def random(cls, n: int, drift: tuple[float, float] = (0.9, 1.1),
+               mass_error: tuple[float, float] = (-0.1, 0.1), seed: int = 1) -> 'PlantSample':
+        """``n`` uniform draws in the box, noise seeds ``seed .. seed + n - 1``."""
+        if not (isinstance(n, int) and n >= 1):
+            raise ConfigError('monte-carlo', 'must be an integer >= 1', n)
+        rng = np.random.default_rng(seed)
+        return cls(rng.uniform(*drift, n), 1.0 + rng.uniform(*mass_error, n),
+                   np.arange(seed, seed + n))
+
+    def take(self, idx) -> 'PlantSample':
+        return PlantSample(self.drift[idx], self.mass_scale[idx], self.seed[idx])
+
+    def label(self, i: int) -> str:
+        return (f'friction x{self.drift[i]:.3f}, mass {100 * (self.mass_scale[i] - 1):+.1f} %, '
+                f'seed {int(self.seed[i])}')
+
+
+class ScaledFriction:
+    """A truth map with each row's whole curve x ``scale`` (friction drift per trial).
+
+    Eqs. (1) and (2) are linear in their force coefficients, so ``k F(v)`` is exactly the
+    map of the axes with every coulomb, static, viscous and height entry x k (what
+    ``campaign.scaled_friction`` builds); this wrapper gives each batch row its own k.
+    """
+
+    def __init__(self, base: FrictionMap, scale) -> None:
+        self.base = base
+        self.k = np.asarray(scale, dtype=float)[..., None]      # (rows, 1): every axis
+
+    @property
+    def n_axes(self) -> int:
+        return self.base.n_axes
+
+    def __call__(self, v):
+        return self.k * self.base(v)
+
+    def sliding(self, v):
+        g, sigma2 = self.base.sliding(v)
+        return self.k * g, self.k * sigma2
+
+    def limit_at_zero(self, positive: bool):
+        return self.k * self.base.limit_at_zero(positive)
+
+    def branch_viscous(self, v):
+        return self.k * self.base.branch_viscous(v)
+
+
+# --- the simulation ------------------------------------------------------------------
+
+@dataclass
+class RowResult:
+    """One row (trial x plant draw) of :func:`simulate`."""
+
+    metrics: ContourMetrics
+    partial: ContourMetrics | None          # first revolution only
+    saturated_samples: int                  # samples whose command was clipped
+    peak_force_ratio: float                 # max |F| / max_force over the run
+
+
+@dataclass
+class Checkpoint:
+    """What :func:`simulate` hands its ``checkpoint`` callback after revolution 1."""
+
+    partial: list[ContourMetrics]           # per row
+    t: float                                # simulated time [s]
+
+
+def revolution_time(preset: str) -> float:
+    """Length [s] of one revolution of a circle preset (2 pi / omega)."""
+    spec = PRESETS[preset]
+    if spec.shape != 'circle':
+        raise ConfigError('circle', 'must be a circle preset', preset)
+    return 2.0 * math.pi / spec.omega
+
+
+def simulate(preset: str, gains: Sequence[Mapping[str, float]], sample: PlantSample,
+             controller_axes, truth_axes, configuration: str = 'F',
+             cycles: float | None = None, plant: PlantConfig = PlantConfig(),
+             controller: ControllerConfig | None = None,
+             checkpoint: Callable[[Checkpoint], bool] | None = None,
+             glitch_window: float = 0.5) -> list[RowResult] | None:
+    """Run ``len(gains)`` rows of ``preset``: row ``r`` has ``gains[r]`` and draw ``r``.
+
+    The timeline, reference and metrics are those of
+    :func:`~feeddrive_ros.core.batch.run_batch` (the table rests until ``START_TIME``,
+    ``TAIL`` after the reference, :func:`~feeddrive_ros.core.batch.evaluate`), so a row
+    with the paper's gains and no drift or mass error is the batch's trial with that
+    seed, bit for bit.
+
+    Parameters
+    ----------
+    gains : sequence of mappings
+        Per row, :data:`TUNABLE` names -> values (missing ones: the paper's).
+    sample : PlantSample
+        One draw per row (``len(sample) == len(gains)``).
+    checkpoint : callable, optional
+        Called once the first revolution is done, with its per-row metrics; returning
+        False stops the run (every row hopeless): ``simulate`` then returns None.
+    """
+    if len(sample) != len(gains):
+        raise ValueError(f'{len(gains)} gain rows but {len(sample)} plant draws')
+    if configuration not in ALL_CONFIGURATIONS:
+        raise ConfigError('configuration', f'must be one of {", ".join(ALL_CONFIGURATIONS)}',
+                          configuration)
+    spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
+    ref = generate(spec, START_TIME)
+    rows = len(gains)
+    shape = (rows,)
+    cfg = replace(controller or ControllerConfig(), mass=tuple(a.mass for a in controller_axes),
+                  period=plant.period)
+    maps = {m: FrictionMap.for_axes(m, controller_axes) for m in ('conventional', 'gaussian')}
+    if ALL_CONFIGURATIONS[configuration][0] == 'lugre':
+        from .lugre import LuGreFeedForward, bristle_parameters
+        s0, s1 = bristle_parameters(controller_axes)
+        maps['lugre'] = LuGreFeedForward(maps['gaussian'], s0, s1, plant.period,
+                                         batch_shape=shape)
+    v = Variants.of([configuration], rows)            # shape (1, rows): one configuration
+    ctl = ContouringController(cfg, maps, batch_shape=shape,
+                               variants=Variants(v.compensation[0], v.observer[0]),
+                               trial_gains=trial_gains(gains))
+    masses = np.array([a.mass for a in truth_axes])[None, :] * sample.mass_scale[:, None]
+    truth = ScaledFriction(FrictionMap.for_axes('gaussian', truth_axes), sample.drift)
+    sim = SimulatedPlant(masses, truth, plant, initial_position=ref.p[0], batch_shape=shape,
+                         seeds=np.asarray(sample.seed))
+    buf = ReferenceBuffer(ref.p.shape[1])
+    buf.insert(ref)
+    steps = int(round((START_TIME + spec.duration + TAIL) / plant.period)) + 1
+    k_rev = int(round((START_TIME + 2.0 * math.pi / spec.omega) / plant.period)) + 1 \
+        if spec.shape == 'circle' else None
+    t = np.empty(steps)
+    pos = np.empty((steps, rows, ref.p.shape[1]))
+    n_sat = np.zeros(rows, dtype=int)
+    peak = np.zeros(rows)
+    fmax = np.asarray(cfg.max_force)
+    partial = None
+    for k in range(steps):
+        if checkpoint is not None and k == k_rev and k_rev < steps:
+            partial = [evaluate(t[:k], pos[:k, r], ref, glitch_window) for r in range(rows)]
+            if not checkpoint(Checkpoint(partial, float(t[k - 1]))):
+                return None
+        meas = sim.measure()
+        s = buf.sample(meas.t)
+        out = ctl.step(s.p, s.v, s.a, s.j, meas.position, meas.velocity)
+        t[k] = meas.t
+        pos[k] = meas.position
+        n_sat += out.saturated.any(axis=-1)
+        np.maximum(peak, np.max(np.abs(out.force) / fmax, axis=-1), out=peak)
+        sim.step(out.force)
+    bad = ~np.all(np.isfinite(pos), axis=(0, 2))
+    res = []
+    for r in range(rows):
+        m = (evaluate(t, pos[:, r], ref, glitch_window) if not bad[r] else
+             ContourMetrics(math.inf, math.inf, math.inf, math.inf, 0, ()))
+        res.append(RowResult(m, partial[r] if partial else None, int(n_sat[r]),
+                             float(peak[r])))
+    return res
+
+
+def objective_of(rows: Sequence[ContourMetrics], metric: str, aggregate: str) -> float:
+    """The study's objective [um] of one trial's rows: worst case or mean of ``metric``."""
+    v = np.array([getattr(m, metric) for m in rows]) * 1e6
+    if not np.all(np.isfinite(v)):
+        return math.inf
+    return float(v.max() if aggregate == 'worst' else v.mean())
+
+
+# --- constraints ---------------------------------------------------------------------
+
+def observer_poles(k_ev: float, k_ed: float, mass: float, period: float) -> np.ndarray:
+    """Discrete poles of the observer of eq. (11) (its ZOH transition matrix)."""
+    return DisturbanceObserver([mass], k_ev, k_ed, period).discrete_poles()[0]
+
+
+def loop_matrix(k_v: float, k_p: float, k_ev: float, k_ed: float, mass: float,
+                period: float, loop_gain: float = 1.0, observer: bool = True,
+                observer_velocity: str = 'reference') -> np.ndarray:
+    """The sampled closed loop of one direction (tangential or normal) of eq. (10).
+
+    Linearised on a straight path at constant speed, without friction (the feed-forward
+    and the truth cancel in the model), with the plant's true mass = nominal / loop_gain.
+    State ``[e, e', e_prev_measured, v_hat, d_hat]``: the plant (double integrator, force
+    held over one period, exact), the measured velocity as the backward difference of
+    encoder positions (the plant's), the law ``F = M (-k_v e'_m - k_p e) + d_hat`` and
+    the observer's exact ZOH step (:class:`DisturbanceObserver`, input ``F - F_f`` and
+    the reference velocity, 0 in error coordinates, or the measured one).
+    """
+    t = period
+    obs = DisturbanceObserver([mass], k_ev, k_ed, period)
+    ad, bd = obs.ad[0], obs.bd[0]
+    ed = np.array([1.0 / t, 0.0, -1.0 / t, 0.0, 0.0])           # measured e'
+    u = mass * (-k_p * np.array([1.0, 0, 0, 0, 0]) - k_v * ed)   # eq. (10) feedback
+    if observer:
+        u = u + np.array([0, 0, 0, 0, 1.0])                      # + d_hat
+    acc = loop_gain * u / mass
+    a = np.zeros((5, 5))
+    a[0] = np.array([1.0, t, 0, 0, 0]) + 0.5 * t * t * acc
+    a[1] = np.array([0, 1.0, 0, 0, 0]) + t * acc
+    a[2, 0] = 1.0
+    vin = ed if observer_velocity == 'measured' else np.zeros(5)
+    obs_rows = np.zeros((2, 5))
+    obs_rows[:, 3:] = ad
+    obs_rows += np.outer(bd[:, 0], u) + np.outer(bd[:, 1], vin)
+    a[3:] = obs_rows
+    if not observer:
+        return a[:3, :3]
+    return a
+
+
+@dataclass(frozen=True)
+class Margin:
+    """The stability check of one gain set (see :func:`stability_margin`)."""
+
+    radius: float               # max spectral radius over directions, axes and loop gains
+    nominal_radius: float       # at loop gain 1
+    observer_radius: float      # max |z| of the observer's own poles
+    gain_db: float              # the loop-gain range checked, +/- dB
+
+    @property
+    def stable(self) -> bool:
+        return self.radius < 1.0 and self.observer_radius < 1.0
+
+
+def stability_margin(gains: Mapping[str, float], masses=(57.65, 58.93), period: float = 0.005,
+                     gain_db: float = 6.0, configuration: str = 'F',
+                     observer_velocity: str = 'reference', points: int = 13) -> Margin:
+    """Is the loop stable with its gain anywhere in +/- ``gain_db``? (the margin).
+
+    The margin this package defines: the sampled loop of :func:`loop_matrix`, for both
+    directions and both axes' masses, must keep every pole inside the unit circle for a
+    loop gain (nominal / true mass) anywhere in ``[10^(-gain_db/20), 10^(gain_db/20)]``,
+    checked at ``points`` log-spaced gains including both ends. 6 dB is the classic gain
+    margin: it covers a true mass half to twice the nominal, far past a +/-10 % error.
+    """
+    g = gains_of(gains)
+    use_obs = ALL_CONFIGURATIONS[configuration][1]
+    worst = nominal = 0.0
+    lg = np.logspace(-gain_db / 20, gain_db / 20, points)
+    for i in (0, 1):
+        kv = g['k_v.tangential' if i == 0 else 'k_v.normal']
+        kp = g['k_p.tangential' if i == 0 else 'k_p.normal']
+        for m in masses:
+            for x in np.append(lg, 1.0):
+                rad = float(np.max(np.abs(np.linalg.eigvals(loop_matrix(
+                    kv, kp, g['observer.k_ev'], g['observer.k_ed'], m, period, x, use_obs,
+                    observer_velocity)))))
+                worst = max(worst, rad)
+                if x == 1.0:
+                    nominal = max(nominal, rad)
+    obs = max(float(np.max(np.abs(observer_poles(g['observer.k_ev'], g['observer.k_ed'], m,
+                                                  period)))) for m in masses)
+    return Margin(worst, nominal, obs, gain_db)
+
+
+@dataclass
+class TrialOutcome:
+    """What one trial of a study gives back: objective, constraints and the details."""
+
+    number: int
+    params: dict[str, float]
+    value: float | None                      # objective [um]; None if pruned
+    pruned: bool = False
+    partial: float | None = None             # first-revolution objective [um]
+    constraints: dict[str, float] = field(default_factory=dict)   # <= 0: satisfied
+    rows: list[dict] = field(default_factory=list)                 # per preset and draw
+
+    @property
+    def feasible(self) -> bool:
+        return all(v <= 0 for v in self.constraints.values())
