@@ -12,7 +12,7 @@ chosen circles (``--circles``) over a sample of plant variations (``--friction-d
 ``--mass-error``, ``--grid``, ``--seeds``): the max contour error, the quadrant glitch or
 the RMS (``--metric``), worst case or mean over the sample (``--aggregate``). The first
 trial is the paper's gains. Optuna's TPE searches by default, CMA-ES with ``--sampler
-cmaes``. Constraints (TPE's ``constraints_func``; CMA-ES gets a penalty instead): the
+cmaes``. Constraints (``Trial.set_constraint``, which TPE honours; CMA-ES gets a penalty): the
 command never saturates, the observer's poles are stable, and the stability margin of
 :func:`feeddrive_ros.core.tuning.stability_margin` holds (``--margin-db``). A trial whose
 first revolution is already hopeless is pruned there (:class:`HopelessPruner`).
@@ -275,15 +275,11 @@ def hopeless_pruner(metric: str):
     return _pruner_class()(1.0 if metric in MONOTONE else RMS_PRUNE_FACTOR)
 
 
-def _constraints(frozen) -> list[float]:
-    return list(frozen.user_attrs.get('constraints', [0.0]))
-
-
 def make_sampler(kind: str, dims: Sequence[Dimension], seed: int, start: dict | None):
     optuna = _optuna()
     if kind == 'tpe':
+        # constraints: each trial's Trial.set_constraint values, which TPE reads
         return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
-                                          constraints_func=_constraints,
                                           n_startup_trials=min(10, max(2, len(dims) + 2)))
     if kind == 'cmaes':
         x0 = {d.name: min(max(start[d.name], d.low), d.high) for d in dims} if start else None
@@ -327,7 +323,7 @@ def local_cluster(workers: int):
         raise ConfigError('workers', 'must be an integer >= 1', workers)
     dask.config.set({'distributed.scheduler.allowed-failures': 0})
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                        host='127.0.0.1', dashboard_address=None,
+                        host='127.0.0.1', dashboard_address='127.0.0.1:0',
                         silence_logs=logging.ERROR)
 
 
@@ -469,8 +465,8 @@ def run_study(evaluator: Evaluator, dims: Sequence[Dimension], n_trials: int, ou
                     study.tell(t, state=optuna.trial.TrialState.FAIL)
                     continue
                 outcomes[o.number] = o
-                t.set_user_attr('constraints', [float(v) for v in o.constraints.values()])
-                t.set_user_attr('constraint_names', list(o.constraints))
+                for k, v in o.constraints.items():     # <= 0: satisfied (TPE reads them)
+                    t.set_constraint(k, float(v))
                 t.set_user_attr('feasible', bool(o.feasible))
                 if o.partial is not None:
                     t.set_user_attr('first_revolution_um', float(o.partial))

@@ -120,10 +120,18 @@ def parse_space(items: Sequence[str]) -> list[Dimension]:
     return dims
 
 
+#: the default search range of each gain, as factors of the paper's value (log scale): the
+#: loop gains a quarter to four times; the observer wider (its slow pole, -0.51 rad/s at
+#: the paper's gains, is what a faster k_ed moves)
+DEFAULT_RANGE = {'k_v.tangential': (0.25, 4.0), 'k_v.normal': (0.25, 4.0),
+                 'k_p.tangential': (0.25, 4.0), 'k_p.normal': (0.25, 4.0),
+                 'observer.k_ev': (0.1, 10.0), 'observer.k_ed': (0.1, 100.0)}
+
+
 def default_space() -> list[Dimension]:
-    """A decade around each of the paper's gains, log scale."""
-    return [Dimension(n, v / 10 ** 0.5 if n.startswith('observer') else v / 4, v * 4,
-                      True) for n, v in PAPER_GAINS.items()]
+    """:data:`DEFAULT_RANGE` around each of the paper's gains, log scale."""
+    return [Dimension(n, v * DEFAULT_RANGE[n][0], v * DEFAULT_RANGE[n][1], True)
+            for n, v in PAPER_GAINS.items()]
 
 
 def gains_of(values: Mapping[str, float], base: Mapping[str, float] | None = None

@@ -1,0 +1,229 @@
+"""Tuning studies on Dask: the engine on a real LocalCluster, the CLI, the objective.
+
+One embedded cluster (2 worker processes of one thread, 127.0.0.1) serves the module;
+the CLI tests reach it with ``--scheduler``, which is the path a user's cluster takes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from feeddrive_ros import study as st
+from feeddrive_ros.campaign import scaled_friction, shipped_axes
+from feeddrive_ros.core.batch import run_batch
+from feeddrive_ros.core.contouring import ControllerConfig
+from feeddrive_ros.core.errors import ConfigError
+from feeddrive_ros.core.plant import PlantConfig
+from feeddrive_ros.core.tuning import (PAPER_GAINS, Dimension, PlantSample, parse_space,
+                                       simulate, stability_margin)
+
+AXES = shipped_axes()
+DIMS = (Dimension('k_p.tangential', 100.0, 10000.0, True),
+        Dimension('observer.k_ev', 4.0, 400.0, True))
+
+
+@pytest.fixture(scope='module')
+def cluster():
+    from dask.distributed import Client
+    c = st.local_cluster(2)
+    client = Client(c)
+    yield c, client
+    client.close()
+    c.close()
+
+
+def trials_of(run):
+    import optuna
+    return {t.number: t for t in run.study.get_trials(deepcopy=False)}, optuna.trial.TrialState
+
+
+def test_a_small_study_finds_the_known_optimum(tmp_path, cluster):
+    _, client = cluster
+    ev = st.SyntheticObjective(DIMS, optimum={'k_p.tangential': 2500.0, 'observer.k_ev': 12.0})
+    run = st.run_study(ev, DIMS, 60, tmp_path, client, seed=3, chunk=4, progress=False)
+    assert run.finished == 60 and run.failed == 0
+    best = run.best.params
+    # within 5 % of the log range of each dimension
+    for d in DIMS:
+        err = abs(math.log(best[d.name] / ev.best_point()[d.name])) / math.log(d.high / d.low)
+        assert err < 0.05, (d.name, best[d.name])
+    assert run.best.value == pytest.approx(ev.value(best))
+    # both workers took part, the first trial is the start point (none given: sampled)
+    assert len(client.scheduler_info()['workers']) == 2
+
+
+def test_the_same_seed_gives_the_same_best_trial(tmp_path, cluster):
+    _, client = cluster
+    ev = st.SyntheticObjective(DIMS)
+    runs = [st.run_study(ev, DIMS, 24, tmp_path / f'r{i}', client, seed=7, chunk=3,
+                         progress=False) for i in range(2)]
+    other = st.run_study(ev, DIMS, 24, tmp_path / 'other', client, seed=8, chunk=3,
+                         progress=False)
+    a, b = (r.study.trials for r in runs)
+    assert [t.params for t in a] == [t.params for t in b]
+    assert runs[0].best.number == runs[1].best.number
+    assert runs[0].best.params == runs[1].best.params
+    assert [t.params for t in other.study.trials] != [t.params for t in a]
+
+
+def test_a_killed_worker_loses_only_its_running_trial(tmp_path, cluster):
+    _, client = cluster
+    ev = st.SyntheticObjective(DIMS, kill_at=5, kill_marker=str(tmp_path / 'killed'))
+    run = st.run_study(ev, DIMS, 12, tmp_path / 's', client, seed=1, chunk=1, generation=2,
+                       prune=False, progress=False)
+    trials, state = trials_of(run)
+    assert (tmp_path / 'killed').exists()           # the worker did die
+    failed = [n for n, t in trials.items() if t.state == state.FAIL]
+    assert failed == [5], failed
+    assert 'KilledWorker' in trials[5].user_attrs['error']
+    done = [t for t in trials.values() if t.state == state.COMPLETE]
+    assert len(done) == 12 and run.finished == 12
+    for t in done:                                  # every other trial kept its own result
+        assert t.value == pytest.approx(ev.value(t.params))
+
+
+@pytest.mark.parametrize('item,words', [
+    ('k_q.tangential=1:2', ['space.k_q.tangential', 'not a tunable']),
+    ('k_p.normal=500:500', ['space.k_p.normal', 'empty range']),
+    ('k_p.normal=900:100:log', ['space.k_p.normal', 'empty range']),
+    ('observer.k_ed=-1:10', ['space.observer.k_ed', 'low bound', '> 0']),
+    ('observer.k_ed=1:inf', ['space.observer.k_ed', 'high bound']),
+    ('k_v.normal=a:10', ['space.k_v.normal', 'not a number']),
+    ('k_v.normal=1:10:cubic', ['space.k_v.normal', 'scale']),
+    ('k_v.normal', ['space', 'NAME=LOW:HIGH']),
+])
+def test_a_bad_space_is_refused_before_any_work(tmp_path, capsys, item, words):
+    with pytest.raises(ConfigError) as e:
+        parse_space(['k_v.tangential=10:100', item])
+    assert all(w in str(e.value) for w in words), str(e.value)
+    out = tmp_path / 'never'
+    # no cluster is started and nothing written: exit 2 before the work
+    assert st.main(['--objective', 'synthetic', '--output', str(out), '--space', item,
+                    '--no-progress']) == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words), err
+    assert not out.exists()
+    with pytest.raises(ConfigError, match='named twice'):
+        parse_space(['k_v.normal=1:2', 'k_v.normal=3:4'])
+
+
+def test_resume_continues_the_trial_count(tmp_path, cluster):
+    c, _ = cluster
+    out = tmp_path / 'study'
+    args = ['--objective', 'synthetic', '--output', str(out), '--scheduler',
+            c.scheduler_address, '--space', 'k_p.tangential=100:10000:log',
+            'observer.k_ev=4:400:log', '--chunk', '2', '--no-progress']
+    assert st.main(args + ['--trials', '6']) == 0
+    first = (out / 'trials.csv').read_text().splitlines()
+    assert len(first) == 1 + 6
+    assert st.main(args + ['--trials', '10']) == 2          # refuses to start over
+    assert st.main(args + ['--trials', '10', '--resume']) == 0
+    rows = (out / 'trials.csv').read_text().splitlines()
+    assert [r.split(',')[0] for r in rows[1:]] == [str(i) for i in range(10)]
+    assert rows[:7] == first                                # the finished trials kept
+    assert (out / 'tuned.yaml').read_text().startswith('# tuned by')
+    # a resume with another objective setting is refused, naming it
+    assert st.main(args + ['--trials', '12', '--resume', '--metric', 'rms']) == 2
+
+
+def test_an_interrupted_generation_keeps_its_finished_trials(tmp_path, cluster, monkeypatch):
+    """Ctrl-C while a generation runs: the trials already back are told, the rest FAIL,
+    and --resume (run_study(resume=True)) goes on from the count of finished ones."""
+    import dask.distributed as dd
+    _, client = cluster
+    real = dd.as_completed
+
+    def interrupted(futures):
+        it = real(futures)
+        yield next(it)                       # one task back, then Ctrl-C
+        raise KeyboardInterrupt
+    monkeypatch.setattr(dd, 'as_completed', interrupted)
+    ev = st.SyntheticObjective(DIMS)
+    run = st.run_study(ev, DIMS, 8, tmp_path, client, seed=1, chunk=2, generation=4,
+                       progress=False)
+    assert run.interrupted and run.finished == 2 and run.failed == 2
+    monkeypatch.setattr(dd, 'as_completed', real)
+    run = st.run_study(ev, DIMS, 8, tmp_path, client, seed=1, chunk=2, resume=True,
+                       progress=False)
+    trials, state = trials_of(run)
+    assert run.finished == 8 and not run.interrupted
+    assert sorted(n for n, t in trials.items() if t.state == state.FAIL) in ([0, 1], [2, 3])
+
+
+def test_the_contour_objective_rows_are_the_batch_engine_trials():
+    """A row with the paper's gains is run_batch's trial with that seed bit for bit; a
+    drift / mass-error row is run_batch on the scaled truth and mass_scale; a row with
+    other gains is run_batch with those gains in its ControllerConfig."""
+    sample = PlantSample(np.array([1.0, 1.1, 1.0]), np.array([1.0, 0.9, 1.0]),
+                         np.array([2, 3, 4]))
+    other = dict(PAPER_GAINS, **{'k_p.normal': 5000.0, 'observer.k_ed': 80.0})
+    rows = simulate('paper_circle_high', [PAPER_GAINS, PAPER_GAINS, other], sample, AXES, AXES,
+                    cycles=0.2)
+    ref = [run_batch('paper_circle_high', ['F'], [2], AXES, AXES, cycles=0.2),
+           run_batch('paper_circle_high', ['F'], [3], AXES, scaled_friction(AXES, 1.1),
+                     plant=PlantConfig(mass_scale=0.9), cycles=0.2),
+           run_batch('paper_circle_high', ['F'], [4], AXES, AXES, cycles=0.2,
+                     controller=ControllerConfig(k_p=(1600.0, 5000.0), k_ed=80.0))]
+    for r, b in zip(rows, ref):
+        assert r.metrics == b.metrics[0][0]
+        assert r.saturated_samples == 0 and 0 < r.peak_force_ratio < 1
+
+
+def test_the_first_revolution_checkpoint_stops_a_hopeless_batch():
+    sample = PlantSample.grid(points=2)
+    seen = []
+
+    def stop(cp):
+        seen.append(cp)
+        return False
+    assert simulate('paper_circle_high', [PAPER_GAINS] * 4, sample, AXES, AXES, cycles=1.1,
+                    checkpoint=stop) is None
+    full = simulate('paper_circle_high', [PAPER_GAINS] * 4, sample, AXES, AXES, cycles=1.1,
+                    checkpoint=lambda cp: True)
+    (cp,) = seen
+    assert cp.t == pytest.approx(0.5 + 2 * math.pi / 0.475, abs=0.006)
+    for p, r in zip(cp.partial, full):           # a max can only grow after revolution 1
+        assert p.max_error <= r.metrics.max_error and p.samples < r.metrics.samples
+        assert r.partial == p
+
+
+def test_the_stability_margin_separates_stable_and_unstable_gains():
+    paper = stability_margin(PAPER_GAINS)
+    assert paper.stable and paper.radius < 1
+    # k_p far past what a 5 ms loop holds: unstable even at the nominal mass
+    wild = stability_margin({'k_p.normal': 4e5})
+    assert not wild.stable and wild.nominal_radius > 1
+    # marginal damping: stable at the nominal mass, not over +/-6 dB of loop gain
+    edge = {'k_v.normal': 180.0, 'k_p.normal': 9000.0}
+    assert stability_margin(edge, gain_db=0.0).stable
+    assert not stability_margin(edge, gain_db=6.0).stable
+    # the simulated loop agrees: the unstable set saturates the command
+    (row,) = simulate('paper_circle_high', [dict(PAPER_GAINS, **{'k_p.normal': 4e5})],
+                      PlantSample(np.array([1.0]), np.array([1.0]), np.array([1])), AXES,
+                      AXES, cycles=0.05)
+    assert row.saturated_samples > 0
+
+
+def test_monte_carlo_on_dask_equals_the_batch_in_one_process(cluster):
+    _, client = cluster
+    sample = PlantSample.random(6, seed=5)
+    here = st.run_monte_carlo(PAPER_GAINS, sample, client=None, chunk=4, cycles=0.1)
+    there = st.run_monte_carlo(PAPER_GAINS, sample, client=client, chunk=2, cycles=0.1)
+    assert here.shape == (6, 4)
+    np.testing.assert_array_equal(here, there)
+    assert len(set(here[:, 0])) == 6                # six different draws
+
+
+def test_the_params_file_round_trips_and_names_bad_values(tmp_path):
+    g = dict(PAPER_GAINS, **{'k_p.tangential': 2345.5, 'observer.k_ed': 77.0})
+    p = tmp_path / 'tuned.yaml'
+    p.write_text(st.params_document(g, 'F', 'a header'))
+    assert st.load_gains(p) == g
+    text = p.read_text()
+    assert text.startswith('# a header\n/**:\n  ros__parameters:\n')
+    p.write_text(text.replace('77.0', '-3.0'))
+    with pytest.raises(ConfigError, match='observer.k_ed'):
+        st.load_gains(p)
