@@ -227,3 +227,24 @@ def test_the_params_file_round_trips_and_names_bad_values(tmp_path):
     p.write_text(text.replace('77.0', '-3.0'))
     with pytest.raises(ConfigError, match='observer.k_ed'):
         st.load_gains(p)
+
+
+def test_tuned_gains_through_the_nodes_over_dds_agree_with_the_batch(tmp_path, domain_id):
+    """The params file loads into the controller node (``--params-file``) and a draw with
+    friction drift and mass error through plant, controller and trajectory processes over
+    DDS gives the batch row's numbers (the same code, seed and timeline)."""
+    g = dict(PAPER_GAINS, **{'k_v.tangential': 120.0, 'k_p.tangential': 6000.0,
+                             'k_p.normal': 9000.0, 'observer.k_ed': 12.0})
+    draw = PlantSample(np.array([1.1]), np.array([0.92]), np.array([4]))
+    (row,) = simulate('paper_circle_high', [g], draw, AXES, AXES, cycles=0.3)
+    (paper,) = simulate('paper_circle_high', [PAPER_GAINS], draw, AXES, AXES, cycles=0.3)
+    assert row.metrics.max_error != paper.metrics.max_error   # the gains matter here
+    p = tmp_path / 'tuned.yaml'
+    p.write_text(st.params_document(g, 'F'))
+    d = {'circle': 'paper_circle_high', 'drift': 1.1, 'mass_scale': 0.92, 'seed': 4,
+         'max_error_um': row.metrics.max_error * 1e6}
+    text = st.spot_check({'tuned': p}, {'tuned': d}, 'F', tmp_path, cycles=0.3,
+                         domain_id=domain_id)
+    diff = float(text.splitlines()[-1].split('|')[-2])
+    assert diff < 1e-6, text                                  # um
+    assert (tmp_path / 'spot' / 'truth_1.1000' / 'axis_x.yaml').exists()
