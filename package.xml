@@ -30,6 +30,12 @@
   <exec_depend>python3-canopen</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
+  <!-- tuning studies (python -m feeddrive_ros.study) -->
+  <exec_depend>python3-optuna</exec_depend>
+  <exec_depend>python3-optuna-integration-pip</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>std_msgs</test_depend>
