@@ -11,11 +11,14 @@ one noise seed each), ``--chunk`` draws per batch:
 * baseline: :func:`feeddrive_ros.study.run_monte_carlo` with ``client=None``: the batch
   engine in this process, one chunk after the other;
 * Dask: the same chunks as tasks on an embedded ``LocalCluster`` of 1 and of 2 worker
-  processes (1 thread each), in the same run; the cluster's start is timed apart;
+  processes (1 thread each), in the same run; the cluster's start (and the workers'
+  imports) is timed apart;
 * the three results are checked equal draw for draw.
 
 Figures: Dask (1 worker) / baseline (the engine's overhead; goal <= 1.2) and baseline /
-Dask (2 workers) (the scaling on this 2-core machine).
+Dask (2 workers) (the scaling on this 2-core machine), in wall-clock time and in CPU time
+(this process + every worker process and its nanny, from psutil): on a machine other jobs
+load, the CPU-time ratio is the steadier figure of the overhead.
 
 **Tuning** (``--part tuning``): ``python -m feeddrive_ros.study`` from the paper's gains,
 ``--trials`` (300) trials for configuration F, worst-case max contour error over friction
@@ -44,6 +47,23 @@ from _results import save  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def _cpu_seconds() -> float:
+    """CPU time [s] of this process and its parent (a Dask worker and its nanny)."""
+    import psutil
+    me = psutil.Process()
+    total = 0.0
+    for p in (me, me.parent()):
+        if p is not None:
+            t = p.cpu_times()
+            total += t.user + t.system
+    return total
+
+
+def _warm_up() -> None:
+    import feeddrive_ros.campaign  # noqa: F401
+    import feeddrive_ros.study  # noqa: F401
+
+
 def monte_carlo(draws: int, chunk: int) -> dict:
     from dask.distributed import Client
 
@@ -52,29 +72,39 @@ def monte_carlo(draws: int, chunk: int) -> dict:
     sample = PlantSample.random(draws, seed=1)
     out = {'draws': draws, 'chunk': chunk, 'circle': 'paper_circle_high',
            'configuration': 'F', 'load_before': os.getloadavg()}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     base = study.run_monte_carlo(PAPER_GAINS, sample, client=None, chunk=chunk, progress=True)
     out['baseline_s'] = time.perf_counter() - t0
-    print(f'baseline (one process): {out["baseline_s"]:.1f} s', flush=True)
+    out['baseline_cpu_s'] = time.process_time() - c0
+    print(f'baseline (one process): {out["baseline_s"]:.1f} s, CPU {out["baseline_cpu_s"]:.1f} s',
+          flush=True)
     for n in (1, 2):
         t0 = time.perf_counter()
         cluster = study.local_cluster(n)
         client = Client(cluster)
         client.wait_for_workers(n)
+        client.run(_warm_up)            # imports on the workers: part of the start, not the run
         out[f'cluster_start_{n}_s'] = time.perf_counter() - t0
         try:
-            t0 = time.perf_counter()
+            w0 = client.run(_cpu_seconds)
+            t0, c0 = time.perf_counter(), time.process_time()
             res = study.run_monte_carlo(PAPER_GAINS, sample, client=client, chunk=chunk,
                                         progress=True)
             out[f'dask_{n}_s'] = time.perf_counter() - t0
+            w1 = client.run(_cpu_seconds)
+            # this process (driver and scheduler) + every worker and its nanny
+            out[f'dask_{n}_cpu_s'] = (time.process_time() - c0 +
+                                      sum(w1[k] - w0[k] for k in w1 if k in w0))
         finally:
             client.close()
             cluster.close()
         if not np.array_equal(res, base):
             raise SystemExit(f'dask with {n} worker(s) gave other results than the baseline')
-        print(f'dask, {n} worker(s): {out[f"dask_{n}_s"]:.1f} s '
+        print(f'dask, {n} worker(s): {out[f"dask_{n}_s"]:.1f} s, CPU {out[f"dask_{n}_cpu_s"]:.1f} s '
               f'(cluster start {out[f"cluster_start_{n}_s"]:.1f} s)', flush=True)
     out['overhead_ratio'] = out['dask_1_s'] / out['baseline_s']
+    out['overhead_ratio_cpu'] = out['dask_1_cpu_s'] / out['baseline_cpu_s']
+    out['overhead_ratio_cpu_2'] = out['dask_2_cpu_s'] / out['baseline_cpu_s']
     out['speedup_2_vs_baseline'] = out['baseline_s'] / out['dask_2_s']
     out['speedup_2_vs_1'] = out['dask_1_s'] / out['dask_2_s']
     out['load_after'] = os.getloadavg()
@@ -143,7 +173,10 @@ def main(argv=None) -> int:
         print(f'Monte-Carlo {a.draws} draws: baseline {mc["baseline_s"]:.1f} s, Dask 1 worker '
               f'{mc["dask_1_s"]:.1f} s ({mc["overhead_ratio"]:.3f}x, goal <= 1.2), 2 workers '
               f'{mc["dask_2_s"]:.1f} s (speed-up {mc["speedup_2_vs_baseline"]:.2f}x over the '
-              f'baseline, {mc["speedup_2_vs_1"]:.2f}x over 1 worker)')
+              f'baseline, {mc["speedup_2_vs_1"]:.2f}x over 1 worker); CPU time: baseline '
+              f'{mc["baseline_cpu_s"]:.1f} s, Dask 1 worker {mc["dask_1_cpu_s"]:.1f} s '
+              f'({mc["overhead_ratio_cpu"]:.3f}x), 2 workers {mc["dask_2_cpu_s"]:.1f} s '
+              f'({mc["overhead_ratio_cpu_2"]:.3f}x)')
     if a.part in ('tuning', 'all'):
         results['tuning'] = tu = tuning(Path(a.output), a.trials, a.domain_id, a.resume)
         print(f'tuning: {tu["trials"]} trials ({tu["pruned"]} pruned) in {tu["wall_s"]:.0f} s; '
