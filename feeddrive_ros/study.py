@@ -282,8 +282,9 @@ def make_sampler(kind: str, dims: Sequence[Dimension], seed: int, start: dict | 
         return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
                                           n_startup_trials=min(10, max(2, len(dims) + 2)))
     if kind == 'cmaes':
-        x0 = {d.name: min(max(start[d.name], d.low), d.high) for d in dims} if start else None
-        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, warn_independent_sampling=False)
+        # starts at the centre of the (log) space; x0 is deprecated since Optuna 4.9 and
+        # the start point is the study's first (enqueued) trial anyway
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
     raise ConfigError('sampler', 'must be tpe or cmaes', kind)
 
 
@@ -465,8 +466,10 @@ def run_study(evaluator: Evaluator, dims: Sequence[Dimension], n_trials: int, ou
                     study.tell(t, state=optuna.trial.TrialState.FAIL)
                     continue
                 outcomes[o.number] = o
-                for k, v in o.constraints.items():     # <= 0: satisfied (TPE reads them)
-                    t.set_constraint(k, float(v))
+                t.set_user_attr('constraints', {k: float(v) for k, v in o.constraints.items()})
+                if sampler == 'tpe':                   # <= 0: satisfied (TPE reads them)
+                    for k, v in o.constraints.items():
+                        t.set_constraint(k, float(v))
                 t.set_user_attr('feasible', bool(o.feasible))
                 if o.partial is not None:
                     t.set_user_attr('first_revolution_um', float(o.partial))

@@ -40,10 +40,12 @@ def trials_of(run):
     return {t.number: t for t in run.study.get_trials(deepcopy=False)}, optuna.trial.TrialState
 
 
-def test_a_small_study_finds_the_known_optimum(tmp_path, cluster):
+@pytest.mark.parametrize('sampler', ['tpe', 'cmaes'])
+def test_a_small_study_finds_the_known_optimum(tmp_path, cluster, sampler):
     _, client = cluster
     ev = st.SyntheticObjective(DIMS, optimum={'k_p.tangential': 2500.0, 'observer.k_ev': 12.0})
-    run = st.run_study(ev, DIMS, 60, tmp_path, client, seed=3, chunk=4, progress=False)
+    run = st.run_study(ev, DIMS, 60, tmp_path, client, seed=3, chunk=4, sampler=sampler,
+                       progress=False)
     assert run.finished == 60 and run.failed == 0
     best = run.best.params
     # within 5 % of the log range of each dimension
@@ -179,9 +181,9 @@ def test_the_first_revolution_checkpoint_stops_a_hopeless_batch():
     def stop(cp):
         seen.append(cp)
         return False
-    assert simulate('paper_circle_high', [PAPER_GAINS] * 4, sample, AXES, AXES, cycles=1.1,
+    assert simulate('paper_circle_high', [PAPER_GAINS] * 4, sample, AXES, AXES, cycles=1.02,
                     checkpoint=stop) is None
-    full = simulate('paper_circle_high', [PAPER_GAINS] * 4, sample, AXES, AXES, cycles=1.1,
+    full = simulate('paper_circle_high', [PAPER_GAINS] * 4, sample, AXES, AXES, cycles=1.02,
                     checkpoint=lambda cp: True)
     (cp,) = seen
     assert cp.t == pytest.approx(0.5 + 2 * math.pi / 0.475, abs=0.006)
