@@ -50,6 +50,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -181,13 +182,16 @@ class SyntheticObjective(Evaluator):
     optimum ``x*`` at the geometric centre of each dimension (or ``optimum``); the first
     revolution's value is ``f / 2``. ``kill_at``: the worker running that trial number
     kills its own process once (a lost worker), remembered in the file ``kill_marker``.
+    ``block_from``: a task with a trial numbered that or higher runs until the file
+    ``block_marker`` exists (a long trial, for interrupting a study in tests).
     """
 
     dims: tuple[Dimension, ...]
     optimum: dict | None = None
     kill_at: int | None = None
     kill_marker: str | None = None
-    delay: float = 0.0
+    block_from: int | None = None
+    block_marker: str | None = None
     metric = 'max_error'
 
     def best_point(self) -> dict[str, float]:
@@ -204,8 +208,10 @@ class SyntheticObjective(Evaluator):
             if not marker.exists():
                 marker.write_text(str(os.getpid()))
                 os.kill(os.getpid(), signal.SIGKILL)
-        if self.delay:
-            time.sleep(self.delay)      # stands in for simulation time in tests
+        if self.block_from is not None and any(n >= self.block_from for n, _ in items):
+            t0 = time.monotonic()       # a long trial: runs until block_marker exists (<= 30 s)
+            while not Path(self.block_marker).exists() and time.monotonic() - t0 < 30:
+                time.sleep(0.01)
         out = [TrialOutcome(n, dict(p), None, constraints={'stability': -1.0})
                for n, p in items]
         pruned = set(hook({o.number: 0.5 * self.value(o.params) for o in out})) if hook else ()
@@ -323,9 +329,17 @@ def local_cluster(workers: int):
     if not (isinstance(workers, int) and workers >= 1):
         raise ConfigError('workers', 'must be an integer >= 1', workers)
     dask.config.set({'distributed.scheduler.allowed-failures': 0})
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                        host='127.0.0.1', dashboard_address='127.0.0.1:0',
-                        silence_logs=logging.ERROR)
+    # the worker processes inherit an ignored SIGINT: Ctrl-C in a terminal reaches the whole
+    # process group, and it is the driver's to handle (it stops and keeps what finished)
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            host='127.0.0.1', dashboard_address='127.0.0.1:0',
+                            silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
 
 
 @dataclass
@@ -376,15 +390,39 @@ def run_study(evaluator: Evaluator, dims: Sequence[Dimension], n_trials: int, ou
               client, *, seed: int = 1, sampler: str = 'tpe', chunk: int = 8,
               generation: int | None = None, resume: bool = False, prune: bool = True,
               start: dict | None = None, settings: dict | None = None,
-              storage_url: str | None = None, progress: bool = True) -> StudyRun:
+              storage_url: str | None = None, progress: bool = True,
+              stop: threading.Event | None = None, on_result=None) -> StudyRun:
     """Minimise ``evaluator`` over ``dims`` until ``n_trials`` trials have finished.
 
     ``start`` (e.g. the paper's gains) is the first trial of a new study. ``settings``
     are kept with the study; ``resume`` refuses a study made with other settings.
+    ``stop`` set (Ctrl-C sets it: SIGINT is handled while this runs in the main thread)
+    ends the study: the trials already back are told, the running ones marked FAIL.
+    ``on_result(outcomes)`` is called as each task comes back.
     """
     optuna = _optuna()
-    from dask.distributed import as_completed
+    from dask.distributed import wait as dask_wait
     from optuna_integration import DaskStorage
+    stop = stop or threading.Event()
+    main = threading.current_thread() is threading.main_thread()
+    old_handler = None
+    if main:
+        def on_sigint(signum, frame):
+            stop.set()                          # a second Ctrl-C raises KeyboardInterrupt
+            signal.signal(signal.SIGINT, old_handler or signal.default_int_handler)
+        old_handler = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        return _run_study(optuna, DaskStorage, dask_wait, evaluator, dims, n_trials, out,
+                          client, seed, sampler, chunk, generation, resume, prune, start,
+                          settings, storage_url, progress, stop, on_result)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old_handler or signal.default_int_handler)
+
+
+def _run_study(optuna, DaskStorage, dask_wait, evaluator, dims, n_trials, out, client, seed,
+               sampler, chunk, generation, resume, prune, start, settings, storage_url,
+               progress, stop, on_result) -> StudyRun:
     if not (isinstance(n_trials, int) and n_trials >= 1):
         raise ConfigError('trials', 'must be an integer >= 1', n_trials)
     if not (isinstance(chunk, int) and chunk >= 1):
@@ -439,25 +477,36 @@ def run_study(evaluator: Evaluator, dims: Sequence[Dimension], n_trials: int, ou
                 futures[f] = part
             got: dict[int, TrialOutcome] = {}
             failed: dict[int, str] = {}
+            pending = set(futures)
             try:
-                for f in as_completed(list(futures)):
-                    try:
-                        res = f.result()
-                    except Exception as exc:           # a lost worker (KilledWorker), an error
-                        for n, _, _ in futures[f]:
-                            failed[n] = f'{type(exc).__name__}: {exc}'
+                while pending and not stop.is_set():
+                    try:                               # short waits: Ctrl-C is seen at once
+                        done, pending = dask_wait(pending, timeout=0.25,
+                                                  return_when='FIRST_COMPLETED')
+                    except TimeoutError:
                         continue
-                    for o in res:
-                        got[o.number] = o
-                        if o.value is not None and o.feasible and o.value < best_v:
-                            best_v = o.value
-                    if bar is not None:
-                        bar.update(len(res))
-                        bar.set_postfix_str(f'best {best_v:.4f} um' if math.isfinite(best_v)
-                                            else 'best -')
+                    for f in done:
+                        try:
+                            res = f.result()
+                        except Exception as exc:       # a lost worker (KilledWorker), an error
+                            for n, _, _ in futures[f]:
+                                failed[n] = f'{type(exc).__name__}: {exc}'
+                            continue
+                        for o in res:
+                            got[o.number] = o
+                            if o.value is not None and o.feasible and o.value < best_v:
+                                best_v = o.value
+                        if on_result is not None:
+                            on_result(res)
+                        if bar is not None:
+                            bar.update(len(res))
+                            bar.set_postfix_str(f'best {best_v:.4f} um'
+                                                if math.isfinite(best_v) else 'best -')
             except KeyboardInterrupt:
+                stop.set()
+            if stop.is_set():
                 interrupted = True
-                for f in futures:
+                for f in pending:
                     f.cancel()
             for t in asked:                            # in trial order: reproducible
                 o = got.get(t.number)

@@ -131,28 +131,27 @@ def test_resume_continues_the_trial_count(tmp_path, cluster):
     assert st.main(args + ['--trials', '12', '--resume', '--metric', 'rms']) == 2
 
 
-def test_an_interrupted_generation_keeps_its_finished_trials(tmp_path, cluster, monkeypatch):
-    """Ctrl-C while a generation runs: the trials already back are told, the rest FAIL,
-    and --resume (run_study(resume=True)) goes on from the count of finished ones."""
-    import dask.distributed as dd
+def test_an_interrupted_generation_keeps_its_finished_trials(tmp_path, cluster):
+    """Ctrl-C (the stop event its SIGINT handler sets) while a generation runs: the trials
+    already back are told, the running ones FAIL, and resume=True goes on from the count of
+    finished ones."""
+    import threading
     _, client = cluster
-    real = dd.as_completed
-
-    def interrupted(futures):
-        it = real(futures)
-        yield next(it)                       # one task back, then Ctrl-C
-        raise KeyboardInterrupt
-    monkeypatch.setattr(dd, 'as_completed', interrupted)
-    ev = st.SyntheticObjective(DIMS)
-    run = st.run_study(ev, DIMS, 8, tmp_path, client, seed=1, chunk=2, generation=4,
-                       progress=False)
+    marker = tmp_path / 'go-on'
+    ev = st.SyntheticObjective(DIMS, block_from=2, block_marker=str(marker))
+    stop = threading.Event()
+    run = st.run_study(ev, DIMS, 8, tmp_path / 's', client, seed=1, chunk=2, generation=4,
+                       progress=False, stop=stop, on_result=lambda res: stop.set())
+    marker.write_text('')                  # the cancelled long trial ends on its worker
     assert run.interrupted and run.finished == 2 and run.failed == 2
-    monkeypatch.setattr(dd, 'as_completed', real)
-    run = st.run_study(ev, DIMS, 8, tmp_path, client, seed=1, chunk=2, resume=True,
+    trials, state = trials_of(run)
+    assert [trials[n].state for n in range(4)] == [state.COMPLETE] * 2 + [state.FAIL] * 2
+    assert trials[2].user_attrs['error'] == 'interrupted'
+    run = st.run_study(ev, DIMS, 8, tmp_path / 's', client, seed=1, chunk=2, resume=True,
                        progress=False)
     trials, state = trials_of(run)
     assert run.finished == 8 and not run.interrupted
-    assert sorted(n for n, t in trials.items() if t.state == state.FAIL) in ([0, 1], [2, 3])
+    assert sorted(n for n, t in trials.items() if t.state == state.FAIL) == [2, 3]
 
 
 def test_the_contour_objective_rows_are_the_batch_engine_trials():
