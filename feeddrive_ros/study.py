@@ -328,7 +328,11 @@ def local_cluster(workers: int):
     from dask.distributed import LocalCluster
     if not (isinstance(workers, int) and workers >= 1):
         raise ConfigError('workers', 'must be an integer >= 1', workers)
-    dask.config.set({'distributed.scheduler.allowed-failures': 0})
+    dask.config.set({'distributed.scheduler.allowed-failures': 0,
+                     # the statistical profiler samples each worker's stack every 10 ms and
+                     # the system monitor every 0.5 s: CPU the batches need more
+                     'distributed.worker.profile.enabled': False,
+                     'distributed.admin.system-monitor.interval': '2s'})
     # the worker processes inherit an ignored SIGINT: Ctrl-C in a terminal reaches the whole
     # process group, and it is the driver's to handle (it stops and keeps what finished)
     main = threading.current_thread() is threading.main_thread()
