@@ -601,11 +601,13 @@ def run_monte_carlo(gains: dict, sample: PlantSample, circle: str = 'paper_circl
 # --- results -------------------------------------------------------------------------
 
 def params_document(gains: Mapping[str, float], configuration: str, header: str = '') -> str:
-    """The ROS 2 parameter file of a gain set, for every node (``/**``): the controller
-    reads ``k_v``, ``k_p``, ``observer.k_ev``, ``observer.k_ed``; other nodes ignore them."""
+    """The ROS 2 parameter file of a gain set, for the ``controller`` node in any
+    namespace (``/**/controller``): ``k_v``, ``k_p``, ``observer.k_ev``, ``observer.k_ed``.
+    Keyed to the controller so that other nodes given the same file (they refuse
+    parameters they do not declare) see none of it."""
     import yaml
     g = gains_of(gains)
-    doc = {'/**': {'ros__parameters': {
+    doc = {'/**/controller': {'ros__parameters': {
         'configuration': configuration,
         'k_v': [g['k_v.tangential'], g['k_v.normal']],
         'k_p': [g['k_p.tangential'], g['k_p.normal']],
