@@ -45,6 +45,7 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 from ..core import cia402 as c4
 from ..core.cia402 import Command, DriveScaling, State
 from ..core.errors import ConfigError
+from ..core.quantise import NoiseShapingQuantiser
 from ..core.safety import Fault, SafetyLimits, SafetyMonitor
 
 log = logging.getLogger(__name__)
@@ -234,6 +235,9 @@ class Cia402Backend:
     attribution : {'time', 'order', None}
         How TPDOs are matched to SYNC cycles (see ATTRIBUTION); None: ``order`` on the
         virtual bus, else ``time``.
+    noise_shaping_order : int
+        Target torque quantisation (:class:`~feeddrive_ros.core.quantise.NoiseShapingQuantiser`):
+        0 plain rounding, 1 (default) first-order error feedback, 2 second-order.
     sync_wait_for_command : float
         [s] a SYNC may wait past its deadline for the previous cycle's TPDOs and for the
         command answering that sample. 0 (default, for real drives): SYNC strictly
@@ -251,8 +255,8 @@ class Cia402Backend:
                  reference: Callable[[int], np.ndarray | None] | None = None,
                  on_fault: Callable[[Fault], None] | None = None,
                  own_network: bool = True, t0_ns: int | None = None,
-                 sync_wait_for_command: float = 0.0, attribution: str | None = None
-                 ) -> None:
+                 sync_wait_for_command: float = 0.0, attribution: str | None = None,
+                 noise_shaping_order: int = 1) -> None:
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
@@ -290,6 +294,14 @@ class Cia402Backend:
         self.lock = threading.RLock()
         self.target = State.SWITCH_ON_DISABLED
         self.command_force = np.zeros(len(scalings))
+        # 0x6071 per axis: quantised once per command (error feedback carries the residual
+        # to the next cycle), held and resent until the next one
+        self.quantiser = NoiseShapingQuantiser(
+            [s.newtons_per_permille for s in scalings], order=noise_shaping_order,
+            key='can.noise_shaping_order')
+        self.command_units = [0] * len(scalings)
+        self._quantised_stamp: int | None = None
+        self._quantiser_before = self.quantiser.state()
         self.command_stamp_ns: int | None = None
         self.cycle = -1
         self.syncs = 0
@@ -402,6 +414,8 @@ class Cia402Backend:
                               f'rated torque 0x6076 = {rated:g} N m', s.rated_torque)
         limit = int(min(65535, math.ceil(self.max_force[i] / s.newtons_per_permille)))
         self._sdo(link, c4.MAX_TORQUE, value=limit)
+        # the quantiser saturates where the drive does (0x6072) or INTEGER16 ends
+        self.quantiser.lo[i], self.quantiser.hi[i] = -min(limit, 32768), min(limit, 32767)
         try:
             self._sdo(link, c4.MODES_OF_OPERATION, value=c4.MODE_CST)
         except ConfigError as exc:
@@ -475,6 +489,7 @@ class Cia402Backend:
             self.target = State.OPERATION_ENABLED
             self.command_stamp_ns = None         # command-age check armed by the next one
             self.command_force[:] = 0.0
+            self._safe_units()
         self._wait_states(State.OPERATION_ENABLED, self.enable_timeout)
 
     def disable(self) -> None:
@@ -482,6 +497,7 @@ class Cia402Backend:
         with self.lock:
             self.target = State.SWITCH_ON_DISABLED
             self.command_force[:] = 0.0
+            self._safe_units()
         try:
             self._wait_states(State.SWITCH_ON_DISABLED, self.enable_timeout)
         except ConfigError as exc:
@@ -534,6 +550,7 @@ class Cia402Backend:
             self.fault_reported = None
             self.command_stamp_ns = None
             self.command_force[:] = 0.0
+            self._safe_units()
         return str(fault) if fault else 'no fault latched'
 
     # --- commands -------------------------------------------------------------------
@@ -557,6 +574,7 @@ class Cia402Backend:
                     return
             self.command_force[:] = force
             self.command_stamp_ns = stamp_ns
+            self._quantise(stamp_ns)
             if self.rpdo_transmission >= 254 and self._running:
                 self._send_rpdos_safe()
             if stamp_ns == self.t0_ns + self.cycle * self.period_ns:
@@ -564,11 +582,39 @@ class Cia402Backend:
                 # SYNC to the command answering it: drives, feedback, DDS, controller
                 self.round_trip.append(time.monotonic() - self._sync_sent)
 
+    def _safe_units(self) -> None:
+        """Zero target torque and no carried quantisation error (the safe state)."""
+        self.command_units = [0] * len(self.command_units)
+        self.quantiser.reset()
+        self._quantised_stamp = None
+
+    def _quantise(self, stamp_ns: int) -> None:
+        """This command's target torques: one quantiser step per sample answered (a
+        second command for the same sample replaces the first, from the same state)."""
+        if self.monitor.fault is not None or self.target is not State.OPERATION_ENABLED:
+            self._safe_units()
+            return
+        if stamp_ns == self._quantised_stamp:
+            self.quantiser.restore(self._quantiser_before)
+        else:
+            self._quantiser_before = self.quantiser.state()
+            self._quantised_stamp = stamp_ns
+        units = self.quantiser.step(self.command_force)
+        for i, link in enumerate(self.links):
+            if link.state is not State.OPERATION_ENABLED:
+                units[i] = 0
+                self.quantiser.reset(i)              # this drive is off: nothing carried
+        self.command_units = units
+
     def _torque(self, i: int, link: _Link) -> int:
-        if self.monitor.fault is not None or self.target is not State.OPERATION_ENABLED \
-                or link.state is not State.OPERATION_ENABLED:
+        if self.monitor.fault is not None or self.target is not State.OPERATION_ENABLED:
+            self._safe_units()
             return 0
-        return link.scaling.permille(self.command_force[i])
+        if link.state is not State.OPERATION_ENABLED:
+            self.quantiser.reset(i)
+            self.command_units[i] = 0
+            return 0
+        return self.command_units[i]
 
     def _controlword(self, link: _Link) -> int:
         if self.monitor.fault is not None:

@@ -97,6 +97,9 @@ CAN_HELP = {
                               'command answering the previous sample; 0 = strictly periodic '
                               '(real drives); < 0 = automatic: one period with simulated '
                               'drives, else 0', -1.0, 10.0),
+    'noise_shaping_order': (1, 'target torque 0x6071 quantisation: 0 plain rounding, 1 '
+                            'first-order error feedback (the residual carried to the next '
+                            'cycle: the mean force exact), 2 second-order', 0, 2),
     'simulate_drives': (False, 'start simulated CiA 402 drives (physics: sim.*) on the same '
                         'bus in this process, for tests and the demo', None, None),
 }
@@ -373,7 +376,7 @@ class PlantNode(FeeddriveLifecycleNode):
             sdo_timeout=self._p('can.sdo_timeout'), boot_timeout=self._p('can.boot_timeout'),
             enable_timeout=self._p('can.enable_timeout'), on_feedback=self._on_feedback,
             reference=self._reference_at, on_fault=self._on_fault,
-            sync_wait_for_command=wait)
+            sync_wait_for_command=wait, noise_shaping_order=self._p('can.noise_shaping_order'))
         self.drive.configure()
 
     def on_activate(self, state) -> TransitionCallbackReturn:

@@ -29,7 +29,8 @@ try:
                           following_error_limit=[1e-3, 1e-3])
     master = Cia402Backend(open_network(BusConfig('udp_multicast', '239.74.163.2')), scalings,
                            default_eds(), limits, [500.0, 500.0], heartbeat_period=0.1,
-                           on_feedback=feedback.append, sync_wait_for_command=T)
+                           on_feedback=feedback.append, sync_wait_for_command=T,
+                           noise_shaping_order=0)   # plain rounding: the torque checked exactly
     master.configure()
     master.enable()
     out['enabled'] = [s.name for s in master.states]

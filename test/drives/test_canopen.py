@@ -150,17 +150,43 @@ def test_every_sync_cycle_completes_and_feedback_is_in_si(rig):
     assert list(fb.effort) == [0.0, 0.0]
 
 
-def test_force_command_becomes_target_torque_and_torque_actual(rig):
+def test_force_command_becomes_target_torque_and_torque_actual(enabled_rig):
+    # plain rounding (noise shaping off): every cycle the nearest per mille
+    with enabled_rig(noise_shaping_order=0) as rig:
+        f = 10.0
+        for _ in range(40):
+            fb = rig.feedback[-1]
+            rig.master.command([f, -f], fb.stamp_ns)
+            time.sleep(T)
+        n = SCALINGS[0].newtons_per_permille
+        expect = round(f / n) * n                          # one per mille of rated torque
+        assert rig.wait(lambda: np.allclose(rig.feedback[-1].effort, [expect, -expect]))
+        assert rig.sim.drives[0].get(0x6071) == round(f / n)
+        assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
+
+
+def test_noise_shaped_target_torque_averages_the_force(rig):
+    # the default (first-order error feedback): the per mille alternates between the two
+    # neighbours of f / n so that the torque actual the drives applied averages f
     f = 10.0
-    for _ in range(40):
+    n = SCALINGS[0].newtons_per_permille
+    seen = {}
+    for _ in range(120):
         fb = rig.feedback[-1]
         rig.master.command([f, -f], fb.stamp_ns)
+        seen[fb.cycle] = rig.master.command_units[0]
         time.sleep(T)
-    n = SCALINGS[0].newtons_per_permille
-    expect = round(f / n) * n                              # one per mille of rated torque
-    assert rig.wait(lambda: np.allclose(rig.feedback[-1].effort, [expect, -expect]))
-    assert rig.sim.drives[0].get(0x6071) == round(f / n)
-    assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
+    units = np.array(list(seen.values()), dtype=float)
+    assert set(units) == {12.0, 13.0}                      # f / n = 12.53
+    assert abs(units.mean() - f / n) <= 1.0 / len(units) + 1e-9
+    effort = np.array([fb.effort[0] for fb in rig.feedback[-100:]])
+    assert set(np.round(effort / n)) <= {12.0, 13.0} and len(set(effort)) == 2
+    # a fault is the safe state: zero torque and no residual carried into the restart
+    rig.sim.inject(0, 'fault')
+    assert rig.wait(lambda: rig.master.fault is not None)
+    assert np.all(rig.master.quantiser.error == 0.0) and rig.master.command_units == [0, 0]
+    rig.master.command([f, -f], rig.feedback[-1].stamp_ns)
+    assert np.all(rig.master.quantiser.error == 0.0) and rig.master.command_units == [0, 0]
 
 
 class Streamer:
