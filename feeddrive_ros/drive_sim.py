@@ -83,6 +83,13 @@ def main(argv=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     sim.boot()
+
+    def consumer_event(ev):                 # the heartbeat consumer (0x1016) acted
+        print(f"[drive_sim] drive {ev['axis']}: heartbeat of node {ev['node']} lost "
+              f"({(ev['detected'] - ev['last_heard']) * 1e3:.1f} ms after the last one): EMCY "
+              f"0x8130, 0x6007 = {ev['option']}: {ev['before']} -> {ev['after']}",
+              file=sys.stderr, flush=True)
+    sim.start_supervision(on_event=consumer_event)
     print(f'[drive_sim] {len(scalings)} drives (node ids '
           f'{[s.node_id for s in scalings]}) on {a.interface}:{a.channel}', file=sys.stderr,
           flush=True)

@@ -50,6 +50,13 @@ MOTOR_RATED_TORQUE = 0x6076
 TORQUE_ACTUAL = 0x6077
 SUPPORTED_DRIVE_MODES = 0x6502
 ERROR_CODE = 0x603F
+#: communication objects of the master's supervision (CiA 301 / CiA 402)
+HEARTBEAT_CONSUMER = 0x1016
+ABORT_CONNECTION = 0x6007
+#: EMCY error code of a heartbeat consumer event (CiA 301: life guard / heartbeat error)
+EMCY_HEARTBEAT = 0x8130
+#: abort connection option codes (0x6007) a drive implements and what they do
+ABORT_OPTIONS = {0: 'no action', 1: 'fault', 2: 'disable voltage', 3: 'quick stop'}
 #: modes of operation (0x6060): cyclic synchronous torque
 MODE_CST = 10
 #: 0x6502 bit for CST
@@ -221,6 +228,84 @@ def next_command(state: State, target: State) -> Command | None:
     if target is State.SWITCH_ON_DISABLED:
         return _TO_DISABLED.get(state)
     raise ValueError(f'target must be operation enabled or switch on disabled, not {target}')
+
+
+# --- supervision of the master by the drives --------------------------------------
+def consumer_entry(node_id: int, time_s: float) -> int:
+    """The 0x1016 sub-entry value: bits 16-23 the producer's node id, bits 0-15 the
+    consumer time in ms (CiA 301); ``time_s`` 0 disables the entry."""
+    ms = int(round(time_s * 1000))
+    if not 0 <= node_id <= 127 or not 0 <= ms <= 0xFFFF:
+        raise ValueError(f'0x1016 entry needs a node id 0-127 and 0-65.535 s (got '
+                         f'{node_id}, {time_s} s)')
+    return (node_id << 16) | ms
+
+
+def decode_consumer_entry(value: int) -> tuple[int, float]:
+    """(producer node id, consumer time [s]) of a 0x1016 sub-entry."""
+    return (value >> 16) & 0xFF, (value & 0xFFFF) * 1e-3
+
+
+def abort_connection(state: State, option: int) -> State:
+    """The drive state after a connection abort (here: a heartbeat consumer event) with
+    abort connection option code ``option`` (0x6007): 0 nothing, 1 fault (13), 2 disable
+    voltage (7, 9, 10, 12), 3 quick stop (7, 10, 11)."""
+    if option == 1:
+        return fault(state)
+    if option == 2:
+        return transition(state, Command.DISABLE_VOLTAGE)
+    if option == 3:
+        return transition(state, Command.QUICK_STOP)
+    return state
+
+
+class HeartbeatConsumer:
+    """A drive's heartbeat consumer (0x1016), on a clock the caller gives.
+
+    Each entry watches one producer's node id. Monitoring of an entry starts with the first
+    heartbeat heard after it was written (CiA 301); it expires once when no heartbeat came
+    for its consumer time, and a later heartbeat arms it again.
+    """
+
+    def __init__(self) -> None:
+        self.entries: dict[int, tuple[int, float]] = {}     # sub -> (node id, time [s])
+        self.last: dict[int, float] = {}                     # node id -> last heard
+        self.expired_nodes: set[int] = set()
+
+    def configure(self, sub: int, value: int) -> None:
+        node, t = decode_consumer_entry(value)
+        if node == 0 or t == 0.0:
+            self.entries.pop(sub, None)
+        else:
+            self.entries[sub] = (node, t)
+        watched = {n for n, _ in self.entries.values()}
+        self.last = {n: v for n, v in self.last.items() if n in watched}
+        self.expired_nodes &= watched
+
+    def clear(self) -> None:
+        self.entries.clear()
+        self.last.clear()
+        self.expired_nodes.clear()
+
+    @property
+    def nodes(self) -> set[int]:
+        return {n for n, _ in self.entries.values()}
+
+    def heard(self, node_id: int, now: float) -> None:
+        if node_id in self.nodes:
+            self.last[node_id] = now
+            self.expired_nodes.discard(node_id)
+
+    def expired(self, now: float) -> list[tuple[int, float]]:
+        """Producers whose heartbeat is overdue at ``now`` and not yet reported: (node id,
+        time of the last heartbeat heard)."""
+        out = []
+        for node, t in self.entries.values():
+            last = self.last.get(node)
+            if last is not None and node not in self.expired_nodes and now - last > t:
+                self.expired_nodes.add(node)
+                out.append((node, last))
+        return out
 
 
 # --- scaling: the per-axis YAML's drive section ---------------------------------------

@@ -118,9 +118,16 @@ def open_network(bus: BusConfig) -> canopen.Network:
     return net
 
 
-def load_eds(path: str | Path, node_id: int) -> canopen.ObjectDictionary:
+#: what the master writes so that the drives supervise it (can.master_supervision)
+SUPERVISION_OBJECTS = ((c4.HEARTBEAT_CONSUMER, 'consumer heartbeat time'),
+                       (c4.ABORT_CONNECTION, 'abort connection option code'))
+
+
+def load_eds(path: str | Path, node_id: int, supervision: bool = True
+             ) -> canopen.ObjectDictionary:
     """The object dictionary of ``path``; ConfigError naming the file when it is missing,
-    malformed or lacks an object the backend maps."""
+    malformed or lacks an object the backend maps, or (``supervision``) one of the
+    objects through which the drives supervise the master (0x1016, 0x6007)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError('can.eds', 'is not a file', str(path))
@@ -147,6 +154,13 @@ def load_eds(path: str | Path, node_id: int) -> canopen.ObjectDictionary:
         if index not in od:
             raise ConfigError('can.eds', f'has no object 0x{index:04X} ({name}), which the '
                               'cia402 backend maps', str(path))
+    for index, name in SUPERVISION_OBJECTS if supervision else ():
+        if index not in od:
+            raise ConfigError('can.eds', f'has no object 0x{index:04X} ({name}), which the '
+                              "cia402 backend writes so that the drives stop when the master's "
+                              'heartbeat stops; without it a drive keeps its last torque if '
+                              'the master dies (set can.master_supervision:=false to accept '
+                              'that)', str(path))
     return od
 
 
@@ -201,6 +215,8 @@ class _Link:
     reset_requested: bool = False
     nmt_fault: str = ''                          # set by a heartbeat that is not operational
     armed: list = field(default_factory=lambda: [False, False])
+    inherited: str = ''                          # found stopped or with an error at configure
+    supervised: bool = False                     # 0x1016 written: switched off at cleanup
 
 
 class Cia402Backend:
@@ -224,6 +240,21 @@ class Cia402Backend:
         1-240 synchronous (applied at the next SYNC, one period later).
     heartbeat_period : float
         Producer heartbeat time [s] written to 0x1017.
+    master_node_id : int
+        The master's own node id (1-127, none of the drives'): its heartbeat goes out on
+        0x700 + id.
+    master_heartbeat_period : float
+        [s] between the master's heartbeats (sent from a thread of their own from
+        configure to cleanup); 0: none (only with ``master_supervision`` False).
+    master_heartbeat_timeout : float
+        Consumer heartbeat time [s] written to each drive's 0x1016 for the master's node id
+        (> master_heartbeat_period).
+    abort_connection_option : int
+        0x6007 written to each drive: its reaction when the master's heartbeat stops (0
+        nothing, 1 fault, 2 disable voltage, 3 quick stop, the default).
+    master_supervision : bool
+        False: leave 0x1016 and 0x6007 alone (an EDS without them is accepted; the
+        drives then keep their last torque if the master dies).
     sdo_timeout, boot_timeout, enable_timeout : float
         [s].
     on_feedback : callable(Feedback), optional
@@ -256,7 +287,9 @@ class Cia402Backend:
                  on_fault: Callable[[Fault], None] | None = None,
                  own_network: bool = True, t0_ns: int | None = None,
                  sync_wait_for_command: float = 0.0, attribution: str | None = None,
-                 noise_shaping_order: int = 1) -> None:
+                 noise_shaping_order: int = 1, master_node_id: int = 127,
+                 master_heartbeat_period: float = 0.1, master_heartbeat_timeout: float = 0.5,
+                 abort_connection_option: int = 3, master_supervision: bool = True) -> None:
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
@@ -272,6 +305,30 @@ class Cia402Backend:
         if len(set(ids)) != len(ids):
             raise ConfigError('drive.node_id', 'must differ between axes',
                               {s.axis: s.node_id for s in scalings})
+        if isinstance(master_node_id, bool) or not isinstance(master_node_id, int) or \
+                not 1 <= master_node_id <= 127 or master_node_id in ids:
+            raise ConfigError('can.master_node_id', 'must be an integer 1-127 that no drive '
+                              f'has (drives: {ids})', master_node_id)
+        if not (0.0 <= master_heartbeat_period <= 65.535) or \
+                master_supervision and master_heartbeat_period * 1000 < 1:
+            raise ConfigError('can.master_heartbeat_period', 'must be 0.001-65.535 s (0 only '
+                              'with can.master_supervision false)', master_heartbeat_period)
+        if master_supervision and not (master_heartbeat_period < master_heartbeat_timeout
+                                       <= 65.535):
+            raise ConfigError('can.master_heartbeat_timeout', 'must be longer than '
+                              f'can.master_heartbeat_period ({master_heartbeat_period:g} s) '
+                              'and at most 65.535 s', master_heartbeat_timeout)
+        if abort_connection_option not in c4.ABORT_OPTIONS:
+            raise ConfigError('can.abort_connection_option', 'must be one of ' + ', '.join(
+                f'{k} ({v})' for k, v in c4.ABORT_OPTIONS.items()), abort_connection_option)
+        self.master_node_id = master_node_id
+        self.master_heartbeat_period = master_heartbeat_period
+        self.master_heartbeat_timeout = master_heartbeat_timeout
+        self.abort_connection_option = abort_connection_option
+        self.master_supervision = master_supervision
+        self.master_heartbeats = 0
+        self._hb_thread: threading.Thread | None = None
+        self._hb_running = threading.Event()
         self.network = network
         self.own_network = own_network
         self.scalings = list(scalings)
@@ -363,7 +420,7 @@ class Cia402Backend:
 
     def _configure(self) -> None:
         for s in self.scalings:
-            od = load_eds(self.eds, s.node_id)
+            od = load_eds(self.eds, s.node_id, self.master_supervision)
             node = canopen.RemoteNode(s.node_id, od)
             node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout
             node.sdo.MAX_RETRIES = 0
@@ -382,8 +439,13 @@ class Cia402Backend:
                                   f'no boot-up message within {self.boot_timeout:g} s after NMT '
                                   'reset communication: check the node id, wiring, bitrate and '
                                   'power', link.scaling.node_id)
+        self._start_heartbeat()      # before 0x1016: the consumers start with the first one
         for i, link in enumerate(self.links):
             self._configure_drive(i, link)
+        for i, link in enumerate(self.links):
+            if link.inherited:
+                # stopped while no master (or another one) watched: off until ~/reset
+                self._report(self.monitor.trip('drive_fault', i, link.inherited, -1))
         for link in self.links:
             link.node.nmt.send_command(0x01)             # start remote node
         self._start_thread()
@@ -429,8 +491,69 @@ class Cia402Backend:
         if 0x1006 in node.object_dictionary:
             self._sdo(link, 0x1006, value=int(round(self.period * 1e6)))
         self._map_pdos(link)
+        if self.master_supervision:
+            self._configure_supervision(link)
+        err = self._sdo(link, c4.ERROR_CODE)
+        status = self._sdo(link, c4.STATUSWORD)
+        try:
+            state = c4.decode_status(status)
+        except ValueError:
+            state = State.NOT_READY_TO_SWITCH_ON
+        if err or state in (State.QUICK_STOP_ACTIVE, State.FAULT, State.FAULT_REACTION_ACTIVE):
+            why = ' (heartbeat consumer: the master\'s heartbeat was lost)' \
+                if err == c4.EMCY_HEARTBEAT else ''
+            link.inherited = (f'found at configure in {state.value}, error code 0x603F = '
+                              f'0x{err:04X}{why}; call ~/reset to re-enable')
         self._sdo(link, 0x1017, value=int(round(self.heartbeat_period * 1000)))
         link.last_heartbeat = time.monotonic()       # the first one is due a period later
+
+    def _configure_supervision(self, link: _Link) -> None:
+        """0x1016:01 = the master's node id and consumer time, 0x6007 = the reaction; both
+        read back (ConfigError naming the node and object when a drive keeps another)."""
+        entry = c4.consumer_entry(self.master_node_id, self.master_heartbeat_timeout)
+        if self._sdo(link, c4.HEARTBEAT_CONSUMER, 0) < 1:
+            raise ConfigError(f'{link.scaling.axis}.drive', f'{link.label}: consumer heartbeat '
+                              'time 0x1016 has no entry (sub-index 0 is 0)')
+        for index, sub, value in ((c4.HEARTBEAT_CONSUMER, 1, entry),
+                                  (c4.ABORT_CONNECTION, None, self.abort_connection_option)):
+            self._sdo(link, index, sub, value=value)
+            back = self._sdo(link, index, sub)
+            if back != value:
+                name = f'0x{index:04X}' + (f':{sub:02X}' if sub else '')
+                raise ConfigError(f'{link.scaling.axis}.drive', f'{link.label}: {name} reads '
+                                  f'back 0x{back:X} after writing 0x{value:X}', back)
+            link.supervised = True
+
+    def _start_heartbeat(self) -> None:
+        """The master's heartbeat (NMT state operational) every master_heartbeat_period,
+        absolute deadlines, from a thread of its own."""
+        if self.master_heartbeat_period <= 0 or self._hb_thread is not None:
+            return
+        self._hb_running.set()
+        cob, period = 0x700 + self.master_node_id, self.master_heartbeat_period
+
+        def run():
+            start, k = time.monotonic(), 0
+            while self._hb_running.is_set():
+                try:
+                    self.network.send_message(cob, b'\x05')
+                    self.master_heartbeats += 1
+                except Exception as exc:  # noqa: BLE001 - the SYNC path reports bus errors
+                    log.debug('master heartbeat not sent: %s', exc)
+                k += 1
+                delay = start + k * period - time.monotonic()
+                if delay < 0:
+                    k += int(-delay / period) + 1          # behind: next deadline ahead
+                    delay = start + k * period - time.monotonic()
+                time.sleep(max(0.0, delay))
+        self._hb_thread = threading.Thread(target=run, name='cia402-heartbeat', daemon=True)
+        self._hb_thread.start()
+
+    def _stop_heartbeat(self) -> None:
+        self._hb_running.clear()
+        if self._hb_thread is not None:
+            self._hb_thread.join(timeout=2.0)
+            self._hb_thread = None
 
     def _map_pdos(self, link: _Link) -> None:
         node, nid = link.node, link.scaling.node_id
@@ -484,12 +607,18 @@ class Cia402Backend:
                           f'({states})')
 
     def enable(self) -> None:
-        """Step every drive to operation enabled (shutdown, switch on, enable operation)."""
+        """Step every drive to operation enabled (shutdown, switch on, enable operation).
+        With a fault latched already (a drive found stopped at configure) it only sets the
+        target: the drives stay off until :meth:`reset`."""
         with self.lock:
             self.target = State.OPERATION_ENABLED
             self.command_stamp_ns = None         # command-age check armed by the next one
             self.command_force[:] = 0.0
             self._safe_units()
+            if self.monitor.fault is not None:
+                log.warning('enable: %s is latched; the drives stay off until reset',
+                            self.monitor.fault)
+                return
         self._wait_states(State.OPERATION_ENABLED, self.enable_timeout)
 
     def disable(self) -> None:
@@ -512,11 +641,21 @@ class Cia402Backend:
             self._thread = None
 
     def cleanup(self) -> None:
-        """Stop SYNC, NMT pre-operational, release the bus (once)."""
+        """Stop SYNC, switch the drives' heartbeat consumers off (an orderly goodbye, so
+        that stopping the master's heartbeat is no consumer event), stop the heartbeat,
+        NMT pre-operational, release the bus (once)."""
         self.stop()
         if self._closed:
             return
         self._closed = True
+        if self.master_supervision:
+            for link in [lk for lk in self.links if lk.supervised]:
+                try:
+                    link.node.sdo[c4.HEARTBEAT_CONSUMER][1].raw = 0
+                except Exception:  # noqa: BLE001 - a drive that does not answer
+                    log.warning('%s: consumer heartbeat 0x1016:01 not switched off',
+                                link.label)
+        self._stop_heartbeat()
         for link in self.links:
             try:
                 link.node.nmt.send_command(0x80)

@@ -23,6 +23,15 @@ So with asynchronous RPDOs the torque answering sample k acts over [t_k, t_k+1] 
 the direct simulation: the controller's compute time is not modelled); with
 synchronous RPDOs it acts one period later, as on a drive that latches at SYNC.
 
+Supervision of the master: the consumer heartbeat time 0x1016 (one entry: the master's
+node id and its consumer time) starts watching the master's heartbeat with the first one
+heard after it was written; when none came for the consumer time the drive sends EMCY
+0x8130 (heartbeat error), keeps 0x8130 in the error code 0x603F until it is enabled again,
+and reacts as its abort connection option code 0x6007 says (0 nothing, 1 fault, 2 disable
+voltage, 3 quick stop: quick stop active, zero torque). The consumer runs on the clock the
+drives are given (:meth:`SimulatedDrives.check_heartbeats`, from the thread
+:meth:`SimulatedDrives.start_supervision` starts, or from a test).
+
 Fault injection (object 0x2000, writable over SDO, or :meth:`SimulatedDrives.inject`):
 1 drive fault (EMCY 0xFF00, statusword FAULT), 2 TPDOs stop, 3 heartbeat stops,
 4 the drive goes silent (no TPDO, heartbeat or SDO answer), 0 clears 2-4.
@@ -35,7 +44,7 @@ import struct
 import threading
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import canopen
 import numpy as np
@@ -81,6 +90,9 @@ class _Drive:
         self.drop_next = 0                   # TPDO frames to lose (tests)
         self.sync_counter = 0
         self.rpdo_subscriptions: list[tuple[int, object]] = []
+        self.consumer = c4.HeartbeatConsumer()
+        self.consumer_events: list[dict] = []   # every heartbeat consumer event
+        self.on_consumer_change: Callable[[], None] | None = None
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
         self._set(c4.MOTOR_RATED_TORQUE, int(round(scaling.rated_torque * 1000)))
@@ -121,6 +133,16 @@ class _Drive:
             if value not in INJECTIONS.values():
                 raise SdoAbortedError(ABORT_VALUE_RANGE)
             self.inject(value)
+        elif index == c4.HEARTBEAT_CONSUMER and subindex >= 1:
+            node, _ = c4.decode_consumer_entry(value)
+            if node > 127:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            self.consumer.configure(subindex, value)
+            if self.on_consumer_change is not None:
+                self.on_consumer_change()
+        elif index == c4.ABORT_CONNECTION:
+            if value not in c4.ABORT_OPTIONS:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
 
     # --- CiA 402 ---------------------------------------------------------------------
     def command(self, cw: int) -> None:
@@ -134,6 +156,8 @@ class _Drive:
         if self.state is State.OPERATION_ENABLED and before is not State.OPERATION_ENABLED:
             if self.get(c4.MODES_OF_OPERATION_DISPLAY) != c4.MODE_CST:
                 self.state = before                    # no mode: refuse to enable
+            elif self.get(c4.ERROR_CODE) == c4.EMCY_HEARTBEAT:
+                self._set(c4.ERROR_CODE, 0)            # enabled again: acknowledged
         if self.state is not State.OPERATION_ENABLED:
             self.held = 0
         self._status()
@@ -145,6 +169,23 @@ class _Drive:
         self._status()
         if self.node.has_network():
             self.node.emcy.send(code, register=0x01)
+
+    def heartbeat_event(self, node: int, last: float, now: float) -> None:
+        """The heartbeat of producer ``node`` stopped (last heard at ``last``): EMCY
+        0x8130, error code 0x603F, and the reaction of 0x6007."""
+        before = self.state
+        option = self.get(c4.ABORT_CONNECTION)
+        self.state = c4.abort_connection(self.state, option)
+        if self.state is not State.OPERATION_ENABLED:
+            self.held = 0
+            self.pending = None
+        self._set(c4.ERROR_CODE, c4.EMCY_HEARTBEAT)
+        self._status()
+        self.consumer_events.append({'node': node, 'last_heard': last, 'detected': now,
+                                     'option': option, 'before': before.name,
+                                     'after': self.state.name})
+        if self.node.has_network():
+            self.node.emcy.send(c4.EMCY_HEARTBEAT, register=0x11)  # generic + communication
 
     def inject(self, what: int) -> None:
         if what == INJECT_FAULT:
@@ -268,12 +309,14 @@ class SimulatedDrives:
         Object dictionary (default ``config/feeddrive_cia402.eds``).
     supports_cst : bool or sequence of bool
         False makes a drive refuse mode 10 (for the bad-input tests).
+    clock : callable() -> float
+        The heartbeat consumer's clock [s] (a test may advance its own).
     """
 
     def __init__(self, network: canopen.Network, scalings: Sequence[DriveScaling], mass,
                  truth: FrictionMap, config: PlantConfig, initial_position=None,
-                 eds: str | Path | None = None, supports_cst: bool | Sequence[bool] = True
-                 ) -> None:
+                 eds: str | Path | None = None, supports_cst: bool | Sequence[bool] = True,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         ids = [s.node_id for s in scalings]
         if len(set(ids)) != len(ids):
             raise ConfigError(', '.join(f'{s.axis}.drive.node_id' for s in scalings),
@@ -286,7 +329,11 @@ class SimulatedDrives:
             0.0 if initial_position is None else initial_position))
         self.drives = [_Drive(s, eds, ok) for s, ok in zip(scalings, cst)]
         self.lock = threading.Lock()
+        self.clock = clock
         self.syncs = 0
+        self._consumer_cobs: dict[int, Callable] = {}
+        self._supervision: threading.Thread | None = None
+        self._supervising = threading.Event()
         # how late this process got to each SYNC (receive time minus the frame's bus
         # timestamp): a timing figure of the machine, not of the drives' answers
         self.late_answers = 0           # SYNCs handled over half a period after they came
@@ -294,6 +341,7 @@ class SimulatedDrives:
         self._half_period = 0.5 * config.period
         for d in self.drives:
             network.add_node(d.node)
+            d.on_consumer_change = self._consumer_subscriptions
             network.subscribe(0, lambda cid, data, ts, d=d: self._on_nmt(d, data))
         m = self.plant.measure()
         for i, d in enumerate(self.drives):
@@ -307,6 +355,7 @@ class SimulatedDrives:
 
     def _reset(self, d: _Drive) -> None:
         d.stop_pdos(self.network)
+        d.consumer.clear()                                   # 0x1016 back to its default
         for index in list(d.node.data_store):
             if 0x1000 <= index < 0x2000:                    # communication profile defaults
                 del d.node.data_store[index]
@@ -332,6 +381,55 @@ class SimulatedDrives:
                 if d.state is State.OPERATION_ENABLED:   # communication lost: torque off
                     d.state = State.SWITCH_ON_DISABLED
                     d._status()
+
+    # --- heartbeat consumer -----------------------------------------------------------
+    def _consumer_subscriptions(self) -> None:
+        """Listen to the heartbeat of every producer some drive's 0x1016 watches."""
+        nodes = set().union(*(d.consumer.nodes for d in self.drives))
+        for node in set(self._consumer_cobs) - nodes:
+            self.network.unsubscribe(0x700 + node, self._consumer_cobs.pop(node))
+        for node in nodes - set(self._consumer_cobs):
+            def heard(can_id, data, ts, node=node):
+                if data and data[0] != 0:                   # not a boot-up message
+                    now = self.clock()
+                    for d in self.drives:
+                        d.consumer.heard(node, now)
+            self._consumer_cobs[node] = heard
+            self.network.subscribe(0x700 + node, heard)
+
+    def check_heartbeats(self, now: float | None = None) -> list[dict]:
+        """Run every drive's heartbeat consumer at ``now`` (default: the clock); returns
+        the events it raised."""
+        now = self.clock() if now is None else now
+        events = []
+        with self.lock:
+            for d in self.drives:
+                if d.injected == INJECT_SILENT:
+                    continue
+                for node, last in d.consumer.expired(now):
+                    d.heartbeat_event(node, last, now)
+                    events.append(dict(d.consumer_events[-1], axis=d.scaling.axis))
+        return events
+
+    def start_supervision(self, period: float = 0.002,
+                          on_event: Callable[[dict], None] | None = None) -> None:
+        """Check the heartbeat consumers every ``period`` [s] from a thread of their own."""
+        self._supervising.set()
+
+        def run():
+            while self._supervising.is_set():
+                for ev in self.check_heartbeats():
+                    if on_event is not None:
+                        on_event(ev)
+                time.sleep(period)
+        self._supervision = threading.Thread(target=run, name='drive-consumer', daemon=True)
+        self._supervision.start()
+
+    def stop_supervision(self) -> None:
+        self._supervising.clear()
+        if self._supervision is not None:
+            self._supervision.join(timeout=1.0)
+            self._supervision = None
 
     def inject(self, axis: int, what: str | int) -> None:
         """Inject a fault on drive ``axis`` (see the module docstring)."""

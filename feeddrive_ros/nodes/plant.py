@@ -100,6 +100,19 @@ CAN_HELP = {
     'noise_shaping_order': (1, 'target torque 0x6071 quantisation: 0 plain rounding, 1 '
                             'first-order error feedback (the residual carried to the next '
                             'cycle: the mean force exact), 2 second-order', 0, 2),
+    'master_node_id': (127, "the master's own node id (its heartbeat: 0x700 + id)", 1, 127),
+    'master_heartbeat_period': (0.1, "the master's heartbeat period [s]; 0 = none (only with "
+                                'can.master_supervision false)', 0.0, 65.0),
+    'master_heartbeat_timeout': (0.5, "consumer heartbeat time 0x1016 written to each drive "
+                                 "for the master's node id [s]: no master heartbeat for this "
+                                 'long and the drive reacts as 0x6007 says', 0.002, 65.0),
+    'abort_connection_option': (3, 'abort connection option code 0x6007 written to each '
+                                'drive: 0 no action, 1 fault, 2 disable voltage, 3 quick stop',
+                                0, 3),
+    'master_supervision': (True, 'write 0x1016 and 0x6007 so the drives stop when the '
+                           "master's heartbeat stops; false accepts an EDS without them (the "
+                           'drives then keep their last torque if this process dies)', None,
+                           None),
     'simulate_drives': (False, 'start simulated CiA 402 drives (physics: sim.*) on the same '
                         'bus in this process, for tests and the demo', None, None),
 }
@@ -337,7 +350,8 @@ class PlantNode(FeeddriveLifecycleNode):
         from ..drives.simulated import SimulatedDrives, default_eds
         bus = BusConfig(self._p('can.interface'), self._p('can.channel'), self._p('can.bitrate'))
         eds = self._p('can.eds') or str(default_eds())
-        load_eds(eds, scalings[0].node_id)          # a missing or malformed EDS stops here
+        # a missing or malformed EDS stops here
+        load_eds(eds, scalings[0].node_id, self._p('can.master_supervision'))
         rpdo = self._p('can.rpdo_transmission')
         if not (rpdo in (254, 255) or 1 <= rpdo <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or '
@@ -358,6 +372,7 @@ class PlantNode(FeeddriveLifecycleNode):
             self.drive_sim = SimulatedDrives(net, scalings, mass, truth, sim_cfg,
                                              initial_position=self.x0, eds=eds)
             self.drive_sim.boot()
+            self.drive_sim.start_supervision()     # their heartbeat consumers (0x1016)
         limits = SafetyLimits(
             period=self.period_ns * 1e-9, pdo_timeout_cycles=self._p('can.pdo_timeout_cycles'),
             heartbeat_timeout=self._p('can.heartbeat_timeout'),
@@ -376,7 +391,10 @@ class PlantNode(FeeddriveLifecycleNode):
             sdo_timeout=self._p('can.sdo_timeout'), boot_timeout=self._p('can.boot_timeout'),
             enable_timeout=self._p('can.enable_timeout'), on_feedback=self._on_feedback,
             reference=self._reference_at, on_fault=self._on_fault,
-            sync_wait_for_command=wait, noise_shaping_order=self._p('can.noise_shaping_order'))
+            sync_wait_for_command=wait, noise_shaping_order=self._p('can.noise_shaping_order'),
+            **{k: self._p(f'can.{k}') for k in (
+                'master_node_id', 'master_heartbeat_period', 'master_heartbeat_timeout',
+                'abort_connection_option', 'master_supervision')})
         self.drive.configure()
 
     def on_activate(self, state) -> TransitionCallbackReturn:
@@ -455,6 +473,8 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.drive is not None:
             self.drive.cleanup()
             self.drive = None
+        if self.drive_sim is not None:
+            self.drive_sim.stop_supervision()
         self.drive_sim = None
         for net in self.networks:                   # each bus opened by configure, once
             if net.bus is not None:

@@ -31,13 +31,14 @@ class Rig:
     """Simulated drives and the master on one virtual bus."""
 
     def __init__(self, scalings=SCALINGS, master_scalings=None, eds=None, supports_cst=True,
-                 reference=None, limits=None, **backend):
-        channel = next(_CHANNELS)
+                 reference=None, limits=None, sim_clock=time.monotonic, **backend):
+        channel = self.channel = next(_CHANNELS)
         self.drive_net = open_network(BusConfig('virtual', channel))
         cfg = PlantConfig(period=T, max_force=1e9)
         self.sim = SimulatedDrives(self.drive_net, scalings, [a.mass for a in AXES],
                                    FrictionMap.for_axes('gaussian', AXES), cfg,
-                                   initial_position=[0.01, -0.02], supports_cst=supports_cst)
+                                   initial_position=[0.01, -0.02], supports_cst=supports_cst,
+                                   clock=sim_clock)
         self.sim.boot()
         self.feedback = []
         self.faults = []
@@ -129,6 +130,8 @@ def test_configuration_writes_the_pdo_mapping_and_cst(rig):
         assert [d.get(0x1A00, s) for s in range(4)] == [3, 0x60410010, 0x60640020, 0x60770010]
         assert d.get(0x1A01, 1) == 0x606C0020 and d.get(0x1801, 2) == 1
         assert d.get(0x1017) == 20
+        # supervised by the drives: the master's node id 127 and 0.5 s, quick stop
+        assert d.get(0x1016, 1) == (127 << 16) | 500 and d.get(0x6007) == 3
         assert d.get(0x6072) == math.ceil(500.0 / d.scaling.newtons_per_permille)
         assert d.node.nmt.state == 'OPERATIONAL'
     assert rig.master.states == [State.OPERATION_ENABLED] * 2 == rig.sim.states
@@ -517,3 +520,141 @@ def test_drive_in_another_process_over_udp_multicast_in_a_private_namespace():
     assert out['missed'] <= 10
     assert out['drive_sim'] == f'[drive_sim] answered {out["syncs"]} SYNCs'
     assert out['drive_sim_exit'] == 0
+
+
+# --- supervision of the master by the drives -----------------------------------------
+class FakeClock:
+    """The drives' heartbeat-consumer clock, advanced by the test."""
+
+    def __init__(self, t=100.0):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
+def _heard(rig, drive=0):
+    return rig.sim.drives[drive].consumer.last.get(127)
+
+
+def test_drives_quick_stop_when_the_master_heartbeat_stops(enabled_rig):
+    clock = FakeClock()
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01) as rig:
+        assert rig.wait(lambda: _heard(rig) == clock.t)      # monitoring started
+        streamer = Streamer(rig)
+        try:
+            assert all(d.applied != 0 for d in rig.sim.drives)
+            # the master alive: time moves on by less than the consumer time per heartbeat
+            for _ in range(5):
+                clock.t += 0.4
+                assert rig.wait(lambda: _heard(rig) == clock.t and _heard(rig, 1) == clock.t)
+                assert rig.sim.check_heartbeats(clock.t + 0.45) == []
+            # the master's heartbeat stops (as when its process dies)
+            rig.master._stop_heartbeat()
+            last = _heard(rig)
+            assert rig.sim.check_heartbeats(last + 0.499) == []
+            events = rig.sim.check_heartbeats(last + 0.501)
+        finally:
+            streamer.close()
+        assert [(e['axis'], e['node'], e['after']) for e in events] == \
+            [('x', 127, 'QUICK_STOP_ACTIVE'), ('y', 127, 'QUICK_STOP_ACTIVE')]
+        assert rig.sim.states == [State.QUICK_STOP_ACTIVE] * 2
+        assert all(d.get(0x603F) == 0x8130 for d in rig.sim.drives)
+        assert rig.sim.check_heartbeats(last + 5.0) == []     # reported once
+        # the zero torque acts from the next SYNC; the master heard the EMCY 0x8130
+        assert rig.wait(lambda: all(d.applied == 0 for d in rig.sim.drives))
+        assert rig.wait(lambda: rig.master.fault is not None)
+        assert rig.master.fault.kind == 'drive_fault' and '0x8130' in rig.master.fault.detail
+
+
+def test_abort_connection_option_selects_the_reaction(enabled_rig):
+    clock = FakeClock()
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01,
+                     abort_connection_option=1) as rig:
+        assert all(d.get(0x6007) == 1 for d in rig.sim.drives)
+        assert rig.wait(lambda: _heard(rig) == clock.t)
+        rig.master._stop_heartbeat()
+        rig.sim.check_heartbeats(_heard(rig) + 0.6)
+        assert rig.wait(lambda: rig.sim.states == [State.FAULT] * 2)
+
+
+def test_a_new_master_recovers_a_stopped_drive_only_through_reset(enabled_rig):
+    clock = FakeClock()
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01) as rig:
+        assert rig.wait(lambda: _heard(rig) == clock.t)
+        rig.master._stop_heartbeat()
+        rig.master.stop()                                     # the old master is gone
+        rig.sim.check_heartbeats(_heard(rig) + 0.6)
+        assert rig.sim.states == [State.QUICK_STOP_ACTIVE] * 2
+        rig.master.network.disconnect()
+        rig.master.links = []
+        # the restarted master: configured and enabled, the drives stay off
+        faults = []
+        new = Cia402Backend(open_network(BusConfig('virtual', rig.channel)), SCALINGS,
+                            default_eds(), rig.limits, [500.0, 500.0], heartbeat_period=0.02,
+                            boot_timeout=0.5, on_fault=faults.append)
+        rig.master = new
+        new.configure()
+        assert new.fault is not None and new.fault.kind == 'drive_fault'
+        assert '0x8130' in new.fault.detail and 'quick stop active' in new.fault.detail
+        assert [f.kind for f in faults] == ['drive_fault']
+        new.enable()                                          # returns: the fault is latched
+        time.sleep(0.2)
+        assert all(st is not State.OPERATION_ENABLED for st in rig.sim.states)
+        assert all(d.applied == 0 for d in rig.sim.drives)
+        # the consumers watch the new master again (configured anew after reset comm.)
+        assert all(d.get(0x1016, 1) == (127 << 16) | 500 for d in rig.sim.drives)
+        assert 'drive_fault' in new.reset()
+        assert rig.wait(lambda: rig.sim.states == [State.OPERATION_ENABLED] * 2)
+        assert new.fault is None and all(d.get(0x603F) == 0 for d in rig.sim.drives)
+
+
+def test_an_orderly_stop_is_no_consumer_event(rig):
+    assert rig.wait(lambda: _heard(rig) is not None)
+    rig.master.disable()
+    rig.master.cleanup()
+    assert all(d.get(0x1016, 1) == 0 for d in rig.sim.drives)   # switched off first
+    assert rig.sim.check_heartbeats(time.monotonic() + 10.0) == []
+
+
+def _without(tmp_path, section):
+    path = tmp_path / f'no{section}.eds'
+    path.write_text(default_eds().read_text().replace(f'[{section}', '[2F00'))
+    return path
+
+
+@pytest.mark.parametrize('index, name', [('1016', 'consumer heartbeat time'),
+                                         ('6007', 'abort connection option code')])
+def test_eds_without_master_supervision_objects_is_refused(tmp_path, index, name):
+    eds = _without(tmp_path, index)
+    with Rig(eds=eds) as r:
+        with pytest.raises(ConfigError, match=f"'can.eds' has no object 0x{index} \\({name}\\)"
+                           ".*can.master_supervision:=false.*" + eds.name):
+            r.master.configure()
+    # opting out explicitly: accepted, and the drives' consumers are left alone
+    with Rig(eds=eds, master_supervision=False) as r:
+        r.master.configure()
+        assert all(d.get(0x1016, 1) == 0 and d.get(0x6007) == 1 for d in r.sim.drives)
+
+
+@pytest.mark.parametrize('kw, match', [
+    ({'master_node_id': 2}, "'can.master_node_id' must be an integer 1-127 that no drive"),
+    ({'master_heartbeat_timeout': 0.05, 'master_heartbeat_period': 0.1},
+     "'can.master_heartbeat_timeout' must be longer than can.master_heartbeat_period"),
+    ({'abort_connection_option': 5}, "'can.abort_connection_option' must be one of"),
+    ({'master_heartbeat_period': 0.0}, "'can.master_heartbeat_period' must be"),
+])
+def test_bad_master_supervision_values_are_named(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        Rig(**kw).close()
+
+
+def test_a_drive_refusing_the_consumer_entry_is_named():
+    def refuse(index, subindex, od, data):
+        if index == 0x1016:
+            raise SdoAbortedError(0x06090030)
+    with Rig() as r:
+        r.sim.drives[0].node.add_write_callback(refuse)
+        with pytest.raises(ConfigError, match='drive x \\(node 1\\): SDO write of 0x1016:01 '
+                           '.*aborted with 0x06090030'):
+            r.master.configure()
