@@ -658,3 +658,43 @@ def test_a_drive_refusing_the_consumer_entry_is_named():
         with pytest.raises(ConfigError, match='drive x \\(node 1\\): SDO write of 0x1016:01 '
                            '.*aborted with 0x06090030'):
             r.master.configure()
+
+
+def test_drives_stop_when_the_master_process_is_killed_and_wait_for_reset(node_env):
+    """``drive_sim`` in a process of its own, the ``plant`` node as master in another, CAN
+    frames as UDP multicast on the loopback of a private network namespace
+    (``netns_heartbeat.py``): SIGKILL of the master -> EMCY 0x8130 and quick stop within
+    the consumer time (0.3 s); a restarted master leaves the drives off until ``~/reset``;
+    an orderly stop is no consumer event."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).with_name('netns_heartbeat.py')
+    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
+                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
+                       capture_output=True, text=True, timeout=150, env=node_env,
+                       cwd=Path(__file__).resolve().parents[2])
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out['first_enabled'] and out['master_heartbeats'] >= 3
+    # both drives: EMCY 0x8130 no earlier than the consumer time after the master's last
+    # heartbeat on the bus, and not much later (the drives check every 2 ms)
+    assert out['emcy'], out
+    for node, dt in out['emcy_after_last_heartbeat'].items():
+        assert 0.3 <= dt <= 0.3 + 0.25, (node, dt)
+    assert len(out['drive_sim']) == 2 and all(
+        'EMCY 0x8130, 0x6007 = 3: OPERATION_ENABLED -> QUICK_STOP_ACTIVE' in ln
+        for ln in out['drive_sim']), out['drive_sim']
+    for node in ('1', '2'):
+        assert out['after_kill'][node] == {'state': 'QUICK_STOP_ACTIVE', 'error_code': 0x8130,
+                                           'target_torque': 0}
+    # the restarted master: active, the drives answering SYNC but never enabled before
+    # ~/reset; enabled after it
+    assert out['second_active'] and out['second_tpdos']
+    assert all('OPERATION_ENABLED' not in s for s in out['states_before_reset'].values()), out
+    assert 'found at configure in quick stop active' in out['fault_logged'][0]
+    assert out['service'] and 'drive_fault' in out['reset_answer']
+    assert out['enabled_after_reset']
+    assert out['second_exit'] == 0 and out['emcy_after_orderly_stop'] == 0
+    assert out['drive_sim_exit'] == 0
