@@ -46,7 +46,9 @@ from ..core import cia402 as c4
 from ..core.cia402 import Command, DriveScaling, State
 from ..core.errors import ConfigError
 from ..core.quantise import NoiseShapingQuantiser
+from ..core.rtloop import quiet_gc
 from ..core.safety import Fault, SafetyLimits, SafetyMonitor
+from . import sync_producer as sync_producer_module
 
 log = logging.getLogger(__name__)
 
@@ -115,7 +117,22 @@ def open_network(bus: BusConfig) -> canopen.Network:
     except Exception as exc:  # noqa: BLE001 - python-can raises many types
         raise ConfigError('can.interface', f'cannot open the CAN bus ({type(exc).__name__}: '
                           f'{exc})', f'{bus.interface}:{bus.channel}') from exc
+    if bus.interface == 'udp_multicast':
+        enlarge_receive_buffer(net.bus)
     return net
+
+
+def enlarge_receive_buffer(bus, size: int = 4 << 20) -> None:
+    """A 4 MiB socket receive buffer for python-can's udp_multicast bus (best effort): the
+    default ~200 KiB holds some 150 frames, so a pause of this process of a few hundred ms
+    at 200 Hz would drop frames (a CAN controller's receive queue, enlarged likewise)."""
+    import socket
+    sock = getattr(getattr(bus, '_multicast', None), '_socket', None)
+    if sock is not None:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+        except OSError:
+            pass
 
 
 #: what the master writes so that the drives supervise it (can.master_supervision)
@@ -255,6 +272,16 @@ class Cia402Backend:
     master_supervision : bool
         False: leave 0x1016 and 0x6007 alone (an EDS without them is accepted; the
         drives then keep their last torque if the master dies).
+    sync_producer : {'auto', 'thread', 'periodic', 'process'}
+        Who sends SYNC (:mod:`feeddrive_ros.drives.sync_producer`): ``thread`` this
+        object's own thread (the only one that can hold a SYNC for the controller's
+        answer); ``periodic`` python-can's ``send_periodic`` on a bus of its own (socketcan:
+        the kernel); ``process`` a process of its own. With the last two the backend
+        follows the SYNCs it receives (their bus timestamps). ``auto``: ``thread`` when
+        ``sync_wait_for_command`` > 0 or no ``bus`` is given, else ``periodic``.
+    bus : BusConfig, optional
+        The bus ``network`` is connected to: needed by the ``periodic`` and ``process``
+        producers, which open one of their own.
     sdo_timeout, boot_timeout, enable_timeout : float
         [s].
     on_feedback : callable(Feedback), optional
@@ -289,7 +316,8 @@ class Cia402Backend:
                  sync_wait_for_command: float = 0.0, attribution: str | None = None,
                  noise_shaping_order: int = 1, master_node_id: int = 127,
                  master_heartbeat_period: float = 0.1, master_heartbeat_timeout: float = 0.5,
-                 abort_connection_option: int = 3, master_supervision: bool = True) -> None:
+                 abort_connection_option: int = 3, master_supervision: bool = True,
+                 sync_producer: str = 'auto', bus: BusConfig | None = None) -> None:
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
@@ -321,6 +349,33 @@ class Cia402Backend:
         if abort_connection_option not in c4.ABORT_OPTIONS:
             raise ConfigError('can.abort_connection_option', 'must be one of ' + ', '.join(
                 f'{k} ({v})' for k, v in c4.ABORT_OPTIONS.items()), abort_connection_option)
+        if sync_producer not in sync_producer_module.PRODUCERS:
+            raise ConfigError('can.sync_producer', 'must be one of ' +
+                              ', '.join(sync_producer_module.PRODUCERS), sync_producer)
+        if sync_producer == 'auto':
+            sync_producer = 'thread' if sync_wait_for_command > 0 or bus is None \
+                else 'periodic'
+        if sync_producer != 'thread':
+            if sync_wait_for_command > 0:
+                raise ConfigError('can.sync_producer', f'{sync_producer} cannot hold a SYNC '
+                                  'for the command (can.sync_wait_for_command '
+                                  f'{sync_wait_for_command:g} s): use thread, or set the '
+                                  'wait to 0', sync_producer)
+            if bus is None:
+                raise ConfigError('can.sync_producer', f'{sync_producer} needs the bus '
+                                  'configuration (interface, channel)', sync_producer)
+            if sync_producer == 'process' and bus.interface == 'virtual':
+                raise ConfigError('can.sync_producer', "process needs a bus that crosses "
+                                  "processes; python-can's virtual bus does not (use thread "
+                                  'or periodic)', sync_producer)
+        self.sync_producer = sync_producer
+        self.bus = bus
+        self._producer = None
+        self._sync_sub = False
+        self._sync_base: float | None = None       # min(ts_k - k T) of the received SYNCs
+        self._next_sync = 0
+        self._last_sync_mono = 0.0
+        self.sync_late: deque = deque(maxlen=100_000)   # [s] per SYNC, against its grid
         self.master_node_id = master_node_id
         self.master_heartbeat_period = master_heartbeat_period
         self.master_heartbeat_timeout = master_heartbeat_timeout
@@ -636,9 +691,18 @@ class Cia402Backend:
         """Stop producing SYNC (the drives hold their last torque until their own
         watchdog acts: call :meth:`disable` first)."""
         self._running = False
+        if self._producer is not None:
+            try:
+                self._producer.close()
+            except Exception as exc:  # noqa: BLE001 - the bus may be gone
+                log.warning('SYNC producer did not stop cleanly: %s', exc)
+            self._producer = None
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        if self._sync_sub:
+            self.network.unsubscribe(sync_producer_module.SYNC_COB_ID, self._on_sync_frame)
+            self._sync_sub = False
 
     def cleanup(self) -> None:
         """Stop SYNC, switch the drives' heartbeat consumers off (an orderly goodbye, so
@@ -792,9 +856,73 @@ class Cia402Backend:
 
     # --- the cycle ------------------------------------------------------------------
     def _start_thread(self) -> None:
+        quiet_gc()        # what was allocated so far: out of the collector's sight
         self._running = True
-        self._thread = threading.Thread(target=self._loop, name='cia402-sync', daemon=True)
+        if self.sync_producer == 'thread':
+            self._thread = threading.Thread(target=self._loop, name='cia402-sync',
+                                            daemon=True)
+            self._thread.start()
+            return
+        # follow the SYNCs of a producer outside this thread, by their bus timestamps
+        self.network.subscribe(sync_producer_module.SYNC_COB_ID, self._on_sync_frame)
+        self._sync_sub = True
+        self._last_sync_mono = self._start_mono = time.monotonic()
+        b = self.bus
+        cls = sync_producer_module.PeriodicSync if self.sync_producer == 'periodic' \
+            else sync_producer_module.ProcessSync
+        try:
+            self._producer = cls(b.interface, b.channel, b.bitrate, self.period)
+        except Exception as exc:  # noqa: BLE001 - python-can raises many types
+            raise ConfigError('can.sync_producer', f'cannot start the {self.sync_producer} '
+                              f'SYNC producer ({type(exc).__name__}: {exc})',
+                              self.sync_producer) from exc
+        self._thread = threading.Thread(target=self._watch, name='cia402-sync-watch',
+                                        daemon=True)
         self._thread.start()
+
+    def _watch(self) -> None:
+        """With an outside producer: no SYNC received for ``stall_timeout`` (the producer
+        died or the bus is gone) is fault ``sync_lost``."""
+        while self._running:
+            before = time.monotonic()
+            time.sleep(self.period)
+            if time.monotonic() - before > 2 * self.period + 0.02:
+                continue       # this process paused as a whole: let the bus thread catch up
+            quiet = time.monotonic() - self._last_sync_mono
+            if quiet > self.limits.stall_timeout:
+                detail = f'no SYNC received for {quiet * 1e3:.0f} ms ({self.sync_producer} ' \
+                    'producer' + ('' if self._producer is None or self._producer.alive()
+                                 else ', which has stopped') + ')'
+                with self.lock:
+                    if self.monitor.fault is None:
+                        self._latch_now(self.monitor.trip('sync_lost', -1, detail, self.cycle))
+                self._last_sync_mono = time.monotonic()    # once per silence
+
+    def _on_sync_frame(self, can_id, data, ts) -> None:
+        """A SYNC from the producer (bus thread): cycle k = the SYNCs received so far. Its
+        lateness is taken against the grid the SYNCs keep (min over k of ts_k - k T)."""
+        now = time.monotonic()
+        if ts is None:
+            ts = time.time()
+        k = self._next_sync
+        self._next_sync += 1
+        base = ts - k * self.period
+        if self._sync_base is None or base < self._sync_base:
+            self._sync_base = base
+        late = ts - (self._sync_base + k * self.period)
+        if self.t0_ns is None:
+            self.t0_ns = int(ts * 1e9)
+        self._last_sync_mono = now
+        self.sync_late.append(late)
+        if late > 0.5 * self.period:
+            self.late_syncs += 1
+        self.worst_late = max(self.worst_late, late)
+        if not self._running:
+            return
+        try:
+            self._cycle(k, now, late, sent_at=ts)
+        except Exception:  # noqa: BLE001 - the next SYNC comes anyway; logged
+            log.exception('cia402 cycle %d failed', k)
 
     def _loop(self) -> None:
         """SYNC k at the absolute deadline start + k T, every cycle in order.
@@ -819,6 +947,7 @@ class Cia402Backend:
                 time.sleep(delay)
             now = time.monotonic()
             late = now - deadline
+            self.sync_late.append(late)
             if late > 0.5 * T:
                 self.late_syncs += 1
             self.worst_late = max(self.worst_late, late)
@@ -850,14 +979,22 @@ class Cia402Backend:
                 _wait(self._cmd_event, 2.0 * T)       # behind: let the controller answer
             k += 1
 
-    def _cycle(self, k: int, deadline: float, late: float) -> None:
+    def _cycle(self, k: int, deadline: float, late: float, sent_at: float | None = None
+               ) -> None:
         """One SYNC. Heartbeat ages are taken at the cycle's deadline, so a pause of the
-        whole machine (which also held the heartbeats back) does not count as their loss."""
+        whole machine (which also held the heartbeats back) does not count as their loss.
+        ``sent_at``: the bus timestamp of a SYNC an outside producer sent (then this only
+        supervises and sends the RPDOs, which act from the next SYNC)."""
         with self.lock:
             prev = self.cycle
             # armed per drive by its first TPDOs after NMT start
             received = [not all(link.armed) or min(link.tpdo_cycle) >= prev
                         for link in self.links]
+            if sent_at is not None and self._sync_times and \
+                    sent_at - self._sync_times[-1][1] < 0.5 * self.period:
+                # an outside producer catching up sent this SYNC right after the previous
+                # one: no drive could answer in between; judged at the next SYNC
+                received = [True] * len(self.links)
             hb_age = [deadline - link.last_heartbeat for link in self.links]
             stamp_k = self.t0_ns + k * self.period_ns
             age = None
@@ -870,15 +1007,19 @@ class Cia402Backend:
             self._report(fault)
             self.cycle = k
             try:
-                self._send_rpdos()
-                self._sync_times.append((k, time.time()))
+                if sent_at is None:
+                    self._send_rpdos()
+                self._sync_times.append((k, time.time() if sent_at is None else sent_at))
                 for link in self.links:
                     for armed, queue in zip(link.armed, link.pending):
                         if armed:
                             queue.append(k)
                             if len(queue) > MAX_PENDING:
                                 queue.popleft()           # never answered: lost
-                self.network.sync.transmit()
+                if sent_at is None:
+                    self.network.sync.transmit()
+                else:
+                    self._send_rpdos()
             except Exception as exc:  # noqa: BLE001 - can.CanError, OSError, dead notifier
                 self._report(self.monitor.trip('bus_error', -1,
                                                f'{type(exc).__name__}: {exc}', k))
@@ -1018,6 +1159,16 @@ class Cia402Backend:
                 self.on_fault(fault)
 
     # --- introspection ---------------------------------------------------------------
+    def _sync_late_values(self) -> list[tuple[str, str]]:
+        late = np.array(list(self.sync_late)) * 1e3
+        if not late.size:
+            return [('sync_producer', self.sync_producer)]
+        p50, p99 = np.percentile(late, [50, 99])
+        return [('sync_producer', self.sync_producer + (
+                    f' ({self._producer.kind})' if self._producer is not None else '')),
+                ('sync_late_p50_ms', f'{p50:.3f}'), ('sync_late_p99_ms', f'{p99:.3f}'),
+                ('sync_late_max_ms', f'{late.max():.3f}')]
+
     def _round_trip_values(self) -> list[tuple[str, str]]:
         if not self.round_trip:
             return [('round_trip_samples', '0')]
@@ -1054,4 +1205,6 @@ class Cia402Backend:
                         (f'{a}.heartbeat_age_ms',
                          f'{(time.monotonic() - link.last_heartbeat) * 1e3:.1f}'),
                         (f'{a}.last_emcy', link.emcy or 'none')]
-        return out + self._round_trip_values()       # percentiles outside the SYNC lock
+        # percentiles outside the SYNC lock
+        return out + self._round_trip_values() + self._sync_late_values() + [
+            ('master_heartbeats', str(self.master_heartbeats))]

@@ -113,6 +113,11 @@ CAN_HELP = {
                            "master's heartbeat stops; false accepts an EDS without them (the "
                            'drives then keep their last torque if this process dies)', None,
                            None),
+    'sync_producer': ('auto', 'who sends SYNC: thread (this process\'s SYNC thread, which '
+                      'can wait for the command), periodic (python-can send_periodic on a bus '
+                      'of its own: the kernel on socketcan), process (a process of its own); '
+                      'auto: thread with simulated drives waiting for commands, else periodic',
+                      None, None),
     'simulate_drives': (False, 'start simulated CiA 402 drives (physics: sim.*) on the same '
                         'bus in this process, for tests and the demo', None, None),
 }
@@ -394,7 +399,7 @@ class PlantNode(FeeddriveLifecycleNode):
             sync_wait_for_command=wait, noise_shaping_order=self._p('can.noise_shaping_order'),
             **{k: self._p(f'can.{k}') for k in (
                 'master_node_id', 'master_heartbeat_period', 'master_heartbeat_timeout',
-                'abort_connection_option', 'master_supervision')})
+                'abort_connection_option', 'master_supervision', 'sync_producer')}, bus=bus)
         self.drive.configure()
 
     def on_activate(self, state) -> TransitionCallbackReturn:

@@ -106,7 +106,9 @@ try:
     assert wait(lambda: any('drives (node ids' in ln for ln in lines), 20), lines
     # 1. the first master, then SIGKILL
     t0 = time.time()
-    p1 = subprocess.Popen(PLANT, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+    # SYNC from a process of its own: it must die with the master
+    p1 = subprocess.Popen(PLANT + ['-p', 'can.sync_producer:=process'],
+                          stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
     plants.append(p1)
     out['first_enabled'] = wait(lambda: enabled_since(t0), 30)
     t_on = time.time()
@@ -119,6 +121,8 @@ try:
     out['master_heartbeats'] = len(hb)
     # 2. the consumers: EMCY 0x8130 from both drives, quick stop active
     out['emcy'] = wait(lambda: len(emcy_8130_since(t_kill)) == 2, 5)
+    out['syncs_before_kill'] = len([f for f in since(t0, 0x80) if f[2] < t_kill])
+    out['syncs_from_0.2_s_after_kill'] = len(since(t_kill + 0.2, 0x80))
     last_hb = max(ts for _, _, ts in since(t0, 0x77F))
     out['emcy_after_last_heartbeat'] = {str(n): ts - last_hb
                                         for n, ts in emcy_8130_since(t_kill).items()}

@@ -49,7 +49,8 @@ class Rig:
             open_network(BusConfig('virtual', channel)), master_scalings or scalings,
             eds or default_eds(), self.limits, [500.0, 500.0], heartbeat_period=0.02,
             boot_timeout=0.5, on_feedback=self.feedback.append, on_fault=self.faults.append,
-            reference=reference, **backend)
+            reference=reference, bus=BusConfig('virtual', channel),
+            **{'sync_producer': 'thread', **backend})
 
     def late(self) -> tuple[int, int]:
         """SYNCs so far sent over T/2 late by the master and handled over T/2 late by the
@@ -168,7 +169,19 @@ def test_force_command_becomes_target_torque_and_torque_actual(enabled_rig):
         assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
 
 
-def test_noise_shaped_target_torque_averages_the_force(rig):
+# supervision limits wide enough that a pause of this VM latches nothing in a test that is
+# about something else
+WIDE = SafetyLimits(period=T, pdo_timeout_cycles=20, heartbeat_timeout=1.0,
+                    command_timeout_periods=40,
+                    following_error_limit=[s.following_error_limit for s in SCALINGS])
+
+
+def test_noise_shaped_target_torque_averages_the_force(enabled_rig):
+    with enabled_rig(limits=WIDE) as rig:
+        _noise_shaped(rig)
+
+
+def _noise_shaped(rig):
     # the default (first-order error feedback): the per mille alternates between the two
     # neighbours of f / n so that the torque actual the drives applied averages f
     f = 10.0
@@ -678,6 +691,8 @@ def test_drives_stop_when_the_master_process_is_killed_and_wait_for_reset(node_e
     assert r.returncode == 0, r.stderr[-3000:]
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out['first_enabled'] and out['master_heartbeats'] >= 3
+    # plant #1 had SYNC from a process of its own: it stopped with the master
+    assert out['syncs_before_kill'] > 20 and out['syncs_from_0.2_s_after_kill'] == 0
     # both drives: EMCY 0x8130 no earlier than the consumer time after the master's last
     # heartbeat on the bus, and not much later (the drives check every 2 ms)
     assert out['emcy'], out
@@ -698,3 +713,36 @@ def test_drives_stop_when_the_master_process_is_killed_and_wait_for_reset(node_e
     assert out['enabled_after_reset']
     assert out['second_exit'] == 0 and out['emcy_after_orderly_stop'] == 0
     assert out['drive_sim_exit'] == 0
+
+
+def test_sync_from_a_process_of_its_own_is_not_held_up_by_the_master_interpreter():
+    """``netns_sync.py``: the master holds its GIL for a few hundred ms (one long C call);
+    SYNC from the master's thread, or from python-can's thread-based periodic task (the
+    one udp_multicast gets), waits for it; SYNC from a process of its own does not. Every
+    cycle is matched to its SYNC all the same."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).with_name('netns_sync.py')
+    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
+                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
+                       capture_output=True, text=True, timeout=120,
+                       cwd=Path(__file__).resolve().parents[2])
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    for producer, run in out.items():
+        assert run['hold_s'] >= 0.08, (producer, run)              # a real pause
+        assert run['fault'] is None and run['syncs_after_cleanup'] == 0, run
+        assert run['samples'] >= 60, run
+    for producer in ('thread', 'process'):
+        # (python-can's thread-based task catches up with a burst of back-to-back SYNCs
+        # after the pause, more than the drives can answer in between: cycles are lost)
+        run = out[producer]
+        assert run['missed'] == 0 and run['consecutive'], (producer, run)
+    for producer in ('thread', 'periodic'):                        # in the interpreter
+        run = out[producer]
+        assert run['max_gap_s'] >= 0.8 * run['hold_s'], (producer, run)
+    run = out['process']
+    assert run['max_gap_s'] < 0.05, run
+    assert run['syncs_during_hold'] >= 0.5 * run['hold_s'] / T, run
