@@ -1,7 +1,9 @@
-"""CANopen closed loop against the direct simulation, and fault-detection latencies.
+"""CANopen closed loop against the direct simulation, fault-detection latencies, torque
+quantisation and SYNC timing.
 
     .venv/bin/python benchmarks/canopen_loop.py [--cycles 4.5] [--variants fine,shipped,sync]
-        [--repeats 8] [--only loop,latencies,match] [--match-runs 20]
+        [--repeats 8] [--only loop,latencies,match,quant,sync] [--match-runs 20]
+        [--quant-cycles 1,4.5] [--load 2] [--sync-seconds 10]
 
 1. The same experiment (configuration F, ``paper_circle_high`` at 9.5 mm/s, seed 1) twice:
    ``direct`` (lockstep simulation, no CANopen) is the baseline; each variant runs the plant's
@@ -22,6 +24,23 @@
    simulation alone is run at several start times: the spread of its maximum with the
    noise realisation.
 
+4. ``quant``: the torque set-point resolution. The loop of 1. with the shipped 0.798 N per
+   per mille, plain rounding (``shipped``) and noise-shaped (``shaped``: first-order error
+   feedback, the default; ``shaped2``: second order), against ``fine`` (0.01 N, plain
+   rounding), for each of ``--quant-cycles`` turns. Figure: each variant's max contour error
+   over ``fine``'s in the same run (goal: ``shaped`` within 1.5x).
+
+5. ``sync``: SYNC lateness. Inside a private network namespace (``unshare -rn``, CAN over
+   udp_multicast on lo) ``drive_sim`` runs as a process of its own and the master in the
+   benchmark's child process, with a controller stand-in (a thread answering every sample)
+   and a thread of pure-Python work standing in for the plant's executor (rclpy, message
+   handling: the interpreter is never idle). Each producer (``thread``: the master's own
+   SYNC thread; ``periodic``: python-can's send_periodic, on udp_multicast its thread-based
+   task; ``process``: a process of its own) runs ``--sync-seconds``, without and with
+   ``--load`` CPU-bound processes beside it. Lateness of SYNC k: its kernel receive
+   timestamp at a listener socket minus (base + k T), base = min over k of (ts_k - k T);
+   p50, p99, max. Figure: thread's p99 over process's with the load (goal: >= 5x).
+
 Results go to ``benchmarks/results/canopen_loop_<time>.json``.
 """
 
@@ -29,6 +48,11 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import json
+import os
+import subprocess
+import sys
+import threading
 import time
 
 import _results  # noqa: F401 - puts the repository on sys.path
@@ -43,28 +67,45 @@ from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
 from feeddrive_ros.experiment import (CANOPEN_DISTURBED_MS, CANOPEN_FINE,
                                       NO_FORCE_NOISE, run_experiment)
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
+from pathlib import Path
 
 T = 0.005
 FINE, QUIET, DISTURBED_MS = CANOPEN_FINE, NO_FORCE_NOISE, CANOPEN_DISTURBED_MS  # the test's
-VARIANTS = {'fine': FINE, 'shipped': [], 'sync': FINE + ['-p', 'can.rpdo_transmission:=1']}
+PLAIN = ['-p', 'can.noise_shaping_order:=0']
+VARIANTS = {'fine': FINE + PLAIN, 'shipped': PLAIN, 'shaped': [],
+            'shaped2': ['-p', 'can.noise_shaping_order:=2'],
+            'sync': FINE + PLAIN + ['-p', 'can.rpdo_transmission:=1']}
+QUANT = ('fine', 'shipped', 'shaped', 'shaped2')
+PRODUCERS = ('thread', 'periodic', 'process')
+CHANNEL = '239.74.163.2'
 START_TIMES = (0.5, 1.0, 2.0, 8.0, 8.005)
 STATUS = ('syncs', 'cycles_complete', 'first_complete_cycle', 'cycles_missed', 'late_syncs',
           'worst_late_ms', 'late_commands', 'fault', 'round_trip_p50_ms', 'round_trip_p99_ms',
           'round_trip_max_ms')
 
 
-def loop(cycles: float, variants: list[str]) -> dict:
+def loop(cycles: float, variants: list[str], tries: int = 1) -> dict:
+    """Each variant once (``tries`` > 1: up to that many runs until one whose SYNC master
+    was held up less than DISTURBED_MS, the test's judgement; every attempt is kept)."""
     out = {}
     runs = [('direct', {})] + [(v, {'backend': 'cia402', 'extra': {'plant': VARIANTS[v]}})
                                for v in variants]
     for name, kw in runs:
-        print(f'{name}: running ({cycles} turns)', flush=True)
-        r = run_experiment('F', 'paper_circle_high', 1, cycles=cycles, output_root=None,
-                           quiet=True, **kw)
-        out[name] = {'metrics_um': r.metrics.as_um(), 'samples': r.metrics.samples,
-                     'wall_s': r.wall_time,
-                     **{k: r.plant_status.get(k) for k in STATUS if r.plant_status}}
-        print(f'  {out[name]}', flush=True)
+        attempts = []
+        for attempt in range(tries if name != 'direct' else 1):
+            print(f'{name}: running ({cycles} turns, attempt {attempt + 1})', flush=True)
+            r = run_experiment('F', 'paper_circle_high', 1, cycles=cycles, output_root=None,
+                               quiet=True, **kw)
+            row = {'metrics_um': r.metrics.as_um(), 'samples': r.metrics.samples,
+                   'wall_s': r.wall_time,
+                   **{k: r.plant_status.get(k) for k in STATUS if r.plant_status}}
+            print(f'  {row}', flush=True)
+            attempts.append(row)
+            worst = row.get('worst_late_ms')
+            if worst is None or float(worst) < DISTURBED_MS:
+                break
+        out[name] = dict(attempts[-1], attempts=len(attempts),
+                         disturbed_attempts=attempts[:-1])
     base = out['direct']['metrics_um']
     for v in variants:
         out[v]['vs_direct'] = {k: out[v]['metrics_um'][k] / base[k] - 1.0 for k in base}
@@ -174,23 +215,171 @@ def latencies(repeats: int) -> dict:
     return out
 
 
+def quant(turns: list[float], tries: int = 3) -> dict:
+    """``loop`` with the quantisation variants, for each number of turns."""
+    out = {}
+    for cycles in turns:
+        r = loop(cycles, list(QUANT), tries)
+        fine = r['fine']['metrics_um']['max_contour_error_um']
+        for v in QUANT:
+            r[v]['max_vs_fine'] = r[v]['metrics_um']['max_contour_error_um'] / fine
+        out[str(cycles)] = r
+        print({v: round(r[v]['max_vs_fine'], 3) for v in QUANT}, flush=True)
+    return out
+
+
+# --- SYNC lateness (runs in a private network namespace) ------------------------------
+def _hog() -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+
+
+def _lateness(stamps: list[float]) -> dict:
+    ts = np.asarray(stamps)
+    k = np.arange(ts.size)
+    late = (ts - k * T) - (ts - k * T).min()
+    p50, p99 = np.percentile(late, [50, 99]) * 1e3
+    return {'syncs': int(ts.size), 'p50_ms': float(p50), 'p99_ms': float(p99),
+            'max_ms': float(late.max() * 1e3), 'over_half_T': int((late > 0.5 * T).sum())}
+
+
+def sync_child(producers: list[str], seconds: float) -> dict:
+    """Each producer for ``seconds`` against drive_sim over udp_multicast (call inside
+    ``unshare -rn`` with lo up and a multicast route)."""
+    import can
+    from feeddrive_ros.drives.master import enlarge_receive_buffer
+    stamps: list[float] = []
+    recording = threading.Event()
+
+    class Collect(can.Listener):
+        def on_message_received(self, msg):
+            if msg.arbitration_id == 0x80 and recording.is_set():
+                stamps.append(msg.timestamp)
+
+    lines: list[str] = []
+    drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drive_sim', '--interface',
+                              'udp_multicast', '--channel', CHANNEL], stderr=subprocess.PIPE,
+                             text=True)
+    threading.Thread(target=lambda: lines.extend(ln.rstrip() for ln in drive.stderr),
+                     daemon=True).start()
+    listener = can.Bus(interface='udp_multicast', channel=CHANNEL)
+    enlarge_receive_buffer(listener)
+    notifier = can.Notifier(listener, [Collect()])
+    axes = load_axis_file(config_dir() / 'axis_x.yaml') + \
+        load_axis_file(config_dir() / 'axis_y.yaml')
+    scalings = [DriveScaling.from_axis(a) for a in axes]
+    out = {}
+    try:
+        end = time.monotonic() + 30
+        while not any('drives (node ids' in ln for ln in lines) and time.monotonic() < end:
+            time.sleep(0.01)
+        for producer in producers:
+            bus = BusConfig('udp_multicast', CHANNEL)
+            feedback = []
+            limits = SafetyLimits(period=T, heartbeat_timeout=2.0, pdo_timeout_cycles=100,
+                                  command_timeout_periods=400, stall_timeout=5.0,
+                                  following_error_limit=[1.0, 1.0])
+            m = Cia402Backend(open_network(bus), scalings, default_eds(), limits,
+                              [500.0, 500.0], on_feedback=feedback.append, attribution='order',
+                              sync_producer=producer, bus=bus, master_heartbeat_timeout=5.0)
+            m.configure()
+            m.enable()
+            stop = threading.Event()
+
+            def controller():                  # answers the newest sample, as the node does
+                while not stop.is_set():
+                    m.command([0.5, -0.5], feedback[-1].stamp_ns)
+                    time.sleep(T / 2)
+
+            def executor():                    # the plant's interpreter is never idle
+                x = 0
+                while not stop.is_set():
+                    for i in range(2000):
+                        x += i * i
+                    time.sleep(0)
+
+            threads = [threading.Thread(target=f, daemon=True) for f in (controller, executor)]
+            for t in threads:
+                t.start()
+            time.sleep(0.5)
+            stamps.clear()
+            recording.set()
+            time.sleep(seconds)
+            recording.clear()
+            stop.set()
+            for t in threads:
+                t.join()
+            v = dict(m.values())
+            m.disable()
+            m.cleanup()
+            out[producer] = {**_lateness(list(stamps)), 'fault': v['fault'],
+                             'cycles_missed': int(v['cycles_missed']),
+                             'late_commands': int(v['late_commands'])}
+            print(f'  {producer}: {out[producer]}', file=sys.stderr, flush=True)
+    finally:
+        notifier.stop()
+        listener.shutdown()
+        drive.terminate()
+        drive.wait(timeout=10)
+    return out
+
+
+def sync(load: int, seconds: float) -> dict:
+    out = {}
+    script = Path(__file__).resolve()
+    for n in sorted({0, load}):
+        hogs = [_hog() for _ in range(n)]
+        try:
+            print(f'sync: {n} CPU-bound processes beside it', flush=True)
+            r = subprocess.run(
+                ['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add 224.0.0.0/4 '
+                 f'dev lo && exec {sys.executable} {script} --sync-child --sync-seconds '
+                 f'{seconds}'], stdout=subprocess.PIPE, text=True, timeout=600)
+        finally:
+            for h in hogs:
+                h.kill()
+                h.wait()
+        if r.returncode != 0:
+            raise SystemExit(f'sync child failed (exit {r.returncode})')
+        out[f'load_{n}'] = json.loads(r.stdout.strip().splitlines()[-1])
+    for key, rows in out.items():
+        if 'thread' in rows and 'process' in rows:
+            rows['thread_p99_over_process'] = rows['thread']['p99_ms'] / rows['process']['p99_ms']
+            print(f'{key}: thread p99 / process p99 = {rows["thread_p99_over_process"]:.2f}',
+                  flush=True)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--cycles', type=float, default=4.5, help='turns (4.5 = 59.5 s of motion)')
     ap.add_argument('--variants', default='fine', help='comma-separated: fine, shipped, sync')
     ap.add_argument('--repeats', type=int, default=8)
     ap.add_argument('--only', default='latencies,loop',
-                    help='comma-separated parts: latencies, loop, match')
+                    help='comma-separated parts: latencies, loop, match, quant, sync')
     ap.add_argument('--match-runs', type=int, default=20, help='CANopen runs of the match part')
+    ap.add_argument('--quant-cycles', default='1,4.5', help='turns of the quant part')
+    ap.add_argument('--quant-tries', type=int, default=3,
+                    help='runs per variant until one the machine did not disturb (SYNC '
+                    f'master held up < {CANOPEN_DISTURBED_MS:g} ms)')
+    ap.add_argument('--load', type=int, default=2,
+                    help='CPU-bound processes started beside the loaded sync runs')
+    ap.add_argument('--sync-seconds', type=float, default=10.0)
+    ap.add_argument('--sync-child', action='store_true', help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.sync_child:
+        print(json.dumps(sync_child(list(PRODUCERS), a.sync_seconds)))
+        return
     variants = [v for v in a.variants.split(',') if v]
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:
         ap.error(f'--variants: unknown {unknown} (known: {", ".join(VARIANTS)})')
     parts = [p for p in a.only.split(',') if p]
-    unknown = sorted(set(parts) - {'latencies', 'loop', 'match'})
+    known = ('latencies', 'loop', 'match', 'quant', 'sync')
+    unknown = sorted(set(parts) - set(known))
     if unknown:
-        ap.error(f'--only: unknown {unknown} (known: latencies, loop, match)')
+        ap.error(f'--only: unknown {unknown} (known: {", ".join(known)})')
+    if a.load < 0:
+        ap.error(f'--load: must be >= 0 (got {a.load})')
     results = {'cycles': a.cycles}
     if 'latencies' in parts:
         results['latencies_cycles'] = latencies(a.repeats)
@@ -198,6 +387,12 @@ def main() -> None:
         results['loop'] = loop(a.cycles, variants)
     if 'match' in parts:
         results['match'] = match(a.match_runs)
+    if 'quant' in parts:
+        results['quant'] = quant([float(c) for c in a.quant_cycles.split(',') if c],
+                                 a.quant_tries)
+    if 'sync' in parts:
+        results['load'] = a.load
+        results['sync'] = sync(a.load, a.sync_seconds)
     _results.save('canopen_loop', results)
 
 

@@ -96,10 +96,42 @@ def test_reset_service_re_enables_after_a_drive_fault(ros_context):
         peer.destroy_node()
 
 
+def test_sync_from_python_can_periodic_transmission(ros_context):
+    # SYNC from send_periodic on a bus of its own; the master follows it
+    plant = PlantNode(context=ros_context, parameter_overrides=cia402(
+        Parameter('can.sync_wait_for_command', value=0.0),
+        Parameter('can.sync_producer', value='periodic')))
+    peer = Node('peer', context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(plant)
+    ex.add_node(peer)
+    states = []
+    peer.create_subscription(JointState, 'joint_states', states.append, STATE_QOS)
+    try:
+        assert plant.drive.states == [State.OPERATION_ENABLED] * 2
+        assert spin_until(ex, lambda: len(states) > 40)
+        values = dict(plant.drive.values())
+        assert values['sync_producer'] == 'periodic (ThreadBasedCyclicSendTask)'
+        assert int(values['master_heartbeats']) > 0 and float(values['sync_late_p50_ms']) >= 0
+        stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states]
+        steps = {b - a for a, b in zip(stamps, stamps[1:])}
+        assert steps and all(d % plant.period_ns == 0 and d > 0 for d in steps)
+    finally:
+        ex.shutdown()
+        plant.destroy_node()
+        peer.destroy_node()
+
+
 @pytest.mark.parametrize('extra, match', [
     ([Parameter('mode', value='lockstep')], "'mode' must be wallclock for the cia402"),
     ([Parameter('x.drive.node_id', value=0)], 'x.drive.node_id'),
     ([Parameter('can.eds', value='/nonexistent.eds')], 'can.eds.*not a file'),
+    ([Parameter('can.sync_producer', value='kernel')], "'can.sync_producer' must be one of"),
+    # simulated drives wait for each command: only the SYNC thread can hold a SYNC back
+    ([Parameter('can.sync_producer', value='periodic')], 'periodic cannot hold a SYNC'),
+    ([Parameter('can.master_node_id', value=2)], "'can.master_node_id'.*no drive has"),
+    ([Parameter('can.master_heartbeat_timeout', value=0.05)],
+     "'can.master_heartbeat_timeout' must be longer"),
 ])
 def test_bad_cia402_configuration_stops_the_node(ros_context, extra, match):
     with pytest.raises(ConfigError, match=match):
