@@ -14,8 +14,10 @@ command refuses it anywhere else)::
               -p can.interface:=udp_multicast ...'
 
 The per-axis files give the masses, the friction truth (``--truth-model``) and the
-``drive`` sections (node ids, scaling). It runs until SIGINT/SIGTERM and then prints how
-many SYNCs it answered. Exit code 2 for a bad configuration, with a message naming it.
+``drive`` sections (node ids, scaling). The drives' heartbeat consumers (0x1016, written by
+the master) run on this process's clock; each consumer event (EMCY 0x8130 and the 0x6007
+reaction) is printed. It runs until SIGINT/SIGTERM and then prints how many SYNCs it
+answered. Exit code 2 for a bad configuration, with a message naming it.
 """
 
 from __future__ import annotations

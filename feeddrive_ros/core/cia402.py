@@ -387,5 +387,7 @@ class DriveScaling:
         return int(round(position * self.counts_per_metre))
 
     def permille(self, force: float) -> int:
-        """Target torque for ``force`` [N], rounded and clipped to INTEGER16."""
-        return max(-32768, min(32767, int(round(force / self.newtons_per_permille))))
+        """Target torque for ``force`` [N], rounded and clipped to INTEGER16 (one cycle of
+        plain rounding; the master's cycles go through the noise-shaping quantiser)."""
+        from .quantise import NoiseShapingQuantiser
+        return NoiseShapingQuantiser(self.newtons_per_permille, order=0).step([force])[0]

@@ -874,8 +874,8 @@ class Cia402Backend:
             self._producer = cls(b.interface, b.channel, b.bitrate, self.period)
         except Exception as exc:  # noqa: BLE001 - python-can raises many types
             raise ConfigError('can.sync_producer', f'cannot start the {self.sync_producer} '
-                              f'SYNC producer ({type(exc).__name__}: {exc})',
-                              self.sync_producer) from exc
+                              f'SYNC producer ({type(exc).__name__}: {exc}); an adapter that '
+                              'takes one handle only needs thread', self.sync_producer) from exc
         self._thread = threading.Thread(target=self._watch, name='cia402-sync-watch',
                                         daemon=True)
         self._thread.start()
@@ -888,6 +888,9 @@ class Cia402Backend:
             time.sleep(self.period)
             if time.monotonic() - before > 2 * self.period + 0.02:
                 continue       # this process paused as a whole: let the bus thread catch up
+            if self._next_sync == 0:
+                continue       # armed by the first SYNC (a producer process takes a while
+                #                to start; configure waits boot_timeout for the TPDOs)
             quiet = time.monotonic() - self._last_sync_mono
             if quiet > self.limits.stall_timeout:
                 detail = f'no SYNC received for {quiet * 1e3:.0f} ms ({self.sync_producer} ' \
