@@ -136,6 +136,9 @@ def test_configuration_writes_the_pdo_mapping_and_cst(rig):
         assert d.get(0x6072) == math.ceil(500.0 / d.scaling.newtons_per_permille)
         assert d.node.nmt.state == 'OPERATIONAL'
     assert rig.master.states == [State.OPERATION_ENABLED] * 2 == rig.sim.states
+    # the quantiser saturates where the drive does (max torque 0x6072)
+    limits = [d.get(0x6072) for d in rig.sim.drives]
+    assert list(rig.master.quantiser.hi) == limits == [-v for v in rig.master.quantiser.lo]
 
 
 def test_every_sync_cycle_completes_and_feedback_is_in_si(rig):
@@ -197,6 +200,15 @@ def _noise_shaped(rig):
     assert abs(units.mean() - f / n) <= 1.0 / len(units) + 1e-9
     effort = np.array([fb.effort[0] for fb in rig.feedback[-100:]])
     assert set(np.round(effort / n)) <= {12.0, 13.0} and len(set(effort)) == 2
+    # saturation (beyond the max torque 0x6072) clips and resets the residual
+    fb = rig.feedback[-1]
+    rig.master.command([1000.0, -1000.0], fb.stamp_ns)
+    limit = rig.sim.drives[0].get(0x6072)
+    assert rig.master.command_units == [limit, -limit]
+    assert np.all(rig.master.quantiser.error == 0.0)
+    assert rig.wait(lambda: rig.feedback[-1].cycle > fb.cycle)
+    rig.master.command([f, -f], rig.feedback[-1].stamp_ns)
+    assert rig.master.command_units == [13, -13]           # f / n = 12.53, nothing carried
     # a fault is the safe state: zero torque and no residual carried into the restart
     rig.sim.inject(0, 'fault')
     assert rig.wait(lambda: rig.master.fault is not None)
