@@ -564,11 +564,11 @@ def _heard(rig, drive=0):
 
 def test_drives_quick_stop_when_the_master_heartbeat_stops(enabled_rig):
     clock = FakeClock()
-    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01) as rig:
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01, limits=WIDE) as rig:
         assert rig.wait(lambda: _heard(rig) == clock.t)      # monitoring started
         streamer = Streamer(rig)
         try:
-            assert all(d.applied != 0 for d in rig.sim.drives)
+            assert rig.wait(lambda: all(d.applied != 0 for d in rig.sim.drives))
             # the master alive: time moves on by less than the consumer time per heartbeat
             for _ in range(5):
                 clock.t += 0.4
@@ -595,7 +595,7 @@ def test_drives_quick_stop_when_the_master_heartbeat_stops(enabled_rig):
 def test_abort_connection_option_selects_the_reaction(enabled_rig):
     clock = FakeClock()
     with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01,
-                     abort_connection_option=1) as rig:
+                     abort_connection_option=1, limits=WIDE) as rig:
         assert all(d.get(0x6007) == 1 for d in rig.sim.drives)
         assert rig.wait(lambda: _heard(rig) == clock.t)
         rig.master._stop_heartbeat()
@@ -605,7 +605,7 @@ def test_abort_connection_option_selects_the_reaction(enabled_rig):
 
 def test_a_new_master_recovers_a_stopped_drive_only_through_reset(enabled_rig):
     clock = FakeClock()
-    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01) as rig:
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01, limits=WIDE) as rig:
         assert rig.wait(lambda: _heard(rig) == clock.t)
         rig.master._stop_heartbeat()
         rig.master.stop()                                     # the old master is gone
