@@ -46,7 +46,7 @@ from ..core import cia402 as c4
 from ..core.cia402 import Command, DriveScaling, State
 from ..core.errors import ConfigError
 from ..core.quantise import NoiseShapingQuantiser
-from ..core.rtloop import quiet_gc
+from ..core.rtloop import configure_realtime_thread, quiet_gc
 from ..core.safety import Fault, SafetyLimits, SafetyMonitor
 from . import sync_producer as sync_producer_module
 
@@ -282,6 +282,10 @@ class Cia402Backend:
     bus : BusConfig, optional
         The bus ``network`` is connected to: needed by the ``periodic`` and ``process``
         producers, which open one of their own.
+    sync_priority : int
+        ``SCHED_FIFO`` priority (best effort, 0: the default policy) of the ``thread``
+        producer's thread (with :func:`~feeddrive_ros.core.rtloop.configure_realtime_thread`,
+        as the sim's wall-clock loop) or of the ``process`` producer.
     sdo_timeout, boot_timeout, enable_timeout : float
         [s].
     on_feedback : callable(Feedback), optional
@@ -317,7 +321,8 @@ class Cia402Backend:
                  noise_shaping_order: int = 1, master_node_id: int = 127,
                  master_heartbeat_period: float = 0.1, master_heartbeat_timeout: float = 0.5,
                  abort_connection_option: int = 3, master_supervision: bool = True,
-                 sync_producer: str = 'auto', bus: BusConfig | None = None) -> None:
+                 sync_producer: str = 'auto', bus: BusConfig | None = None,
+                 sync_priority: int = 0) -> None:
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
@@ -368,7 +373,12 @@ class Cia402Backend:
                 raise ConfigError('can.sync_producer', "process needs a bus that crosses "
                                   "processes; python-can's virtual bus does not (use thread "
                                   'or periodic)', sync_producer)
+        if isinstance(sync_priority, bool) or not isinstance(sync_priority, int) or \
+                not 0 <= sync_priority <= 99:
+            raise ConfigError('can.sync_priority', 'must be an integer 0-99', sync_priority)
         self.sync_producer = sync_producer
+        self.sync_priority = sync_priority
+        self.sync_scheduler = ''
         self.bus = bus
         self._producer = None
         self._sync_sub = False
@@ -871,7 +881,9 @@ class Cia402Backend:
         cls = sync_producer_module.PeriodicSync if self.sync_producer == 'periodic' \
             else sync_producer_module.ProcessSync
         try:
-            self._producer = cls(b.interface, b.channel, b.bitrate, self.period)
+            self._producer = cls(b.interface, b.channel, b.bitrate, self.period) \
+                if cls is sync_producer_module.PeriodicSync else \
+                cls(b.interface, b.channel, b.bitrate, self.period, self.sync_priority)
         except Exception as exc:  # noqa: BLE001 - python-can raises many types
             raise ConfigError('can.sync_producer', f'cannot start the {self.sync_producer} '
                               f'SYNC producer ({type(exc).__name__}: {exc}); an adapter that '
@@ -939,6 +951,8 @@ class Cia402Backend:
         the drives see one SYNC per period of their time. A SYNC more than
         ``stall_timeout`` late means a stalled master: fault ``sync_lost``."""
         T = self.period
+        if self.sync_priority:
+            self.sync_scheduler = configure_realtime_thread(self.sync_priority)
         start = self._start_mono = time.monotonic()
         if self.t0_ns is None:
             self.t0_ns = time.time_ns()
@@ -1167,8 +1181,8 @@ class Cia402Backend:
         if not late.size:
             return [('sync_producer', self.sync_producer)]
         p50, p99 = np.percentile(late, [50, 99])
-        return [('sync_producer', self.sync_producer + (
-                    f' ({self._producer.kind})' if self._producer is not None else '')),
+        kind = self._producer.kind if self._producer is not None else self.sync_scheduler
+        return [('sync_producer', self.sync_producer + (f' ({kind})' if kind else '')),
                 ('sync_late_p50_ms', f'{p50:.3f}'), ('sync_late_p99_ms', f'{p99:.3f}'),
                 ('sync_late_max_ms', f'{late.max():.3f}')]
 

@@ -74,22 +74,30 @@ class PeriodicSync:
 class ProcessSync:
     """SYNC from ``python -m feeddrive_ros.drives.sync_producer`` (a child process)."""
 
-    def __init__(self, interface: str, channel: str, bitrate: int, period: float) -> None:
+    def __init__(self, interface: str, channel: str, bitrate: int, period: float,
+                 priority: int = 0) -> None:
         if interface == 'virtual':
             raise ValueError("python-can's virtual bus does not cross processes")
         self.proc = subprocess.Popen(
             [sys.executable, '-m', 'feeddrive_ros.drives.sync_producer', '--interface',
              interface, '--channel', channel, '--bitrate', str(bitrate), '--period',
-             repr(period)], stdin=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        self.kind = 'process'
+             repr(period), '--priority', str(priority)], stdin=subprocess.DEVNULL,
+            stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+        import threading
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            self.lines.append(line.rstrip())
+
+    @property
+    def kind(self) -> str:
+        """What the process was granted (its first line: ``SCHED_FIFO 50`` ...)."""
+        return self.lines[0].split('] ', 1)[-1] if self.lines else 'starting'
 
     def alive(self) -> bool:
         return self.proc.poll() is None
-
-    def error(self) -> str:
-        if self.proc.poll() is None:
-            return ''
-        return (self.proc.stderr.read() or '').strip()[-500:]
 
     def close(self) -> None:
         if self.proc.poll() is None:
@@ -99,7 +107,6 @@ class ProcessSync:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        self.proc.stderr.close()
 
 
 def _die_with_parent() -> None:
@@ -113,7 +120,7 @@ def _die_with_parent() -> None:
 
 
 def run(interface: str, channel: str, bitrate: int, period: float,
-        parent: int | None = None) -> int:
+        parent: int | None = None, priority: int = 0) -> int:
     """Send SYNC at absolute deadlines until SIGTERM/SIGINT or the parent's death; every
     deadline gets its SYNC, in order (a pause of this process is caught up)."""
     stop = []
@@ -121,10 +128,14 @@ def run(interface: str, channel: str, bitrate: int, period: float,
         signal.signal(sig, lambda *_: stop.append(True))
     bus = can.Bus(**bus_kwargs(interface, channel, bitrate))
     msg = can.Message(arbitration_id=SYNC_COB_ID, data=b'', is_extended_id=False)
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-    except (AttributeError, OSError, PermissionError):
-        pass                                        # best effort: normal priority
+    granted = 'SCHED_OTHER'
+    if priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            granted = f'SCHED_FIFO {priority}'
+        except (AttributeError, OSError) as exc:    # best effort: normal priority
+            granted = f'SCHED_OTHER (SCHED_FIFO {priority} refused: {exc})'
+    print(f'[sync_producer] {granted}', file=sys.stderr, flush=True)
     gc.collect()
     gc.disable()                                    # nothing here makes reference cycles
     send, sleep, clock = bus.send, time.sleep, time.monotonic
@@ -150,6 +161,8 @@ def main(argv=None) -> int:
     ap.add_argument('--channel', required=True)
     ap.add_argument('--bitrate', type=int, default=1_000_000)
     ap.add_argument('--period', type=float, required=True, help='SYNC period [s]')
+    ap.add_argument('--priority', type=int, default=0,
+                    help='SCHED_FIFO priority, best effort (0: the default policy)')
     a = ap.parse_args(argv)
     if not a.period > 0:
         print(f'[sync_producer] --period must be > 0 s (got {a.period})', file=sys.stderr)
@@ -157,7 +170,7 @@ def main(argv=None) -> int:
     parent = os.getppid()
     _die_with_parent()
     try:
-        return run(a.interface, a.channel, a.bitrate, a.period, parent)
+        return run(a.interface, a.channel, a.bitrate, a.period, parent, a.priority)
     except Exception as exc:  # noqa: BLE001 - one clear line for the master to report
         print(f'[sync_producer] {type(exc).__name__}: {exc}', file=sys.stderr, flush=True)
         return 1

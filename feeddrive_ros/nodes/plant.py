@@ -118,6 +118,9 @@ CAN_HELP = {
                       'of its own: the kernel on socketcan), process (a process of its own); '
                       'auto: thread with simulated drives waiting for commands, else periodic',
                       None, None),
+    'sync_priority': (0, 'SCHED_FIFO priority of the SYNC thread or process, best effort '
+                      '(0: the default policy; a SCHED_FIFO thread still waits for the GIL)',
+                      0, 99),
     'simulate_drives': (False, 'start simulated CiA 402 drives (physics: sim.*) on the same '
                         'bus in this process, for tests and the demo', None, None),
 }
@@ -399,7 +402,8 @@ class PlantNode(FeeddriveLifecycleNode):
             sync_wait_for_command=wait, noise_shaping_order=self._p('can.noise_shaping_order'),
             **{k: self._p(f'can.{k}') for k in (
                 'master_node_id', 'master_heartbeat_period', 'master_heartbeat_timeout',
-                'abort_connection_option', 'master_supervision', 'sync_producer')}, bus=bus)
+                'abort_connection_option', 'master_supervision', 'sync_producer',
+                'sync_priority')}, bus=bus)
         self.drive.configure()
 
     def on_activate(self, state) -> TransitionCallbackReturn:
