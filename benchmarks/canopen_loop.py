@@ -76,7 +76,8 @@ VARIANTS = {'fine': FINE + PLAIN, 'shipped': PLAIN, 'shaped': [],
             'shaped2': ['-p', 'can.noise_shaping_order:=2'],
             'sync': FINE + PLAIN + ['-p', 'can.rpdo_transmission:=1']}
 QUANT = ('fine', 'shipped', 'shaped', 'shaped2')
-PRODUCERS = ('thread', 'periodic', 'process')
+#: thread@fifo: the SYNC thread with SCHED_FIFO at --sync-priority too
+PRODUCERS = ('thread', 'thread@fifo', 'periodic', 'process')
 CHANNEL = '239.74.163.2'
 START_TIMES = (0.5, 1.0, 2.0, 8.0, 8.005)
 STATUS = ('syncs', 'cycles_complete', 'first_complete_cycle', 'cycles_missed', 'late_syncs',
@@ -242,7 +243,7 @@ def _lateness(stamps: list[float]) -> dict:
             'max_ms': float(late.max() * 1e3), 'over_half_T': int((late > 0.5 * T).sum())}
 
 
-def sync_child(producers: list[str], seconds: float) -> dict:
+def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
     """Each producer for ``seconds`` against drive_sim over udp_multicast (call inside
     ``unshare -rn`` with lo up and a multicast route)."""
     import can
@@ -280,7 +281,9 @@ def sync_child(producers: list[str], seconds: float) -> dict:
                                   following_error_limit=[1.0, 1.0])
             m = Cia402Backend(open_network(bus), scalings, default_eds(), limits,
                               [500.0, 500.0], on_feedback=feedback.append, attribution='order',
-                              sync_producer=producer, bus=bus, master_heartbeat_timeout=5.0)
+                              sync_producer=producer.split('@')[0], bus=bus,
+                              master_heartbeat_timeout=5.0, sync_priority=priority,
+                              sync_thread_priority=priority if '@fifo' in producer else 0)
             m.configure()
             m.enable()
             stop = threading.Event()
@@ -312,6 +315,7 @@ def sync_child(producers: list[str], seconds: float) -> dict:
             m.disable()
             m.cleanup()
             out[producer] = {**_lateness(list(stamps)), 'fault': v['fault'],
+                             'scheduler': v['sync_producer'],
                              'cycles_missed': int(v['cycles_missed']),
                              'late_commands': int(v['late_commands'])}
             print(f'  {producer}: {out[producer]}', file=sys.stderr, flush=True)
@@ -323,17 +327,21 @@ def sync_child(producers: list[str], seconds: float) -> dict:
     return out
 
 
-def sync(load: int, seconds: float) -> dict:
+def sync(load: int, seconds: float, priority: int = 0) -> dict:
     out = {}
     script = Path(__file__).resolve()
+    # a private network namespace; as root without a user namespace, so that SCHED_FIFO
+    # (--sync-priority) can be granted
+    unshare = ['unshare', '-n'] if os.geteuid() == 0 else ['unshare', '-rn']
     for n in sorted({0, load}):
         hogs = [_hog() for _ in range(n)]
         try:
             print(f'sync: {n} CPU-bound processes beside it', flush=True)
             r = subprocess.run(
-                ['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add 224.0.0.0/4 '
-                 f'dev lo && exec {sys.executable} {script} --sync-child --sync-seconds '
-                 f'{seconds}'], stdout=subprocess.PIPE, text=True, timeout=600)
+                unshare + ['sh', '-c', 'ip link set lo up && ip route add 224.0.0.0/4 '
+                           f'dev lo && exec {sys.executable} {script} --sync-child '
+                           f'--sync-seconds {seconds} --sync-priority {priority}'],
+                stdout=subprocess.PIPE, text=True, timeout=600)
         finally:
             for h in hogs:
                 h.kill()
@@ -364,10 +372,13 @@ def main() -> None:
     ap.add_argument('--load', type=int, default=2,
                     help='CPU-bound processes started beside the loaded sync runs')
     ap.add_argument('--sync-seconds', type=float, default=10.0)
+    ap.add_argument('--sync-priority', type=int, default=50,
+                    help='SCHED_FIFO priority of the process producer (as shipped: 50) and of '
+                    'the thread@fifo row\'s SYNC thread; 0: the default policy')
     ap.add_argument('--sync-child', action='store_true', help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.sync_child:
-        print(json.dumps(sync_child(list(PRODUCERS), a.sync_seconds)))
+        print(json.dumps(sync_child(list(PRODUCERS), a.sync_seconds, a.sync_priority)))
         return
     variants = [v for v in a.variants.split(',') if v]
     unknown = sorted(set(variants) - set(VARIANTS))
@@ -392,7 +403,8 @@ def main() -> None:
                                  a.quant_tries)
     if 'sync' in parts:
         results['load'] = a.load
-        results['sync'] = sync(a.load, a.sync_seconds)
+        results['sync_priority'] = a.sync_priority
+        results['sync'] = sync(a.load, a.sync_seconds, a.sync_priority)
     _results.save('canopen_loop', results)
 
 

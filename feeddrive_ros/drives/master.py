@@ -283,9 +283,13 @@ class Cia402Backend:
         The bus ``network`` is connected to: needed by the ``periodic`` and ``process``
         producers, which open one of their own.
     sync_priority : int
-        ``SCHED_FIFO`` priority (best effort, 0: the default policy) of the ``thread``
-        producer's thread (with :func:`~feeddrive_ros.core.rtloop.configure_realtime_thread`,
-        as the sim's wall-clock loop) or of the ``process`` producer.
+        ``SCHED_FIFO`` priority (best effort, 0: the default policy) of the ``process``
+        producer: it holds no lock anyone else needs and sleeps between SYNCs.
+    sync_thread_priority : int
+        The same for the ``thread`` producer's thread (with
+        :func:`~feeddrive_ros.core.rtloop.configure_realtime_thread`, as the sim's
+        wall-clock loop); default 0, because a SCHED_FIFO thread still waits for the GIL
+        held by threads of normal priority.
     sdo_timeout, boot_timeout, enable_timeout : float
         [s].
     on_feedback : callable(Feedback), optional
@@ -322,7 +326,7 @@ class Cia402Backend:
                  master_heartbeat_period: float = 0.1, master_heartbeat_timeout: float = 0.5,
                  abort_connection_option: int = 3, master_supervision: bool = True,
                  sync_producer: str = 'auto', bus: BusConfig | None = None,
-                 sync_priority: int = 0) -> None:
+                 sync_priority: int = 50, sync_thread_priority: int = 0) -> None:
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
@@ -373,9 +377,11 @@ class Cia402Backend:
                 raise ConfigError('can.sync_producer', "process needs a bus that crosses "
                                   "processes; python-can's virtual bus does not (use thread "
                                   'or periodic)', sync_producer)
-        if isinstance(sync_priority, bool) or not isinstance(sync_priority, int) or \
-                not 0 <= sync_priority <= 99:
-            raise ConfigError('can.sync_priority', 'must be an integer 0-99', sync_priority)
+        for key, v in (('can.sync_priority', sync_priority),
+                       ('sync_thread_priority', sync_thread_priority)):
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 99:
+                raise ConfigError(key, 'must be an integer 0-99', v)
+        self.sync_thread_priority = sync_thread_priority
         self.sync_producer = sync_producer
         self.sync_priority = sync_priority
         self.sync_scheduler = ''
@@ -951,8 +957,8 @@ class Cia402Backend:
         the drives see one SYNC per period of their time. A SYNC more than
         ``stall_timeout`` late means a stalled master: fault ``sync_lost``."""
         T = self.period
-        if self.sync_priority:
-            self.sync_scheduler = configure_realtime_thread(self.sync_priority)
+        if self.sync_thread_priority:
+            self.sync_scheduler = configure_realtime_thread(self.sync_thread_priority)
         start = self._start_mono = time.monotonic()
         if self.t0_ns is None:
             self.t0_ns = time.time_ns()

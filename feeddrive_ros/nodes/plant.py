@@ -118,9 +118,8 @@ CAN_HELP = {
                       'of its own: the kernel on socketcan), process (a process of its own); '
                       'auto: thread with simulated drives waiting for commands, else periodic',
                       None, None),
-    'sync_priority': (0, 'SCHED_FIFO priority of the SYNC thread or process, best effort '
-                      '(0: the default policy; a SCHED_FIFO thread still waits for the GIL)',
-                      0, 99),
+    'sync_priority': (50, 'SCHED_FIFO priority of the SYNC process (can.sync_producer '
+                      'process), best effort; 0: the default policy', 0, 99),
     'simulate_drives': (False, 'start simulated CiA 402 drives (physics: sim.*) on the same '
                         'bus in this process, for tests and the demo', None, None),
 }
