@@ -85,28 +85,36 @@ STATUS = ('syncs', 'cycles_complete', 'first_complete_cycle', 'cycles_missed', '
           'round_trip_max_ms')
 
 
-def loop(cycles: float, variants: list[str], tries: int = 1) -> dict:
-    """Each variant once (``tries`` > 1: up to that many runs until one whose SYNC master
-    was held up less than DISTURBED_MS, the test's judgement; every attempt is kept)."""
+def loop(cycles: float, variants: list[str], tries: int = 1, repeats: int = 1) -> dict:
+    """Each variant ``repeats`` times (``tries`` > 1: each up to that many runs until one
+    whose SYNC master was held up less than DISTURBED_MS, the test's judgement; every
+    attempt is kept). A variant's row is its median run by max contour error, with every
+    run's maximum in ``max_um_runs``."""
     out = {}
     runs = [('direct', {})] + [(v, {'backend': 'cia402', 'extra': {'plant': VARIANTS[v]}})
                                for v in variants]
     for name, kw in runs:
-        attempts = []
-        for attempt in range(tries if name != 'direct' else 1):
-            print(f'{name}: running ({cycles} turns, attempt {attempt + 1})', flush=True)
-            r = run_experiment('F', 'paper_circle_high', 1, cycles=cycles, output_root=None,
-                               quiet=True, **kw)
-            row = {'metrics_um': r.metrics.as_um(), 'samples': r.metrics.samples,
-                   'wall_s': r.wall_time,
-                   **{k: r.plant_status.get(k) for k in STATUS if r.plant_status}}
-            print(f'  {row}', flush=True)
-            attempts.append(row)
-            worst = row.get('worst_late_ms')
-            if worst is None or float(worst) < DISTURBED_MS:
-                break
-        out[name] = dict(attempts[-1], attempts=len(attempts),
-                         disturbed_attempts=attempts[:-1])
+        accepted, disturbed = [], []
+        for rep_i in range(repeats if name != 'direct' else 1):
+            for attempt in range(tries if name != 'direct' else 1):
+                print(f'{name}: running ({cycles} turns, run {rep_i + 1}, attempt '
+                      f'{attempt + 1})', flush=True)
+                r = run_experiment('F', 'paper_circle_high', 1, cycles=cycles,
+                                   output_root=None, quiet=True, **kw)
+                row = {'metrics_um': r.metrics.as_um(), 'samples': r.metrics.samples,
+                       'wall_s': r.wall_time,
+                       **{k: r.plant_status.get(k) for k in STATUS if r.plant_status}}
+                print(f'  {row}', flush=True)
+                worst = row.get('worst_late_ms')
+                if worst is None or float(worst) < DISTURBED_MS or attempt == tries - 1:
+                    accepted.append(row)
+                    break
+                disturbed.append(row)
+        order = sorted(accepted, key=lambda x: x['metrics_um']['max_contour_error_um'])
+        out[name] = dict(order[(len(order) - 1) // 2], runs=len(accepted),
+                         max_um_runs=[x['metrics_um']['max_contour_error_um'] for x in accepted],
+                         worst_late_ms_runs=[x.get('worst_late_ms') for x in accepted],
+                         disturbed_attempts=disturbed)
     base = out['direct']['metrics_um']
     for v in variants:
         out[v]['vs_direct'] = {k: out[v]['metrics_um'][k] / base[k] - 1.0 for k in base}
@@ -216,11 +224,11 @@ def latencies(repeats: int) -> dict:
     return out
 
 
-def quant(turns: list[float], tries: int = 3) -> dict:
+def quant(turns: list[float], tries: int = 3, repeats: int = 1) -> dict:
     """``loop`` with the quantisation variants, for each number of turns."""
     out = {}
     for cycles in turns:
-        r = loop(cycles, list(QUANT), tries)
+        r = loop(cycles, list(QUANT), tries, repeats)
         fine = r['fine']['metrics_um']['max_contour_error_um']
         for v in QUANT:
             r[v]['max_vs_fine'] = r[v]['metrics_um']['max_contour_error_um'] / fine
@@ -366,6 +374,8 @@ def main() -> None:
                     help='comma-separated parts: latencies, loop, match, quant, sync')
     ap.add_argument('--match-runs', type=int, default=20, help='CANopen runs of the match part')
     ap.add_argument('--quant-cycles', default='1,4.5', help='turns of the quant part')
+    ap.add_argument('--quant-repeats', type=int, default=1,
+                    help='runs per variant of the quant part (the median run is reported)')
     ap.add_argument('--quant-tries', type=int, default=3,
                     help='runs per variant until one the machine did not disturb (SYNC '
                     f'master held up < {CANOPEN_DISTURBED_MS:g} ms)')
@@ -400,7 +410,7 @@ def main() -> None:
         results['match'] = match(a.match_runs)
     if 'quant' in parts:
         results['quant'] = quant([float(c) for c in a.quant_cycles.split(',') if c],
-                                 a.quant_tries)
+                                 a.quant_tries, a.quant_repeats)
     if 'sync' in parts:
         results['load'] = a.load
         results['sync_priority'] = a.sync_priority
