@@ -421,7 +421,12 @@ class SimulatedDrives:
                 for ev in self.check_heartbeats():
                     if on_event is not None:
                         on_event(ev)
+                before = time.monotonic()
                 time.sleep(period)
+                if time.monotonic() - before > period + 0.02:
+                    # this process was paused as a whole (which held the heartbeat frames
+                    # back as well): let them in before judging their age
+                    time.sleep(period)
         self._supervision = threading.Thread(target=run, name='drive-consumer', daemon=True)
         self._supervision.start()
 
