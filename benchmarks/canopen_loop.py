@@ -99,8 +99,13 @@ def loop(cycles: float, variants: list[str], tries: int = 1, repeats: int = 1) -
             for attempt in range(tries if name != 'direct' else 1):
                 print(f'{name}: running ({cycles} turns, run {rep_i + 1}, attempt '
                       f'{attempt + 1})', flush=True)
-                r = run_experiment('F', 'paper_circle_high', 1, cycles=cycles,
-                                   output_root=None, quiet=True, **kw)
+                try:
+                    r = run_experiment('F', 'paper_circle_high', 1, cycles=cycles,
+                                       output_root=None, quiet=True, **kw)
+                except RuntimeError as exc:     # e.g. the experiment's check of lost samples
+                    print(f'  failed: {exc}', flush=True)
+                    disturbed.append({'error': str(exc)})
+                    continue
                 row = {'metrics_um': r.metrics.as_um(), 'samples': r.metrics.samples,
                        'wall_s': r.wall_time,
                        **{k: r.plant_status.get(k) for k in STATUS if r.plant_status}}
@@ -111,6 +116,9 @@ def loop(cycles: float, variants: list[str], tries: int = 1, repeats: int = 1) -
                     break
                 disturbed.append(row)
         order = sorted(accepted, key=lambda x: x['metrics_um']['max_contour_error_um'])
+        if not order:
+            out[name] = {'runs': 0, 'disturbed_attempts': disturbed}
+            continue
         out[name] = dict(order[(len(order) - 1) // 2], runs=len(accepted),
                          max_um_runs=[x['metrics_um']['max_contour_error_um'] for x in accepted],
                          worst_late_ms_runs=[x.get('worst_late_ms') for x in accepted],
@@ -229,11 +237,13 @@ def quant(turns: list[float], tries: int = 3, repeats: int = 1) -> dict:
     out = {}
     for cycles in turns:
         r = loop(cycles, list(QUANT), tries, repeats)
-        fine = r['fine']['metrics_um']['max_contour_error_um']
-        for v in QUANT:
-            r[v]['max_vs_fine'] = r[v]['metrics_um']['max_contour_error_um'] / fine
+        if 'metrics_um' in r['fine']:
+            fine = r['fine']['metrics_um']['max_contour_error_um']
+            for v in QUANT:
+                if 'metrics_um' in r[v]:
+                    r[v]['max_vs_fine'] = r[v]['metrics_um']['max_contour_error_um'] / fine
         out[str(cycles)] = r
-        print({v: round(r[v]['max_vs_fine'], 3) for v in QUANT}, flush=True)
+        print({v: round(r[v].get('max_vs_fine', float('nan')), 3) for v in QUANT}, flush=True)
     return out
 
 
