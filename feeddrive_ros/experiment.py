@@ -441,7 +441,10 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
     ref = buf.ref
     t0, t1 = float(ref.t[0]), float(ref.t[-1])
     sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
-    steps = np.round((t - t[0]) / (ref.t[1] - ref.t[0])).astype(int)
+    # the sample period from the whole reference: one difference of two absolute times
+    # (~1.8e9 s, float ulp 0.24 us) is off by up to 0.5 us, which adds up to half a step
+    # after some 7 000 steps (a false 'not consecutive' at step 7085 of a 60 s run)
+    steps = np.round((t - t[0]) / ((ref.t[-1] - ref.t[0]) / (len(ref.t) - 1))).astype(int)
     if np.any(np.diff(steps) != 1):
         bad = np.flatnonzero(np.diff(steps) != 1)
         raise RuntimeError(f'joint_states lost over DDS: {int(np.sum(np.diff(steps) - 1))} '
