@@ -163,3 +163,22 @@ def test_raw_reference_decodes_as_the_message_path():
         raw_to_reference(serialize_message(msg), ['x', 'y'])
     with pytest.raises(ValueError, match='reference: message not usable: undecodable'):
         raw_to_reference(raw[:len(raw) // 2] + b'\x01' * 64, ['x', 'y'])
+
+
+def test_eds_without_the_consumer_heartbeat_stops_the_node_unless_opted_out(ros_context,
+                                                                            tmp_path):
+    from feeddrive_ros.drives.simulated import default_eds
+    eds = tmp_path / 'no1016.eds'
+    eds.write_text(default_eds().read_text().replace('[1016', '[2F00'))
+    with pytest.raises(ConfigError, match="'can.eds' has no object 0x1016 \\(consumer "
+                       "heartbeat time\\).*can.master_supervision:=false"):
+        PlantNode(context=ros_context, parameter_overrides=cia402(
+            Parameter('can.eds', value=str(eds))))
+    # opted out: configures and enables (the simulated drives, on the same EDS, have no
+    # consumer: nothing supervises the master)
+    plant = PlantNode(context=ros_context, parameter_overrides=cia402(
+        Parameter('can.eds', value=str(eds)), Parameter('can.master_supervision', value=False)))
+    try:
+        assert plant.drive.states == [State.OPERATION_ENABLED] * 2
+    finally:
+        plant.destroy_node()
