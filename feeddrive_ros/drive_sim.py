@@ -14,8 +14,10 @@ command refuses it anywhere else)::
               -p can.interface:=udp_multicast ...'
 
 The per-axis files give the masses, the friction truth (``--truth-model``) and the
-``drive`` sections (node ids, scaling). It runs until SIGINT/SIGTERM and then prints how
-many SYNCs it answered. Exit code 2 for a bad configuration, with a message naming it.
+``drive`` sections (node ids, scaling). The drives' heartbeat consumers (0x1016, written by
+the master) run on this process's clock; each consumer event (EMCY 0x8130 and the 0x6007
+reaction) is printed. It runs until SIGINT/SIGTERM and then prints how many SYNCs it
+answered. Exit code 2 for a bad configuration, with a message naming it.
 """
 
 from __future__ import annotations
@@ -83,6 +85,13 @@ def main(argv=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     sim.boot()
+
+    def consumer_event(ev):                 # the heartbeat consumer (0x1016) acted
+        print(f"[drive_sim] drive {ev['axis']}: heartbeat of node {ev['node']} lost "
+              f"({(ev['detected'] - ev['last_heard']) * 1e3:.1f} ms after the last one): EMCY "
+              f"0x8130, 0x6007 = {ev['option']}: {ev['before']} -> {ev['after']}",
+              file=sys.stderr, flush=True)
+    sim.start_supervision(on_event=consumer_event)
     print(f'[drive_sim] {len(scalings)} drives (node ids '
           f'{[s.node_id for s in scalings]}) on {a.interface}:{a.channel}', file=sys.stderr,
           flush=True)

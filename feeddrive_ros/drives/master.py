@@ -45,7 +45,10 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 from ..core import cia402 as c4
 from ..core.cia402 import Command, DriveScaling, State
 from ..core.errors import ConfigError
+from ..core.quantise import NoiseShapingQuantiser
+from ..core.rtloop import configure_realtime_thread, quiet_gc
 from ..core.safety import Fault, SafetyLimits, SafetyMonitor
+from . import sync_producer as sync_producer_module
 
 log = logging.getLogger(__name__)
 
@@ -114,12 +117,34 @@ def open_network(bus: BusConfig) -> canopen.Network:
     except Exception as exc:  # noqa: BLE001 - python-can raises many types
         raise ConfigError('can.interface', f'cannot open the CAN bus ({type(exc).__name__}: '
                           f'{exc})', f'{bus.interface}:{bus.channel}') from exc
+    if bus.interface == 'udp_multicast':
+        enlarge_receive_buffer(net.bus)
     return net
 
 
-def load_eds(path: str | Path, node_id: int) -> canopen.ObjectDictionary:
+def enlarge_receive_buffer(bus, size: int = 4 << 20) -> None:
+    """A 4 MiB socket receive buffer for python-can's udp_multicast bus (best effort): the
+    default ~200 KiB holds some 150 frames, so a pause of this process of a few hundred ms
+    at 200 Hz would drop frames (a CAN controller's receive queue, enlarged likewise)."""
+    import socket
+    sock = getattr(getattr(bus, '_multicast', None), '_socket', None)
+    if sock is not None:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+        except OSError:
+            pass
+
+
+#: what the master writes so that the drives supervise it (can.master_supervision)
+SUPERVISION_OBJECTS = ((c4.HEARTBEAT_CONSUMER, 'consumer heartbeat time'),
+                       (c4.ABORT_CONNECTION, 'abort connection option code'))
+
+
+def load_eds(path: str | Path, node_id: int, supervision: bool = True
+             ) -> canopen.ObjectDictionary:
     """The object dictionary of ``path``; ConfigError naming the file when it is missing,
-    malformed or lacks an object the backend maps."""
+    malformed or lacks an object the backend maps, or (``supervision``) one of the
+    objects through which the drives supervise the master (0x1016, 0x6007)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError('can.eds', 'is not a file', str(path))
@@ -146,6 +171,13 @@ def load_eds(path: str | Path, node_id: int) -> canopen.ObjectDictionary:
         if index not in od:
             raise ConfigError('can.eds', f'has no object 0x{index:04X} ({name}), which the '
                               'cia402 backend maps', str(path))
+    for index, name in SUPERVISION_OBJECTS if supervision else ():
+        if index not in od:
+            raise ConfigError('can.eds', f'has no object 0x{index:04X} ({name}), which the '
+                              "cia402 backend writes so that the drives stop when the master's "
+                              'heartbeat stops; without it a drive keeps its last torque if '
+                              'the master dies (set can.master_supervision:=false to accept '
+                              'that)', str(path))
     return od
 
 
@@ -200,6 +232,8 @@ class _Link:
     reset_requested: bool = False
     nmt_fault: str = ''                          # set by a heartbeat that is not operational
     armed: list = field(default_factory=lambda: [False, False])
+    inherited: str = ''                          # found stopped or with an error at configure
+    supervised: bool = False                     # 0x1016 written: switched off at cleanup
 
 
 class Cia402Backend:
@@ -223,6 +257,39 @@ class Cia402Backend:
         1-240 synchronous (applied at the next SYNC, one period later).
     heartbeat_period : float
         Producer heartbeat time [s] written to 0x1017.
+    master_node_id : int
+        The master's own node id (1-127, none of the drives'): its heartbeat goes out on
+        0x700 + id.
+    master_heartbeat_period : float
+        [s] between the master's heartbeats (sent from a thread of their own from
+        configure to cleanup); 0: none (only with ``master_supervision`` False).
+    master_heartbeat_timeout : float
+        Consumer heartbeat time [s] written to each drive's 0x1016 for the master's node id
+        (> master_heartbeat_period).
+    abort_connection_option : int
+        0x6007 written to each drive: its reaction when the master's heartbeat stops (0
+        nothing, 1 fault, 2 disable voltage, 3 quick stop, the default).
+    master_supervision : bool
+        False: leave 0x1016 and 0x6007 alone (an EDS without them is accepted; the
+        drives then keep their last torque if the master dies).
+    sync_producer : {'auto', 'thread', 'periodic', 'process'}
+        Who sends SYNC (:mod:`feeddrive_ros.drives.sync_producer`): ``thread`` this
+        object's own thread (the only one that can hold a SYNC for the controller's
+        answer); ``periodic`` python-can's ``send_periodic`` on a bus of its own (socketcan:
+        the kernel); ``process`` a process of its own. With the last two the backend
+        follows the SYNCs it receives (their bus timestamps). ``auto``: ``thread`` when
+        ``sync_wait_for_command`` > 0 or no ``bus`` is given, else ``periodic``.
+    bus : BusConfig, optional
+        The bus ``network`` is connected to: needed by the ``periodic`` and ``process``
+        producers, which open one of their own.
+    sync_priority : int
+        ``SCHED_FIFO`` priority (best effort, 0: the default policy) of the ``process``
+        producer: it holds no lock anyone else needs and sleeps between SYNCs.
+    sync_thread_priority : int
+        The same for the ``thread`` producer's thread (with
+        :func:`~feeddrive_ros.core.rtloop.configure_realtime_thread`, as the sim's
+        wall-clock loop); default 0, because a SCHED_FIFO thread still waits for the GIL
+        held by threads of normal priority.
     sdo_timeout, boot_timeout, enable_timeout : float
         [s].
     on_feedback : callable(Feedback), optional
@@ -234,6 +301,9 @@ class Cia402Backend:
     attribution : {'time', 'order', None}
         How TPDOs are matched to SYNC cycles (see ATTRIBUTION); None: ``order`` on the
         virtual bus, else ``time``.
+    noise_shaping_order : int
+        Target torque quantisation (:class:`~feeddrive_ros.core.quantise.NoiseShapingQuantiser`):
+        0 plain rounding, 1 (default) first-order error feedback, 2 second-order.
     sync_wait_for_command : float
         [s] a SYNC may wait past its deadline for the previous cycle's TPDOs and for the
         command answering that sample. 0 (default, for real drives): SYNC strictly
@@ -251,8 +321,12 @@ class Cia402Backend:
                  reference: Callable[[int], np.ndarray | None] | None = None,
                  on_fault: Callable[[Fault], None] | None = None,
                  own_network: bool = True, t0_ns: int | None = None,
-                 sync_wait_for_command: float = 0.0, attribution: str | None = None
-                 ) -> None:
+                 sync_wait_for_command: float = 0.0, attribution: str | None = None,
+                 noise_shaping_order: int = 1, master_node_id: int = 127,
+                 master_heartbeat_period: float = 0.1, master_heartbeat_timeout: float = 0.5,
+                 abort_connection_option: int = 3, master_supervision: bool = True,
+                 sync_producer: str = 'auto', bus: BusConfig | None = None,
+                 sync_priority: int = 50, sync_thread_priority: int = 0) -> None:
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
@@ -268,6 +342,64 @@ class Cia402Backend:
         if len(set(ids)) != len(ids):
             raise ConfigError('drive.node_id', 'must differ between axes',
                               {s.axis: s.node_id for s in scalings})
+        if isinstance(master_node_id, bool) or not isinstance(master_node_id, int) or \
+                not 1 <= master_node_id <= 127 or master_node_id in ids:
+            raise ConfigError('can.master_node_id', 'must be an integer 1-127 that no drive '
+                              f'has (drives: {ids})', master_node_id)
+        if not (0.0 <= master_heartbeat_period <= 65.535) or \
+                master_supervision and master_heartbeat_period * 1000 < 1:
+            raise ConfigError('can.master_heartbeat_period', 'must be 0.001-65.535 s (0 only '
+                              'with can.master_supervision false)', master_heartbeat_period)
+        if master_supervision and not (master_heartbeat_period < master_heartbeat_timeout
+                                       <= 65.535):
+            raise ConfigError('can.master_heartbeat_timeout', 'must be longer than '
+                              f'can.master_heartbeat_period ({master_heartbeat_period:g} s) '
+                              'and at most 65.535 s', master_heartbeat_timeout)
+        if abort_connection_option not in c4.ABORT_OPTIONS:
+            raise ConfigError('can.abort_connection_option', 'must be one of ' + ', '.join(
+                f'{k} ({v})' for k, v in c4.ABORT_OPTIONS.items()), abort_connection_option)
+        if sync_producer not in sync_producer_module.PRODUCERS:
+            raise ConfigError('can.sync_producer', 'must be one of ' +
+                              ', '.join(sync_producer_module.PRODUCERS), sync_producer)
+        if sync_producer == 'auto':
+            sync_producer = 'thread' if sync_wait_for_command > 0 or bus is None \
+                else 'periodic'
+        if sync_producer != 'thread':
+            if sync_wait_for_command > 0:
+                raise ConfigError('can.sync_producer', f'{sync_producer} cannot hold a SYNC '
+                                  'for the command (can.sync_wait_for_command '
+                                  f'{sync_wait_for_command:g} s): use thread, or set the '
+                                  'wait to 0', sync_producer)
+            if bus is None:
+                raise ConfigError('can.sync_producer', f'{sync_producer} needs the bus '
+                                  'configuration (interface, channel)', sync_producer)
+            if sync_producer == 'process' and bus.interface == 'virtual':
+                raise ConfigError('can.sync_producer', "process needs a bus that crosses "
+                                  "processes; python-can's virtual bus does not (use thread "
+                                  'or periodic)', sync_producer)
+        for key, v in (('can.sync_priority', sync_priority),
+                       ('sync_thread_priority', sync_thread_priority)):
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 99:
+                raise ConfigError(key, 'must be an integer 0-99', v)
+        self.sync_thread_priority = sync_thread_priority
+        self.sync_producer = sync_producer
+        self.sync_priority = sync_priority
+        self.sync_scheduler = ''
+        self.bus = bus
+        self._producer = None
+        self._sync_sub = False
+        self._sync_base: float | None = None       # min(ts_k - k T) of the received SYNCs
+        self._next_sync = 0
+        self._last_sync_mono = 0.0
+        self.sync_late: deque = deque(maxlen=100_000)   # [s] per SYNC, against its grid
+        self.master_node_id = master_node_id
+        self.master_heartbeat_period = master_heartbeat_period
+        self.master_heartbeat_timeout = master_heartbeat_timeout
+        self.abort_connection_option = abort_connection_option
+        self.master_supervision = master_supervision
+        self.master_heartbeats = 0
+        self._hb_thread: threading.Thread | None = None
+        self._hb_running = threading.Event()
         self.network = network
         self.own_network = own_network
         self.scalings = list(scalings)
@@ -290,6 +422,14 @@ class Cia402Backend:
         self.lock = threading.RLock()
         self.target = State.SWITCH_ON_DISABLED
         self.command_force = np.zeros(len(scalings))
+        # 0x6071 per axis: quantised once per command (error feedback carries the residual
+        # to the next cycle), held and resent until the next one
+        self.quantiser = NoiseShapingQuantiser(
+            [s.newtons_per_permille for s in scalings], order=noise_shaping_order,
+            key='can.noise_shaping_order')
+        self.command_units = [0] * len(scalings)
+        self._quantised_stamp: int | None = None
+        self._quantiser_before = self.quantiser.state()
         self.command_stamp_ns: int | None = None
         self.cycle = -1
         self.syncs = 0
@@ -351,7 +491,7 @@ class Cia402Backend:
 
     def _configure(self) -> None:
         for s in self.scalings:
-            od = load_eds(self.eds, s.node_id)
+            od = load_eds(self.eds, s.node_id, self.master_supervision)
             node = canopen.RemoteNode(s.node_id, od)
             node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout
             node.sdo.MAX_RETRIES = 0
@@ -370,8 +510,13 @@ class Cia402Backend:
                                   f'no boot-up message within {self.boot_timeout:g} s after NMT '
                                   'reset communication: check the node id, wiring, bitrate and '
                                   'power', link.scaling.node_id)
+        self._start_heartbeat()      # before 0x1016: the consumers start with the first one
         for i, link in enumerate(self.links):
             self._configure_drive(i, link)
+        for i, link in enumerate(self.links):
+            if link.inherited:
+                # stopped while no master (or another one) watched: off until ~/reset
+                self._report(self.monitor.trip('drive_fault', i, link.inherited, -1))
         for link in self.links:
             link.node.nmt.send_command(0x01)             # start remote node
         self._start_thread()
@@ -402,6 +547,8 @@ class Cia402Backend:
                               f'rated torque 0x6076 = {rated:g} N m', s.rated_torque)
         limit = int(min(65535, math.ceil(self.max_force[i] / s.newtons_per_permille)))
         self._sdo(link, c4.MAX_TORQUE, value=limit)
+        # the quantiser saturates where the drive does (0x6072) or INTEGER16 ends
+        self.quantiser.lo[i], self.quantiser.hi[i] = -min(limit, 32768), min(limit, 32767)
         try:
             self._sdo(link, c4.MODES_OF_OPERATION, value=c4.MODE_CST)
         except ConfigError as exc:
@@ -415,8 +562,69 @@ class Cia402Backend:
         if 0x1006 in node.object_dictionary:
             self._sdo(link, 0x1006, value=int(round(self.period * 1e6)))
         self._map_pdos(link)
+        if self.master_supervision:
+            self._configure_supervision(link)
+        err = self._sdo(link, c4.ERROR_CODE)
+        status = self._sdo(link, c4.STATUSWORD)
+        try:
+            state = c4.decode_status(status)
+        except ValueError:
+            state = State.NOT_READY_TO_SWITCH_ON
+        if err or state in (State.QUICK_STOP_ACTIVE, State.FAULT, State.FAULT_REACTION_ACTIVE):
+            why = ' (heartbeat consumer: the master\'s heartbeat was lost)' \
+                if err == c4.EMCY_HEARTBEAT else ''
+            link.inherited = (f'found at configure in {state.value}, error code 0x603F = '
+                              f'0x{err:04X}{why}; call ~/reset to re-enable')
         self._sdo(link, 0x1017, value=int(round(self.heartbeat_period * 1000)))
         link.last_heartbeat = time.monotonic()       # the first one is due a period later
+
+    def _configure_supervision(self, link: _Link) -> None:
+        """0x1016:01 = the master's node id and consumer time, 0x6007 = the reaction; both
+        read back (ConfigError naming the node and object when a drive keeps another)."""
+        entry = c4.consumer_entry(self.master_node_id, self.master_heartbeat_timeout)
+        if self._sdo(link, c4.HEARTBEAT_CONSUMER, 0) < 1:
+            raise ConfigError(f'{link.scaling.axis}.drive', f'{link.label}: consumer heartbeat '
+                              'time 0x1016 has no entry (sub-index 0 is 0)')
+        for index, sub, value in ((c4.HEARTBEAT_CONSUMER, 1, entry),
+                                  (c4.ABORT_CONNECTION, None, self.abort_connection_option)):
+            self._sdo(link, index, sub, value=value)
+            back = self._sdo(link, index, sub)
+            if back != value:
+                name = f'0x{index:04X}' + (f':{sub:02X}' if sub else '')
+                raise ConfigError(f'{link.scaling.axis}.drive', f'{link.label}: {name} reads '
+                                  f'back 0x{back:X} after writing 0x{value:X}', back)
+            link.supervised = True
+
+    def _start_heartbeat(self) -> None:
+        """The master's heartbeat (NMT state operational) every master_heartbeat_period,
+        absolute deadlines, from a thread of its own."""
+        if self.master_heartbeat_period <= 0 or self._hb_thread is not None:
+            return
+        self._hb_running.set()
+        cob, period = 0x700 + self.master_node_id, self.master_heartbeat_period
+
+        def run():
+            start, k = time.monotonic(), 0
+            while self._hb_running.is_set():
+                try:
+                    self.network.send_message(cob, b'\x05')
+                    self.master_heartbeats += 1
+                except Exception as exc:  # noqa: BLE001 - the SYNC path reports bus errors
+                    log.debug('master heartbeat not sent: %s', exc)
+                k += 1
+                delay = start + k * period - time.monotonic()
+                if delay < 0:
+                    k += int(-delay / period) + 1          # behind: next deadline ahead
+                    delay = start + k * period - time.monotonic()
+                time.sleep(max(0.0, delay))
+        self._hb_thread = threading.Thread(target=run, name='cia402-heartbeat', daemon=True)
+        self._hb_thread.start()
+
+    def _stop_heartbeat(self) -> None:
+        self._hb_running.clear()
+        if self._hb_thread is not None:
+            self._hb_thread.join(timeout=2.0)
+            self._hb_thread = None
 
     def _map_pdos(self, link: _Link) -> None:
         node, nid = link.node, link.scaling.node_id
@@ -470,11 +678,18 @@ class Cia402Backend:
                           f'({states})')
 
     def enable(self) -> None:
-        """Step every drive to operation enabled (shutdown, switch on, enable operation)."""
+        """Step every drive to operation enabled (shutdown, switch on, enable operation).
+        With a fault latched already (a drive found stopped at configure) it only sets the
+        target: the drives stay off until :meth:`reset`."""
         with self.lock:
             self.target = State.OPERATION_ENABLED
             self.command_stamp_ns = None         # command-age check armed by the next one
             self.command_force[:] = 0.0
+            self._safe_units()
+            if self.monitor.fault is not None:
+                log.warning('enable: %s is latched; the drives stay off until reset',
+                            self.monitor.fault)
+                return
         self._wait_states(State.OPERATION_ENABLED, self.enable_timeout)
 
     def disable(self) -> None:
@@ -482,6 +697,7 @@ class Cia402Backend:
         with self.lock:
             self.target = State.SWITCH_ON_DISABLED
             self.command_force[:] = 0.0
+            self._safe_units()
         try:
             self._wait_states(State.SWITCH_ON_DISABLED, self.enable_timeout)
         except ConfigError as exc:
@@ -491,16 +707,35 @@ class Cia402Backend:
         """Stop producing SYNC (the drives hold their last torque until their own
         watchdog acts: call :meth:`disable` first)."""
         self._running = False
+        if self._producer is not None:
+            try:
+                self._producer.close()
+            except Exception as exc:  # noqa: BLE001 - the bus may be gone
+                log.warning('SYNC producer did not stop cleanly: %s', exc)
+            self._producer = None
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        if self._sync_sub:
+            self.network.unsubscribe(sync_producer_module.SYNC_COB_ID, self._on_sync_frame)
+            self._sync_sub = False
 
     def cleanup(self) -> None:
-        """Stop SYNC, NMT pre-operational, release the bus (once)."""
+        """Stop SYNC, switch the drives' heartbeat consumers off (an orderly goodbye, so
+        that stopping the master's heartbeat is no consumer event), stop the heartbeat,
+        NMT pre-operational, release the bus (once)."""
         self.stop()
         if self._closed:
             return
         self._closed = True
+        if self.master_supervision:
+            for link in [lk for lk in self.links if lk.supervised]:
+                try:
+                    link.node.sdo[c4.HEARTBEAT_CONSUMER][1].raw = 0
+                except Exception:  # noqa: BLE001 - a drive that does not answer
+                    log.warning('%s: consumer heartbeat 0x1016:01 not switched off',
+                                link.label)
+        self._stop_heartbeat()
         for link in self.links:
             try:
                 link.node.nmt.send_command(0x80)
@@ -534,6 +769,7 @@ class Cia402Backend:
             self.fault_reported = None
             self.command_stamp_ns = None
             self.command_force[:] = 0.0
+            self._safe_units()
         return str(fault) if fault else 'no fault latched'
 
     # --- commands -------------------------------------------------------------------
@@ -557,6 +793,7 @@ class Cia402Backend:
                     return
             self.command_force[:] = force
             self.command_stamp_ns = stamp_ns
+            self._quantise(stamp_ns)
             if self.rpdo_transmission >= 254 and self._running:
                 self._send_rpdos_safe()
             if stamp_ns == self.t0_ns + self.cycle * self.period_ns:
@@ -564,11 +801,39 @@ class Cia402Backend:
                 # SYNC to the command answering it: drives, feedback, DDS, controller
                 self.round_trip.append(time.monotonic() - self._sync_sent)
 
+    def _safe_units(self) -> None:
+        """Zero target torque and no carried quantisation error (the safe state)."""
+        self.command_units = [0] * len(self.command_units)
+        self.quantiser.reset()
+        self._quantised_stamp = None
+
+    def _quantise(self, stamp_ns: int) -> None:
+        """This command's target torques: one quantiser step per sample answered (a
+        second command for the same sample replaces the first, from the same state)."""
+        if self.monitor.fault is not None or self.target is not State.OPERATION_ENABLED:
+            self._safe_units()
+            return
+        if stamp_ns == self._quantised_stamp:
+            self.quantiser.restore(self._quantiser_before)
+        else:
+            self._quantiser_before = self.quantiser.state()
+            self._quantised_stamp = stamp_ns
+        units = self.quantiser.step(self.command_force)
+        for i, link in enumerate(self.links):
+            if link.state is not State.OPERATION_ENABLED:
+                units[i] = 0
+                self.quantiser.reset(i)              # this drive is off: nothing carried
+        self.command_units = units
+
     def _torque(self, i: int, link: _Link) -> int:
-        if self.monitor.fault is not None or self.target is not State.OPERATION_ENABLED \
-                or link.state is not State.OPERATION_ENABLED:
+        if self.monitor.fault is not None or self.target is not State.OPERATION_ENABLED:
+            self._safe_units()
             return 0
-        return link.scaling.permille(self.command_force[i])
+        if link.state is not State.OPERATION_ENABLED:
+            self.quantiser.reset(i)
+            self.command_units[i] = 0
+            return 0
+        return self.command_units[i]
 
     def _controlword(self, link: _Link) -> int:
         if self.monitor.fault is not None:
@@ -607,9 +872,78 @@ class Cia402Backend:
 
     # --- the cycle ------------------------------------------------------------------
     def _start_thread(self) -> None:
+        quiet_gc()        # what was allocated so far: out of the collector's sight
         self._running = True
-        self._thread = threading.Thread(target=self._loop, name='cia402-sync', daemon=True)
+        if self.sync_producer == 'thread':
+            self._thread = threading.Thread(target=self._loop, name='cia402-sync',
+                                            daemon=True)
+            self._thread.start()
+            return
+        # follow the SYNCs of a producer outside this thread, by their bus timestamps
+        self.network.subscribe(sync_producer_module.SYNC_COB_ID, self._on_sync_frame)
+        self._sync_sub = True
+        self._last_sync_mono = self._start_mono = time.monotonic()
+        b = self.bus
+        cls = sync_producer_module.PeriodicSync if self.sync_producer == 'periodic' \
+            else sync_producer_module.ProcessSync
+        try:
+            self._producer = cls(b.interface, b.channel, b.bitrate, self.period) \
+                if cls is sync_producer_module.PeriodicSync else \
+                cls(b.interface, b.channel, b.bitrate, self.period, self.sync_priority)
+        except Exception as exc:  # noqa: BLE001 - python-can raises many types
+            raise ConfigError('can.sync_producer', f'cannot start the {self.sync_producer} '
+                              f'SYNC producer ({type(exc).__name__}: {exc}); an adapter that '
+                              'takes one handle only needs thread', self.sync_producer) from exc
+        self._thread = threading.Thread(target=self._watch, name='cia402-sync-watch',
+                                        daemon=True)
         self._thread.start()
+
+    def _watch(self) -> None:
+        """With an outside producer: no SYNC received for ``stall_timeout`` (the producer
+        died or the bus is gone) is fault ``sync_lost``."""
+        while self._running:
+            before = time.monotonic()
+            time.sleep(self.period)
+            if time.monotonic() - before > 2 * self.period + 0.02:
+                continue       # this process paused as a whole: let the bus thread catch up
+            if self._next_sync == 0:
+                continue       # armed by the first SYNC (a producer process takes a while
+                #                to start; configure waits boot_timeout for the TPDOs)
+            quiet = time.monotonic() - self._last_sync_mono
+            if quiet > self.limits.stall_timeout:
+                detail = f'no SYNC received for {quiet * 1e3:.0f} ms ({self.sync_producer} ' \
+                    'producer' + ('' if self._producer is None or self._producer.alive()
+                                 else ', which has stopped') + ')'
+                with self.lock:
+                    if self.monitor.fault is None:
+                        self._latch_now(self.monitor.trip('sync_lost', -1, detail, self.cycle))
+                self._last_sync_mono = time.monotonic()    # once per silence
+
+    def _on_sync_frame(self, can_id, data, ts) -> None:
+        """A SYNC from the producer (bus thread): cycle k = the SYNCs received so far. Its
+        lateness is taken against the grid the SYNCs keep (min over k of ts_k - k T)."""
+        now = time.monotonic()
+        if ts is None:
+            ts = time.time()
+        k = self._next_sync
+        self._next_sync += 1
+        base = ts - k * self.period
+        if self._sync_base is None or base < self._sync_base:
+            self._sync_base = base
+        late = ts - (self._sync_base + k * self.period)
+        if self.t0_ns is None:
+            self.t0_ns = int(ts * 1e9)
+        self._last_sync_mono = now
+        self.sync_late.append(late)
+        if late > 0.5 * self.period:
+            self.late_syncs += 1
+        self.worst_late = max(self.worst_late, late)
+        if not self._running:
+            return
+        try:
+            self._cycle(k, now, late, sent_at=ts)
+        except Exception:  # noqa: BLE001 - the next SYNC comes anyway; logged
+            log.exception('cia402 cycle %d failed', k)
 
     def _loop(self) -> None:
         """SYNC k at the absolute deadline start + k T, every cycle in order.
@@ -623,6 +957,8 @@ class Cia402Backend:
         the drives see one SYNC per period of their time. A SYNC more than
         ``stall_timeout`` late means a stalled master: fault ``sync_lost``."""
         T = self.period
+        if self.sync_thread_priority:
+            self.sync_scheduler = configure_realtime_thread(self.sync_thread_priority)
         start = self._start_mono = time.monotonic()
         if self.t0_ns is None:
             self.t0_ns = time.time_ns()
@@ -634,6 +970,7 @@ class Cia402Backend:
                 time.sleep(delay)
             now = time.monotonic()
             late = now - deadline
+            self.sync_late.append(late)
             if late > 0.5 * T:
                 self.late_syncs += 1
             self.worst_late = max(self.worst_late, late)
@@ -665,14 +1002,22 @@ class Cia402Backend:
                 _wait(self._cmd_event, 2.0 * T)       # behind: let the controller answer
             k += 1
 
-    def _cycle(self, k: int, deadline: float, late: float) -> None:
+    def _cycle(self, k: int, deadline: float, late: float, sent_at: float | None = None
+               ) -> None:
         """One SYNC. Heartbeat ages are taken at the cycle's deadline, so a pause of the
-        whole machine (which also held the heartbeats back) does not count as their loss."""
+        whole machine (which also held the heartbeats back) does not count as their loss.
+        ``sent_at``: the bus timestamp of a SYNC an outside producer sent (then this only
+        supervises and sends the RPDOs, which act from the next SYNC)."""
         with self.lock:
             prev = self.cycle
             # armed per drive by its first TPDOs after NMT start
             received = [not all(link.armed) or min(link.tpdo_cycle) >= prev
                         for link in self.links]
+            if sent_at is not None and self._sync_times and \
+                    sent_at - self._sync_times[-1][1] < 0.5 * self.period:
+                # an outside producer catching up sent this SYNC right after the previous
+                # one: no drive could answer in between; judged at the next SYNC
+                received = [True] * len(self.links)
             hb_age = [deadline - link.last_heartbeat for link in self.links]
             stamp_k = self.t0_ns + k * self.period_ns
             age = None
@@ -685,15 +1030,19 @@ class Cia402Backend:
             self._report(fault)
             self.cycle = k
             try:
-                self._send_rpdos()
-                self._sync_times.append((k, time.time()))
+                if sent_at is None:
+                    self._send_rpdos()
+                self._sync_times.append((k, time.time() if sent_at is None else sent_at))
                 for link in self.links:
                     for armed, queue in zip(link.armed, link.pending):
                         if armed:
                             queue.append(k)
                             if len(queue) > MAX_PENDING:
                                 queue.popleft()           # never answered: lost
-                self.network.sync.transmit()
+                if sent_at is None:
+                    self.network.sync.transmit()
+                else:
+                    self._send_rpdos()
             except Exception as exc:  # noqa: BLE001 - can.CanError, OSError, dead notifier
                 self._report(self.monitor.trip('bus_error', -1,
                                                f'{type(exc).__name__}: {exc}', k))
@@ -833,6 +1182,16 @@ class Cia402Backend:
                 self.on_fault(fault)
 
     # --- introspection ---------------------------------------------------------------
+    def _sync_late_values(self) -> list[tuple[str, str]]:
+        late = np.array(list(self.sync_late)) * 1e3
+        if not late.size:
+            return [('sync_producer', self.sync_producer)]
+        p50, p99 = np.percentile(late, [50, 99])
+        kind = self._producer.kind if self._producer is not None else self.sync_scheduler
+        return [('sync_producer', self.sync_producer + (f' ({kind})' if kind else '')),
+                ('sync_late_p50_ms', f'{p50:.3f}'), ('sync_late_p99_ms', f'{p99:.3f}'),
+                ('sync_late_max_ms', f'{late.max():.3f}')]
+
     def _round_trip_values(self) -> list[tuple[str, str]]:
         if not self.round_trip:
             return [('round_trip_samples', '0')]
@@ -869,4 +1228,6 @@ class Cia402Backend:
                         (f'{a}.heartbeat_age_ms',
                          f'{(time.monotonic() - link.last_heartbeat) * 1e3:.1f}'),
                         (f'{a}.last_emcy', link.emcy or 'none')]
-        return out + self._round_trip_values()       # percentiles outside the SYNC lock
+        # percentiles outside the SYNC lock
+        return out + self._round_trip_values() + self._sync_late_values() + [
+            ('master_heartbeats', str(self.master_heartbeats))]

@@ -31,13 +31,14 @@ class Rig:
     """Simulated drives and the master on one virtual bus."""
 
     def __init__(self, scalings=SCALINGS, master_scalings=None, eds=None, supports_cst=True,
-                 reference=None, limits=None, **backend):
-        channel = next(_CHANNELS)
+                 reference=None, limits=None, sim_clock=time.monotonic, **backend):
+        channel = self.channel = next(_CHANNELS)
         self.drive_net = open_network(BusConfig('virtual', channel))
         cfg = PlantConfig(period=T, max_force=1e9)
         self.sim = SimulatedDrives(self.drive_net, scalings, [a.mass for a in AXES],
                                    FrictionMap.for_axes('gaussian', AXES), cfg,
-                                   initial_position=[0.01, -0.02], supports_cst=supports_cst)
+                                   initial_position=[0.01, -0.02], supports_cst=supports_cst,
+                                   clock=sim_clock)
         self.sim.boot()
         self.feedback = []
         self.faults = []
@@ -48,7 +49,8 @@ class Rig:
             open_network(BusConfig('virtual', channel)), master_scalings or scalings,
             eds or default_eds(), self.limits, [500.0, 500.0], heartbeat_period=0.02,
             boot_timeout=0.5, on_feedback=self.feedback.append, on_fault=self.faults.append,
-            reference=reference, **backend)
+            reference=reference, bus=BusConfig('virtual', channel),
+            **{'sync_producer': 'thread', **backend})
 
     def late(self) -> tuple[int, int]:
         """SYNCs so far sent over T/2 late by the master and handled over T/2 late by the
@@ -129,9 +131,14 @@ def test_configuration_writes_the_pdo_mapping_and_cst(rig):
         assert [d.get(0x1A00, s) for s in range(4)] == [3, 0x60410010, 0x60640020, 0x60770010]
         assert d.get(0x1A01, 1) == 0x606C0020 and d.get(0x1801, 2) == 1
         assert d.get(0x1017) == 20
+        # supervised by the drives: the master's node id 127 and 0.5 s, quick stop
+        assert d.get(0x1016, 1) == (127 << 16) | 500 and d.get(0x6007) == 3
         assert d.get(0x6072) == math.ceil(500.0 / d.scaling.newtons_per_permille)
         assert d.node.nmt.state == 'OPERATIONAL'
     assert rig.master.states == [State.OPERATION_ENABLED] * 2 == rig.sim.states
+    # the quantiser saturates where the drive does (max torque 0x6072)
+    limits = [d.get(0x6072) for d in rig.sim.drives]
+    assert list(rig.master.quantiser.hi) == limits == [-v for v in rig.master.quantiser.lo]
 
 
 def test_every_sync_cycle_completes_and_feedback_is_in_si(rig):
@@ -150,17 +157,64 @@ def test_every_sync_cycle_completes_and_feedback_is_in_si(rig):
     assert list(fb.effort) == [0.0, 0.0]
 
 
-def test_force_command_becomes_target_torque_and_torque_actual(rig):
+def test_force_command_becomes_target_torque_and_torque_actual(enabled_rig):
+    # plain rounding (noise shaping off): every cycle the nearest per mille
+    with enabled_rig(noise_shaping_order=0) as rig:
+        f = 10.0
+        for _ in range(40):
+            fb = rig.feedback[-1]
+            rig.master.command([f, -f], fb.stamp_ns)
+            time.sleep(T)
+        n = SCALINGS[0].newtons_per_permille
+        expect = round(f / n) * n                          # one per mille of rated torque
+        assert rig.wait(lambda: np.allclose(rig.feedback[-1].effort, [expect, -expect]))
+        assert rig.sim.drives[0].get(0x6071) == round(f / n)
+        assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
+
+
+# supervision limits wide enough that a pause of this VM latches nothing in a test that is
+# about something else
+WIDE = SafetyLimits(period=T, pdo_timeout_cycles=20, heartbeat_timeout=1.0,
+                    command_timeout_periods=40,
+                    following_error_limit=[s.following_error_limit for s in SCALINGS])
+
+
+def test_noise_shaped_target_torque_averages_the_force(enabled_rig):
+    with enabled_rig(limits=WIDE) as rig:
+        _noise_shaped(rig)
+
+
+def _noise_shaped(rig):
+    # the default (first-order error feedback): the per mille alternates between the two
+    # neighbours of f / n so that the torque actual the drives applied averages f
     f = 10.0
-    for _ in range(40):
+    n = SCALINGS[0].newtons_per_permille
+    seen = {}
+    for _ in range(120):
         fb = rig.feedback[-1]
         rig.master.command([f, -f], fb.stamp_ns)
+        seen[fb.cycle] = rig.master.command_units[0]
         time.sleep(T)
-    n = SCALINGS[0].newtons_per_permille
-    expect = round(f / n) * n                              # one per mille of rated torque
-    assert rig.wait(lambda: np.allclose(rig.feedback[-1].effort, [expect, -expect]))
-    assert rig.sim.drives[0].get(0x6071) == round(f / n)
-    assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
+    units = np.array(list(seen.values()), dtype=float)
+    assert set(units) == {12.0, 13.0}                      # f / n = 12.53
+    assert abs(units.mean() - f / n) <= 1.0 / len(units) + 1e-9
+    effort = np.array([fb.effort[0] for fb in rig.feedback[-100:]])
+    assert set(np.round(effort / n)) <= {12.0, 13.0} and len(set(effort)) == 2
+    # saturation (beyond the max torque 0x6072) clips and resets the residual
+    fb = rig.feedback[-1]
+    rig.master.command([1000.0, -1000.0], fb.stamp_ns)
+    limit = rig.sim.drives[0].get(0x6072)
+    assert rig.master.command_units == [limit, -limit]
+    assert np.all(rig.master.quantiser.error == 0.0)
+    assert rig.wait(lambda: rig.feedback[-1].cycle > fb.cycle)
+    rig.master.command([f, -f], rig.feedback[-1].stamp_ns)
+    assert rig.master.command_units == [13, -13]           # f / n = 12.53, nothing carried
+    # a fault is the safe state: zero torque and no residual carried into the restart
+    rig.sim.inject(0, 'fault')
+    assert rig.wait(lambda: rig.master.fault is not None)
+    assert np.all(rig.master.quantiser.error == 0.0) and rig.master.command_units == [0, 0]
+    rig.master.command([f, -f], rig.feedback[-1].stamp_ns)
+    assert np.all(rig.master.quantiser.error == 0.0) and rig.master.command_units == [0, 0]
 
 
 class Streamer:
@@ -491,3 +545,216 @@ def test_drive_in_another_process_over_udp_multicast_in_a_private_namespace():
     assert out['missed'] <= 10
     assert out['drive_sim'] == f'[drive_sim] answered {out["syncs"]} SYNCs'
     assert out['drive_sim_exit'] == 0
+
+
+# --- supervision of the master by the drives -----------------------------------------
+class FakeClock:
+    """The drives' heartbeat-consumer clock, advanced by the test."""
+
+    def __init__(self, t=100.0):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
+def _heard(rig, drive=0):
+    return rig.sim.drives[drive].consumer.last.get(127)
+
+
+def test_drives_quick_stop_when_the_master_heartbeat_stops(enabled_rig):
+    clock = FakeClock()
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01, limits=WIDE) as rig:
+        assert rig.wait(lambda: _heard(rig) == clock.t)      # monitoring started
+        streamer = Streamer(rig)
+        try:
+            assert rig.wait(lambda: all(d.applied != 0 for d in rig.sim.drives))
+            # the master alive: time moves on by less than the consumer time per heartbeat
+            for _ in range(5):
+                clock.t += 0.4
+                assert rig.wait(lambda: _heard(rig) == clock.t and _heard(rig, 1) == clock.t)
+                assert rig.sim.check_heartbeats(clock.t + 0.45) == []
+            # the master's heartbeat stops (as when its process dies)
+            rig.master._stop_heartbeat()
+            last = _heard(rig)
+            assert rig.sim.check_heartbeats(last + 0.499) == []
+            events = rig.sim.check_heartbeats(last + 0.501)
+        finally:
+            streamer.close()
+        assert [(e['axis'], e['node'], e['after']) for e in events] == \
+            [('x', 127, 'QUICK_STOP_ACTIVE'), ('y', 127, 'QUICK_STOP_ACTIVE')]
+        assert rig.sim.states == [State.QUICK_STOP_ACTIVE] * 2
+        assert all(d.get(0x603F) == 0x8130 for d in rig.sim.drives)
+        assert rig.sim.check_heartbeats(last + 5.0) == []     # reported once
+        # the zero torque acts from the next SYNC; the master heard the EMCY 0x8130
+        assert rig.wait(lambda: all(d.applied == 0 for d in rig.sim.drives))
+        assert rig.wait(lambda: rig.master.fault is not None)
+        assert rig.master.fault.kind == 'drive_fault' and '0x8130' in rig.master.fault.detail
+
+
+def test_abort_connection_option_selects_the_reaction(enabled_rig):
+    clock = FakeClock()
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01,
+                     abort_connection_option=1, limits=WIDE) as rig:
+        assert all(d.get(0x6007) == 1 for d in rig.sim.drives)
+        assert rig.wait(lambda: _heard(rig) == clock.t)
+        rig.master._stop_heartbeat()
+        rig.sim.check_heartbeats(_heard(rig) + 0.6)
+        assert rig.wait(lambda: rig.sim.states == [State.FAULT] * 2)
+
+
+def test_a_new_master_recovers_a_stopped_drive_only_through_reset(enabled_rig):
+    clock = FakeClock()
+    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01, limits=WIDE) as rig:
+        assert rig.wait(lambda: _heard(rig) == clock.t)
+        rig.master._stop_heartbeat()
+        rig.master.stop()                                     # the old master is gone
+        rig.sim.check_heartbeats(_heard(rig) + 0.6)
+        assert rig.sim.states == [State.QUICK_STOP_ACTIVE] * 2
+        rig.master.network.disconnect()
+        rig.master.links = []
+        # the restarted master: configured and enabled, the drives stay off
+        faults = []
+        new = Cia402Backend(open_network(BusConfig('virtual', rig.channel)), SCALINGS,
+                            default_eds(), rig.limits, [500.0, 500.0], heartbeat_period=0.02,
+                            boot_timeout=0.5, on_fault=faults.append)
+        rig.master = new
+        new.configure()
+        assert new.fault is not None and new.fault.kind == 'drive_fault'
+        assert '0x8130' in new.fault.detail and 'quick stop active' in new.fault.detail
+        assert [f.kind for f in faults] == ['drive_fault']
+        new.enable()                                          # returns: the fault is latched
+        time.sleep(0.2)
+        assert all(st is not State.OPERATION_ENABLED for st in rig.sim.states)
+        assert all(d.applied == 0 for d in rig.sim.drives)
+        # the consumers watch the new master again (configured anew after reset comm.)
+        assert all(d.get(0x1016, 1) == (127 << 16) | 500 for d in rig.sim.drives)
+        assert 'drive_fault' in new.reset()
+        assert rig.wait(lambda: rig.sim.states == [State.OPERATION_ENABLED] * 2)
+        assert new.fault is None and all(d.get(0x603F) == 0 for d in rig.sim.drives)
+
+
+def test_an_orderly_stop_is_no_consumer_event(rig):
+    assert rig.wait(lambda: _heard(rig) is not None)
+    rig.master.disable()
+    rig.master.cleanup()
+    assert all(d.get(0x1016, 1) == 0 for d in rig.sim.drives)   # switched off first
+    assert rig.sim.check_heartbeats(time.monotonic() + 10.0) == []
+
+
+def _without(tmp_path, section):
+    path = tmp_path / f'no{section}.eds'
+    path.write_text(default_eds().read_text().replace(f'[{section}', '[2F00'))
+    return path
+
+
+@pytest.mark.parametrize('index, name', [('1016', 'consumer heartbeat time'),
+                                         ('6007', 'abort connection option code')])
+def test_eds_without_master_supervision_objects_is_refused(tmp_path, index, name):
+    eds = _without(tmp_path, index)
+    with Rig(eds=eds) as r:
+        with pytest.raises(ConfigError, match=f"'can.eds' has no object 0x{index} \\({name}\\)"
+                           ".*can.master_supervision:=false.*" + eds.name):
+            r.master.configure()
+    # opting out explicitly: accepted, and the drives' consumers are left alone
+    with Rig(eds=eds, master_supervision=False) as r:
+        r.master.configure()
+        assert all(d.get(0x1016, 1) == 0 and d.get(0x6007) == 1 for d in r.sim.drives)
+
+
+@pytest.mark.parametrize('kw, match', [
+    ({'master_node_id': 2}, "'can.master_node_id' must be an integer 1-127 that no drive"),
+    ({'master_heartbeat_timeout': 0.05, 'master_heartbeat_period': 0.1},
+     "'can.master_heartbeat_timeout' must be longer than can.master_heartbeat_period"),
+    ({'abort_connection_option': 5}, "'can.abort_connection_option' must be one of"),
+    ({'master_heartbeat_period': 0.0}, "'can.master_heartbeat_period' must be"),
+])
+def test_bad_master_supervision_values_are_named(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        Rig(**kw).close()
+
+
+def test_a_drive_refusing_the_consumer_entry_is_named():
+    def refuse(index, subindex, od, data):
+        if index == 0x1016:
+            raise SdoAbortedError(0x06090030)
+    with Rig() as r:
+        r.sim.drives[0].node.add_write_callback(refuse)
+        with pytest.raises(ConfigError, match='drive x \\(node 1\\): SDO write of 0x1016:01 '
+                           '.*aborted with 0x06090030'):
+            r.master.configure()
+
+
+def test_drives_stop_when_the_master_process_is_killed_and_wait_for_reset(node_env):
+    """``drive_sim`` in a process of its own, the ``plant`` node as master in another, CAN
+    frames as UDP multicast on the loopback of a private network namespace
+    (``netns_heartbeat.py``): SIGKILL of the master -> EMCY 0x8130 and quick stop within
+    the consumer time (0.3 s); a restarted master leaves the drives off until ``~/reset``;
+    an orderly stop is no consumer event."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).with_name('netns_heartbeat.py')
+    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
+                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
+                       capture_output=True, text=True, timeout=150, env=node_env,
+                       cwd=Path(__file__).resolve().parents[2])
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out['first_enabled'] and out['master_heartbeats'] >= 3
+    # plant #1 had SYNC from a process of its own: it stopped with the master
+    assert out['syncs_before_kill'] > 20 and out['syncs_from_0.2_s_after_kill'] == 0
+    # both drives: EMCY 0x8130 no earlier than the consumer time after the master's last
+    # heartbeat on the bus, and not much later (the drives check every 2 ms)
+    assert out['emcy'], out
+    for node, dt in out['emcy_after_last_heartbeat'].items():
+        assert 0.3 <= dt <= 0.3 + 0.25, (node, dt)
+    assert len(out['drive_sim']) == 2 and all(
+        'EMCY 0x8130, 0x6007 = 3: OPERATION_ENABLED -> QUICK_STOP_ACTIVE' in ln
+        for ln in out['drive_sim']), out['drive_sim']
+    for node in ('1', '2'):
+        assert out['after_kill'][node] == {'state': 'QUICK_STOP_ACTIVE', 'error_code': 0x8130,
+                                           'target_torque': 0}
+    # the restarted master: active, the drives answering SYNC but never enabled before
+    # ~/reset; enabled after it
+    assert out['second_active'] and out['second_tpdos']
+    assert all('OPERATION_ENABLED' not in s for s in out['states_before_reset'].values()), out
+    assert 'found at configure in quick stop active' in out['fault_logged'][0]
+    assert out['service'] and 'drive_fault' in out['reset_answer']
+    assert out['enabled_after_reset']
+    assert out['second_exit'] == 0 and out['emcy_after_orderly_stop'] == 0
+    assert out['drive_sim_exit'] == 0
+
+
+def test_sync_from_a_process_of_its_own_is_not_held_up_by_the_master_interpreter():
+    """``netns_sync.py``: the master holds its GIL for a few hundred ms (one long C call);
+    SYNC from the master's thread, or from python-can's thread-based periodic task (the
+    one udp_multicast gets), waits for it; SYNC from a process of its own does not. Every
+    cycle is matched to its SYNC all the same."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).with_name('netns_sync.py')
+    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
+                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
+                       capture_output=True, text=True, timeout=120,
+                       cwd=Path(__file__).resolve().parents[2])
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    for producer, run in out.items():
+        assert run['hold_s'] >= 0.08, (producer, run)              # a real pause
+        assert run['fault'] is None and run['syncs_after_cleanup'] == 0, run
+        assert run['samples'] >= 60, run
+    for producer in ('thread', 'process'):
+        # (python-can's thread-based task catches up with a burst of back-to-back SYNCs
+        # after the pause, more than the drives can answer in between: cycles are lost)
+        run = out[producer]
+        assert run['missed'] == 0 and run['consecutive'], (producer, run)
+    for producer in ('thread', 'periodic'):                        # in the interpreter
+        run = out[producer]
+        assert run['max_gap_s'] >= 0.8 * run['hold_s'], (producer, run)
+    run = out['process']
+    assert run['max_gap_s'] < 0.05, run
+    assert run['syncs_during_hold'] >= 0.5 * run['hold_s'] / T, run
