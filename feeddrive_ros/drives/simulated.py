@@ -149,6 +149,13 @@ class _Drive:
         cmd = c4.decode_controlword(cw, self.last_cw)
         self.last_cw = cw
         before = self.state
+        if (before is State.QUICK_STOP_ACTIVE and cmd is c4.Command.ENABLE_OPERATION
+                and self.get(c4.ERROR_CODE) == c4.EMCY_HEARTBEAT):
+            # a supervision stop holds: no transition 16 back to operation (as with quick
+            # stop option codes 0-4, 0x605A); the way out is disable and enable again
+            # (the master's ~/reset), which acknowledges 0x8130
+            self._status()
+            return
         if cmd is c4.Command.FAULT_RESET and self.state is State.FAULT:
             self._set(c4.ERROR_CODE, 0)
             self.node.emcy.reset()
