@@ -17,6 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .adaptation import (AdaptationConfig, AdaptiveFeedForward, FrictionHealth,
+                         HealthConfig)
 from .contouring import ALL_CONFIGURATIONS, ContouringController, ControllerConfig, Variants
 from .friction import FrictionMap
 from .lugre import LuGreFeedForward, bristle_parameters
@@ -79,6 +81,12 @@ class BatchResult:
     t: np.ndarray                           # (N,) sample times [s]
     position: np.ndarray                    # (N, C, T, 2) measured positions [m]
     reference: Reference
+    #: the health signal of every trial at the end of the run (``health=`` given), and
+    #: its relative residual sampled every ``health_every`` steps: (t, (n, C, T, axes, 2,
+    #: bins)); the adaptive feed-forward of H at the end, if H ran
+    health: 'FrictionHealth | None' = None
+    health_trace: tuple | None = None
+    adaptive: 'AdaptiveFeedForward | None' = None
 
 
 def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
@@ -86,7 +94,9 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
               controller: ControllerConfig | None = None, cycles: float | None = None,
               start_time: float = START_TIME, tail: float = TAIL,
               truth_model: str = 'gaussian', glitch_window: float = 0.5,
-              friction_maps: dict | None = None) -> BatchResult:
+              friction_maps: dict | None = None,
+              adaptation: AdaptationConfig | None = None,
+              health: HealthConfig | None = None, health_every: int = 20) -> BatchResult:
     """Run ``configurations`` x ``seeds`` trials of ``preset`` on the simulated plant.
 
     Parameters
@@ -102,6 +112,10 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
     friction_maps : dict, optional
         ``{'conventional': map, 'gaussian': map}`` overriding the maps built from
         ``controller_axes`` (for feed-forward models beyond eqs. (1)-(2)).
+    adaptation : AdaptationConfig, optional
+        The adaptive law of configuration H (default: AdaptationConfig()).
+    health : HealthConfig, optional
+        Run the friction-model health signal on every trial.
     """
     spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
     ref = generate(spec, start_time)
@@ -116,6 +130,10 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
         maps = {**maps, 'lugre': LuGreFeedForward(FrictionMap.for_axes('gaussian',
                                                                        controller_axes),
                                                   s0, s1, plant.period, batch_shape=shape)}
+    if 'adaptive' not in maps and any(ALL_CONFIGURATIONS[c][0] == 'adaptive'
+                                      for c in configurations):
+        maps = {**maps, 'adaptive': adaptive_feedforward(controller_axes, adaptation,
+                                                         plant.period, shape)}
     ctl = ContouringController(cfg, maps, batch_shape=shape,
                                variants=Variants.of(configurations, len(seeds)))
     sim = SimulatedPlant([a.mass for a in truth_axes], FrictionMap.for_axes(truth_model,
@@ -127,14 +145,34 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
     steps = int(round((start_time + spec.duration + tail) / plant.period)) + 1
     t = np.empty(steps)
     pos = np.empty((steps,) + shape + (ref.p.shape[1],))
+    mon = (FrictionHealth(health, plant.period, ref.p.shape[1], shape)
+           if health is not None else None)
+    trace_t, trace = [], []
     for k in range(steps):
         meas = sim.measure()
         s = buf.sample(meas.t)
         out = ctl.step(s.p, s.v, s.a, s.j, meas.position, meas.velocity)
         t[k] = meas.t
         pos[k] = meas.position
+        if mon is not None:
+            mon.update(s.v, out.residual, out.feedforward)
+            if k % health_every == 0:
+                trace_t.append(meas.t)
+                trace.append(mon.relative * np.where(mon.residual >= 0, 1.0, -1.0)
+                             * np.array([1.0, -1.0])[:, None])
         sim.step(out.force)
     metrics = [[evaluate(t, pos[:, c, i], ref, glitch_window)
                 for i in range(shape[1])] for c in range(shape[0])]
     return BatchResult(tuple(configurations), tuple(int(s) for s in seeds), metrics, t, pos,
-                       ref)
+                       ref, mon, (np.array(trace_t), np.array(trace)) if mon is not None else None,
+                       maps.get('adaptive'))
+
+
+def adaptive_feedforward(axes, adaptation: AdaptationConfig | None, period: float,
+                         batch_shape=()) -> AdaptiveFeedForward:
+    """H's feed-forward from per-axis parameters: the adapted eq. (2) curve, with LuGre
+    bristles around it where every axis has ``<axis>.lugre`` (as G), else without."""
+    has_lugre = all(isinstance((a.extra or {}).get('lugre'), dict) for a in axes)
+    return AdaptiveFeedForward(FrictionMap.for_axes('gaussian', axes),
+                               adaptation or AdaptationConfig(), period, batch_shape,
+                               bristles=bristle_parameters(axes) if has_lugre else None)

@@ -37,7 +37,8 @@ import numpy as np
 
 from .errors import ConfigError
 from .friction import FrictionMap
-from .observer import VELOCITY_SOURCES, DisturbanceObserver
+from .adaptation import model_residual
+from .observer import VELOCITY_SOURCES, DisturbanceObserver, gains_for_bandwidth
 
 I_E = np.array([[0.0, 1.0], [-1.0, 0.0]])
 
@@ -53,8 +54,11 @@ CONFIGURATIONS: dict[str, tuple[str, bool]] = {
 #: Beyond the paper: G = the LuGre + Gaussian feed-forward (the paper's future work:
 #: bristle dynamics around the identified eq. (2) curve) with the observer.
 EXTRA_CONFIGURATIONS: dict[str, tuple[str, bool]] = {'G': ('lugre', True)}
+#: Beyond the paper: H = G's model (LuGre bristles where identified, eq. (2)) with its
+#: linear parameters adapted on line (core/adaptation.py), with the observer.
+EXTRA_CONFIGURATIONS['H'] = ('adaptive', True)
 ALL_CONFIGURATIONS = {**CONFIGURATIONS, **EXTRA_CONFIGURATIONS}
-FF_MODELS = ('conventional', 'gaussian', 'lugre')
+FF_MODELS = ('conventional', 'gaussian', 'lugre', 'adaptive')
 
 
 def rotation(theta) -> np.ndarray:
@@ -161,6 +165,11 @@ class ControllerConfig:
         Command saturation per axis [N].
     v_min : float
         Path-frame freeze speed [m/s], see :func:`path_frame`.
+    observer_bandwidth : float
+        > 0: place both observer poles by bandwidth instead of k_ev, k_ed
+        (:func:`~feeddrive_ros.core.observer.gains_for_bandwidth`) [rad/s]; 0: k_ev, k_ed.
+    observer_damping : float
+        Damping ratio of the observer poles with ``observer_bandwidth``.
     """
 
     mass: tuple[float, ...] = (57.65, 58.93)
@@ -176,6 +185,14 @@ class ControllerConfig:
     period: float = 0.005
     max_force: tuple[float, ...] = (200.0, 200.0)
     v_min: float = 1e-6
+    observer_bandwidth: float = 0.0
+    observer_damping: float = 1.0
+
+    def observer_gains(self) -> tuple[float, float]:
+        """(k_ev, k_ed) the observer runs with: by bandwidth where one is set."""
+        if self.observer_bandwidth > 0:
+            return gains_for_bandwidth(self.observer_bandwidth, self.observer_damping)
+        return self.k_ev, self.k_ed
 
     def validate(self) -> None:
         if self.law not in ('contouring', 'pd'):
@@ -207,6 +224,11 @@ class ControllerConfig:
                 raise ConfigError(k if k == 'period' else f'observer.{k}', 'must be > 0', v)
         if not (math.isfinite(self.v_min) and self.v_min >= 0):
             raise ConfigError('v_min', 'must be >= 0', self.v_min)
+        if not (math.isfinite(self.observer_bandwidth) and self.observer_bandwidth >= 0):
+            raise ConfigError('observer.bandwidth', 'must be >= 0 rad/s (0: use k_ev, k_ed)',
+                              self.observer_bandwidth)
+        if not (math.isfinite(self.observer_damping) and self.observer_damping > 0):
+            raise ConfigError('observer.damping', 'must be > 0', self.observer_damping)
 
 
 @dataclass
@@ -219,6 +241,9 @@ class ControlOutput:
     e_w: np.ndarray            # eq. (8) [m]
     e_l: np.ndarray            # eq. (9) (e_t, e_n) [m]
     saturated: np.ndarray      # bool, force clipped
+    #: f - m r'' - F_f [N] (eq. (7) on line minus the identified model; H: minus its
+    #: identified curve, not the adapted one): the health signal's input
+    residual: np.ndarray | None = None
 
 
 class ContouringController:
@@ -274,11 +299,12 @@ class ContouringController:
         self._ff = [(weights[m], maps[m]) for m in maps]
         self.friction = maps[next(iter(maps))] if len(maps) == 1 else (maps or None)
         self._w_observer = use_observer
-        self.observer = (DisturbanceObserver(self.mass, config.k_ev, config.k_ed, config.period,
+        self.observer = (DisturbanceObserver(self.mass, *config.observer_gains(), config.period,
                                              batch_shape)
                          if use_observer is not None else None)
         self.theta = np.zeros(batch_shape)
         self.batch_shape = batch_shape
+        self._residual_history = self._u2 = None    # model-error memory (ControlOutput.residual)
         self._scalar, self._scalar_reason = _scalar_constants(self, variants)
 
     @property
@@ -300,6 +326,7 @@ class ContouringController:
             if hasattr(fmap, 'reset'):          # a dynamic (LuGre) feed-forward
                 fmap.reset()
         self.theta = np.zeros(self.batch_shape)
+        self._residual_history = self._u2 = None
 
     def step(self, r, r_d, r_dd, r_ddd, q, q_d) -> ControlOutput:
         """Compute F for this sample and advance the observer by one period.
@@ -343,7 +370,32 @@ class ContouringController:
         force = np.clip(raw, -self.max_force, self.max_force)
         if self.observer is not None:                     # eq. (11): f - F_f
             self.observer.update(force - ff, r_d if cfg.observer_velocity == 'reference' else q_d)
-        return ControlOutput(force, ff, np.array(dist, copy=True), e_w, e_l, force != raw)
+        # the model error f - m q'' - F_f from the measured acceleration: the backward
+        # difference of the measured velocities spans the last two held forces (so it
+        # belongs to the previous sample's velocity); 0 until two samples are known
+        u = force - ff
+        v_now = v_ff if self._ff else r_d
+        hist = self._residual_history
+        if hist is None:
+            measured, v_prev = np.zeros_like(u), v_now
+        else:
+            u1, u2, qd1, v_prev = hist
+            measured = 0.5 * (u1 + u2) - self.mass * (q_d - qd1) / cfg.period
+        self._residual_history = (u, u if hist is None else hist[0], q_d, v_now)
+        residual = measured
+        if self._ff:
+            residual_id = residual
+            for w, fmap in self._ff:                      # H: adapt after the force is known
+                if hasattr(fmap, 'adapt'):
+                    ref_signal = fmap.error_signal == 'reference'
+                    v_e = v_ff if ref_signal else v_prev
+                    corr = fmap.correction(v_prev)
+                    residual_id = residual_id + (corr if w is None else w * corr)
+                    fmap.adapt(v_e, model_residual(force, self.mass, r_dd, ff) if ref_signal
+                               else measured, None if w is None else w > 0)
+            residual = residual_id
+        return ControlOutput(force, ff, np.array(dist, copy=True), e_w, e_l, force != raw,
+                             residual)
 
     def step_scalar(self, r, r_d, r_dd, r_ddd, q, q_d):
         """:meth:`step` for one trial of two axes, on Python floats (real-time loop).

@@ -37,6 +37,17 @@ def continuous_matrices(mass: float, k_ev: float, k_ed: float) -> tuple[np.ndarr
     return a, b
 
 
+def gains_for_bandwidth(bandwidth: float, damping: float = 1.0) -> tuple[float, float]:
+    """(k_ev, k_ed) placing the error poles at ``s^2 + 2 zeta w s + w^2``: bandwidth w
+    [rad/s] and damping zeta (1: a double pole at -w). The paper's k_ev = 40, k_ed = 20
+    are w = 4.47 rad/s, zeta = 4.47: poles at -0.506 and -39.49 rad/s."""
+    if not (np.isfinite(bandwidth) and bandwidth > 0):
+        raise ConfigError('observer.bandwidth', 'must be > 0 rad/s', bandwidth)
+    if not (np.isfinite(damping) and damping > 0):
+        raise ConfigError('observer.damping', 'must be > 0', damping)
+    return 2.0 * damping * bandwidth, bandwidth * bandwidth
+
+
 def error_poles(k_ev: float, k_ed: float) -> np.ndarray:
     """Roots of ``s^2 + k_ev s + k_ed`` [rad/s], the observer's error poles."""
     return np.roots([1.0, k_ev, k_ed])

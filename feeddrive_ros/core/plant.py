@@ -69,6 +69,10 @@ class PlantConfig:
         Drive saturation [N].
     seed : int
         Seed of the noise generator.
+    friction_drift_rate : float
+        Ramped friction drift [1/s]: the whole friction curve (static map and so the
+        bristles' g(v) and sigma2) is scaled by ``1 + friction_drift_rate * t`` at the
+        start of each period (a machine warming up), floored at 0.01. 0: no drift.
     """
 
     period: float = 0.005
@@ -82,6 +86,7 @@ class PlantConfig:
     mass_scale: float = 1.0
     max_force: float = 500.0
     seed: int = 0
+    friction_drift_rate: float = 0.0
 
     def validate(self) -> None:
         def check(name, ok, reason):
@@ -98,6 +103,8 @@ class PlantConfig:
         check('mass_scale', math.isfinite(self.mass_scale) and self.mass_scale > 0, 'must be > 0')
         check('max_force', math.isfinite(self.max_force) and self.max_force > 0, 'must be > 0 N')
         check('seed', isinstance(self.seed, int) and self.seed >= 0, 'must be an integer >= 0')
+        check('friction_drift_rate', isinstance(self.friction_drift_rate, (int, float))
+              and math.isfinite(self.friction_drift_rate), 'must be a finite number [1/s]')
 
 
 @dataclass
@@ -198,19 +205,24 @@ class SimulatedPlant:
         m = self.mass
         x, v, z = self.x, self.v, self.z
         k_ripple = 2.0 * math.pi / c.ripple_period
+        # the ramped drift: the whole curve x drift (1 when there is none)
+        drift = max(1.0 + c.friction_drift_rate * self.t, 0.01) if c.friction_drift_rate \
+            else 1.0
         for _ in range(c.substeps):
             v_old = v
             extra = noise + (c.ripple_amplitude * np.sin(k_ripple * x) if c.ripple_amplitude
                              else 0.0)
             if c.bristle_stiffness > 0:
                 g, sigma2 = self.truth.sliding(v)
+                if drift != 1.0:
+                    g, sigma2 = drift * g, drift * sigma2
                 z_new, z_dot = bristle_step(z, v, np.maximum(np.abs(g), 1e-9),
                                             c.bristle_stiffness, h)
                 fr = c.bristle_stiffness * z_new + c.bristle_damping * z_dot + sigma2 * v
                 v = v + h * (f - fr - extra) / m
                 z = z_new
             else:
-                v = self._karnopp(v, f - extra, h)
+                v = self._karnopp(v, f - extra, h, drift)
             x = x + 0.5 * h * (v_old + v)       # exact for a constant acceleration
         self.x, self.v, self.z = x, v, z
         self.t = (self.steps + 1) * c.period
@@ -220,16 +232,17 @@ class SimulatedPlant:
         self._xm = self._encode(x)
         return self.measure()
 
-    def _karnopp(self, v, f_net, h):
+    def _karnopp(self, v, f_net, h, drift=1.0):
         """Exact stick-slip on the static map: stuck axes stay at v = 0 until the net
         force leaves [F(0-), F(0+)]; a sliding axis whose velocity would change sign
         within a sub-step stops at 0 instead of chattering."""
         m = self.mass
         stuck = v == 0
-        breaks = (f_net > self._break_pos) | (f_net < self._break_neg)
-        push = np.where(f_net > 0, self._break_pos, self._break_neg)
+        bp, bn = drift * self._break_pos, drift * self._break_neg
+        breaks = (f_net > bp) | (f_net < bn)
+        push = np.where(f_net > 0, bp, bn)
         v_start = np.where(stuck & breaks, h * (f_net - push) / m, 0.0)
-        v_slide = v + h * (f_net - self.truth(v)) / m
+        v_slide = v + h * (f_net - drift * self.truth(v)) / m
         crossed = np.sign(v_slide) != np.sign(v)
         return np.where(stuck, v_start, np.where(crossed, 0.0, v_slide))
 
@@ -248,6 +261,8 @@ class SimulatedPlant:
             return f'batch_shape is {self.x.shape[:-1]}, not ()'
         if type(self.truth) is not FrictionMap:
             return f'the truth is a {type(self.truth).__name__}, not a FrictionMap'
+        if self.config.friction_drift_rate:
+            return 'sim.friction_drift_rate is set (the ramped drift runs in step only)'
         return None
 
     def step_scalar(self, force) -> Measurement:

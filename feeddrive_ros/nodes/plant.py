@@ -102,7 +102,8 @@ CAN_HELP = {
 }
 #: sim.* parameters that may change while running (the others are read-only).
 LIVE_SIM = ('encoder_resolution', 'bristle_stiffness', 'bristle_damping', 'ripple_amplitude',
-            'ripple_period', 'force_noise_std', 'mass_scale', 'max_force')
+            'ripple_period', 'force_noise_std', 'mass_scale', 'max_force',
+            'friction_drift_rate')
 SIM_HELP = {
     'substeps': ('integration sub-steps per period', 1, 10000),
     'encoder_resolution': ('encoder quantum [m] (0.025 um in the paper)', 0.0, 1.0),
@@ -114,6 +115,8 @@ SIM_HELP = {
     'mass_scale': ('true mass / nominal mass', 1e-3, 1e3),
     'max_force': ('drive force limit [N]', 1e-6, 1e9),
     'seed': ('random seed of the force noise', 0, 2**31 - 1),
+    'friction_drift_rate': ('ramped friction drift: the whole friction curve x (1 + rate t) '
+                            '[1/s]; 0 = none', -10.0, 10.0),
 }
 
 
