@@ -276,7 +276,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     from .nodes._common import config_dir, domain_env
 
     if configuration and configuration not in ALL_CONFIGURATIONS:
-        raise ValueError(f"configuration must be one of A-G or '' (got {configuration!r})")
+        raise ValueError(f"configuration must be one of A-H or '' (got {configuration!r})")
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
     if backend not in ('sim', 'cia402'):

@@ -163,7 +163,7 @@ def test_campaign_report_and_an_interrupted_run(tmp_path, monkeypatch):
     assert '## Table' in (out2 / 'report.md').read_text()
 
 
-@pytest.mark.parametrize('conf', ['E', 'G'])
+@pytest.mark.parametrize('conf', ['E', 'G', 'H'])
 def test_spot_check_through_the_nodes_agrees_with_the_batch(tmp_path, domain_id, conf):
     """The same cell through plant, controller and trajectory processes over DDS gives
     the batch's numbers exactly (same code, same seed, same timeline); G runs in the

@@ -58,13 +58,14 @@ from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
                       axis_order, check_values, descriptor, run_node, status,
                       validating)
+from ._adaptation import _AdaptationMixin, _keep_adaptation
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
 
-COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre')
+COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
 
 
-class ControllerNode(FeeddriveNode):
+class ControllerNode(_AdaptationMixin, FeeddriveNode):
     """Thin ROS wrapper around :class:`ContouringController`."""
 
     def __init__(self, params_files=(), **kwargs) -> None:
@@ -75,7 +76,8 @@ class ControllerNode(FeeddriveNode):
         self.axes = list(self.get_parameter('axes').value)
         self.declare_parameter('configuration', '', d(
             "paper configuration A-F (Sec. 4.2), or G (LuGre + Gaussian feed-forward with the "
-            "observer, beyond the paper; needs <axis>.lugre.*); '' = use "
+            "observer, beyond the paper; needs <axis>.lugre.*), or H (G's model adapted on "
+            "line, adaptation.*); '' = use "
             'friction_compensation and disturbance_observer'))
         self.declare_parameter('friction_compensation', 'gaussian',
                                d('feed-forward model F_f: none | conventional | gaussian | '
@@ -98,6 +100,7 @@ class ControllerNode(FeeddriveNode):
             'feedback older than this many periods (node clock) -> safe state', 1, 100000,
             integer=True))
         self.declare_parameter('v_min', 1e-6, d('path-frame freeze speed [m/s]', 0.0, 1.0))
+        self._declare_adaptation()
         self.declare_parameter('contour_window', 50, d(
             'reference samples searched either side for the contour error', 1, 100000,
             integer=True))
@@ -143,6 +146,7 @@ class ControllerNode(FeeddriveNode):
         self.pub_cmd = self.create_publisher(JointState, 'joint_commands', STATE_QOS)
         self.pub_err = self.create_publisher(Vector3Stamped, 'contour_error', STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
+        self._init_health()
         self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
         # joint_states is served by a thread of its own, not by the executor (_datapath)
         self.data_path = DataPath(self, 'controller_data')
@@ -184,7 +188,7 @@ class ControllerNode(FeeddriveNode):
                               'deadlines are fixed at start-up)', changes['period'])
         conf = self._p('configuration', changes)
         if conf and conf not in ALL_CONFIGURATIONS:
-            raise ConfigError('configuration', 'must be one of A-G or empty', conf)
+            raise ConfigError('configuration', 'must be one of A-H or empty', conf)
         if conf and ({'friction_compensation', 'disturbance_observer'} & set(changes)) and \
                 'configuration' not in changes:
             raise ConfigError('friction_compensation', f"is set by configuration '{conf}'; set "
@@ -211,7 +215,11 @@ class ControllerNode(FeeddriveNode):
             observer_velocity=self._p('observer.velocity', changes),
             friction_velocity=self._p('friction_velocity', changes),
             period=float(self._p('period', changes)), max_force=(max_force,) * len(axes),
-            v_min=float(self._p('v_min', changes)))
+            v_min=float(self._p('v_min', changes)),
+            observer_bandwidth=float(self._p('observer.bandwidth', changes)),
+            observer_damping=float(self._p('observer.damping', changes)))
+        if fc == 'adaptive':                 # configuration H (core/adaptation.py)
+            return self._build_adaptive(cfg, axes, changes)
         if fc == 'lugre':
             try:
                 s0, s1 = bristle_parameters(axes)
@@ -234,6 +242,7 @@ class ControllerNode(FeeddriveNode):
             if isinstance(old.friction, LuGreFeedForward) and isinstance(new.friction,
                                                                          LuGreFeedForward):
                 new.friction.z = old.friction.z       # keep the bristle state
+            _keep_adaptation(old, new)
             self.ctrl = new
         self.contour_window = self._p('contour_window')
         self.timeout_periods = self._p('feedback_timeout_periods')
@@ -330,6 +339,7 @@ class ControllerNode(FeeddriveNode):
             out = ctrl.step(s.p, s.v, s.a, s.j, np.asarray(q), np.asarray(q_d))
             force, sat = out.force, bool(out.saturated.any())
             e_t, e_n = float(out.e_l[0]), float(out.e_l[1])
+            self._health_step(stamp_ns, s.v, out)
         self.steps += 1
         self.saturations += int(sat)
         cmd = self.command_codec.encode(stamp_ns, effort=force)
@@ -460,6 +470,7 @@ class ControllerNode(FeeddriveNode):
             d_hat = self.ctrl.observer.d_hat
             values += [(f'd_hat_{a}', f'{v:.6g}') for a, v in zip(self.axes, d_hat)]
         self.pub_diag.publish(status(self, 'contouring', level, text, values))
+        self._health_diagnostics()
 
 
     def destroy_node(self):
