@@ -171,7 +171,7 @@ def test_stale_feedback_gives_zero_force_and_error(ros_context):
     ('k_p', [1600.0], ['k_p', '2 entries']),
     ('observer.k_ev', 0.0, ['observer.k_ev']),              # below the descriptor range
     ('period', 'fast', ['period']),                          # wrong type
-    ('configuration', 'H', ['configuration', "'H'"]),
+    ('configuration', 'Q', ['configuration', "'Q'"]),        # H exists since issue 17
     ('friction_compensation', 'magic', ['friction_compensation', 'magic']),
     # G is known but needs <axis>.lugre, which the shipped files do not have
     ('configuration', 'G', ['configuration', "'G'", 'x.lugre', 'is missing']),

@@ -28,7 +28,7 @@ def test_console_scripts_are_installed():
     ('controller', ['-p', 'k_v:=[-40.0, 60.0]'], ['k_v', '-40']),
     ('controller', ['-p', 'period:=fast'], ['period']),
     ('controller', ['-p', 'observer.k_ev:=0.0'], ['observer.k_ev']),
-    ('controller', ['-p', 'configuration:=H'], ['configuration', 'H']),
+    ('controller', ['-p', 'configuration:=Q'], ['configuration', 'Q']),   # H exists (issue 17)
     ('controller', ['-p', 'configuration:=G'], ['x.lugre', 'is missing', 'identifier']),
     ('plant', ['-p', 'mode:=realtime'], ['mode', 'realtime']),
     ('plant', ['-p', 'sim.substeps:=0'], ['sim.substeps']),
