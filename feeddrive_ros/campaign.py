@@ -60,7 +60,7 @@ PAPER = {
                           'C': (3.08, 2.99, 1.29, 1.81), 'D': (16.72, 16.72, 3.98, 3.38),
                           'E': (3.82, 2.41, 1.01, 1.38), 'F': (1.56, 1.56, 0.49, 0.94)},
 }
-PLOTTED = ('D', 'E', 'F', 'G')
+PLOTTED = ('D', 'E', 'F', 'G', 'H')
 
 
 def shipped_axes() -> list[AxisParams]:
@@ -124,7 +124,11 @@ class Cell:
 
 
 def _job(args) -> tuple[str, BatchResult]:
-    preset, configurations, seeds, ctrl_axes, truth_axes, cycles = args
+    preset, configurations, seeds, ctrl_axes, truth_axes, cycles, *rest = args
+    if rest and rest[0] is not None:         # a robustness scenario (drift, mass, ramp; H+)
+        from .robustness import run_scenario
+        return preset, run_scenario(preset, configurations, seeds, ctrl_axes, truth_axes,
+                                    rest[0], cycles)
     return preset, run_batch(preset, configurations, seeds, ctrl_axes, truth_axes,
                              cycles=cycles)
 
@@ -132,7 +136,7 @@ def _job(args) -> tuple[str, BatchResult]:
 def run_campaign(controller_axes, truth_axes, configurations: Sequence[str] = tuple('ABCDEF'),
                  presets: Sequence[str] = tuple(SPEEDS), trials: int = 10, first_seed: int = 1,
                  workers: int = 2, cycles: float | None = None, progress=print,
-                 on_result=None) -> dict[str, BatchResult]:
+                 on_result=None, scenario=None) -> dict[str, BatchResult]:
     """All ``configurations`` x ``presets`` x ``trials`` on the simulated plant.
 
     One batch per speed, in ``workers`` processes; ``on_result(preset, result)`` is
@@ -140,8 +144,8 @@ def run_campaign(controller_axes, truth_axes, configurations: Sequence[str] = tu
     """
     check_request(configurations, trials, cycles, workers)
     seeds = list(range(first_seed, first_seed + trials))
-    jobs = [(p, list(configurations), seeds, list(controller_axes), list(truth_axes), cycles)
-            for p in presets]
+    jobs = [(p, list(configurations), seeds, list(controller_axes), list(truth_axes), cycles,
+             scenario) for p in presets]
     out: dict[str, BatchResult] = {}
     t0 = time.monotonic()
     if workers <= 1 or len(jobs) == 1:
@@ -173,43 +177,165 @@ def cells(results: dict[str, BatchResult]) -> list[Cell]:
 
 # --- report --------------------------------------------------------------------------
 
-def results_csv(cs: Sequence[Cell]) -> str:
+def results_csv(cs: Sequence[Cell], scenario=None) -> str:
+    """One row per trial; the last columns name the robustness scenario (drift, mass error,
+    ramp; 1, 0, 0 for the identified table)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator='\n')
     w.writerow(['preset', 'configuration', 'seed', 'max_error_um', 'max_glitch_um', 'rms_um',
-                'std_um'])
+                'std_um', 'friction_drift', 'mass_error', 'drift_ramp'])
+    sc = ((scenario.drift, scenario.mass_error, scenario.ramp) if scenario is not None
+          else (1.0, 0.0, 0.0))
     for c in cs:
         for seed, m in zip(c.seeds, c.metrics):
             w.writerow([c.preset, c.configuration, seed] +
-                       [f'{getattr(m, k) * 1e6:.4f}' for k in METRICS])
+                       [f'{getattr(m, k) * 1e6:.4f}' for k in METRICS] + [f'{x:g}' for x in sc])
     return buf.getvalue()
 
 
-def claims(cs: Sequence[Cell]) -> list[tuple[str, bool, str]]:
-    """The paper's claims and the beyond-paper target, checked on the means [um]."""
-    mean = {(c.preset, c.configuration): c.values('max_error').mean() for c in cs}
+def max_times(results: dict[str, BatchResult], configurations='EF', trial: int = 0) -> dict:
+    """``{(preset, conf): (t_max, t_first_reversal)}``: when the first trial's largest contour
+    error happened, and the first axis reversal of the reference after the start [s]."""
+    from .core.batch import contour_samples
+    out = {}
+    for p, r in results.items():
+        ts, _, idx = contour_samples(r.t, r.position[:, 0, 0], r.reference)
+        v = r.reference.v[idx]
+        sg = np.sign(v)
+        flips = np.flatnonzero(np.any(sg[1:] * sg[:-1] < 0, axis=1))   # an axis reverses
+        t_rev = float(ts[flips[0] + 1]) if flips.size else math.nan
+        for c in configurations:
+            if c in r.configurations:
+                _, e, _ = contour_samples(r.t, r.position[:, r.configurations.index(c), trial],
+                                          r.reference)
+                out[(p, c)] = (float(ts[np.argmax(e)]), t_rev)
+    return out
+
+
+def claims(cs: Sequence[Cell], results: dict[str, BatchResult] | None = None,
+           study: dict | None = None) -> list[tuple[str, bool, str]]:
+    """Every quantitative and qualitative claim of the paper's results section (4.3) and
+    conclusion, and the beyond-paper targets, checked on the means [um].
+
+    Returns ``(claim, holds, measured figures; where it fails, the reason)``.
+    """
+    val = {(c.preset, c.configuration, k): c.values(k).mean() for c in cs for k in METRICS}
+    mean = {(p, c): v for (p, c, k), v in val.items() if k == 'max_error'}
+    lo, hi = 'paper_circle_low', 'paper_circle_high'
     out = []
 
     def have(*keys):
         return all(k in mean for k in keys)
+
+    def m(p, c, k='max_error'):
+        return val[(p, c, k)]
+    # Sec. 4.3, Table 2: "the maximum contour error often occurs in the quadrants, and
+    # therefore its value equals the maximum quadrant glitch"
+    confs = [c for c in 'ABCDEF' if (lo, c) in mean]
+    if confs:
+        eq = [c for c in confs if abs(m(lo, c) - m(lo, c, 'max_glitch')) <= 1e-3 * m(lo, c)]
+        out.append(('3 mm/s: the max contour error equals the max quadrant glitch (it occurs at '
+                    'the quadrants)', len(eq) >= len(confs) - 1,
+                    f'max = glitch for {", ".join(eq) or "none"} of {", ".join(confs)}' +
+                    ('' if len(eq) >= len(confs) - 1 else
+                     '; for the others the max lies outside the reversal windows (start-up '
+                     'transient or mid-quadrant model error)')))
     for p in SPEEDS:
         if have((p, 'B'), (p, 'C')):
             b, c = mean[(p, 'B')], mean[(p, 'C')]
-            out.append((f'C beats B at {SPEEDS[p]}', c < b, f'C {c:.3f} um vs B {b:.3f} um'))
-    lo = 'paper_circle_low'
+            out.append((f'C beats B at {SPEEDS[p]} (the proposed model better than the '
+                        'conventional one, FF only)', c < b, f'C {c:.3f} um vs B {b:.3f} um'))
+    if have((lo, 'B'), (lo, 'C')):
+        b, c = mean[(lo, 'B')], mean[(lo, 'C')]
+        gain = 1 - c / b
+        out.append(('C decreases the max contour error more than 50 % compared with B at '
+                    '3 mm/s', gain > 0.5,
+                    f'{100 * gain:.1f} % (C {c:.3f}, B {b:.3f} um)' + (
+                        '' if gain > 0.5 else
+                        "; the identified eq. (1) fits the simulated table better than the "
+                        f"paper's fit did its real table (B's max is {b / PAPER[lo]['B'][0]:.2f}"
+                        " x the paper's), so there is less for eq. (2) to gain")))
+    for p in SPEEDS:
+        if have((p, 'A'), (p, 'D')):
+            a_r, d_r = m(p, 'A', 'rms'), m(p, 'D', 'rms')
+            from .core.observer import error_poles
+            slow = -float(np.max(error_poles(40.0, 20.0).real))
+            extra = ''
+            if study:
+                ws = sorted(w for (w, pp) in study if pp == p and w > 0)
+                better = [w for w in ws if float(np.mean(
+                    [x.rms for x in study[(w, p)].metrics[
+                        study[(w, p)].configurations.index('D')]])) * 1e6 < a_r]
+                extra = (f'; the bandwidth study: D beats A from w = {better[0]:g} rad/s'
+                         if better else '; no studied bandwidth makes D beat A')
+            out.append((f'D (observer only) improves the RMS contour error on A at {SPEEDS[p]} '
+                        '(Tables 2-3)', d_r < a_r,
+                        f'D {d_r:.3f} um vs A {a_r:.3f} um' + (
+                            '' if d_r < a_r else
+                            f'; the paper\'s k_ev, k_ed put the slow observer pole at '
+                            f'{slow:.3f} rad/s: after each reversal d_hat keeps the wrong sign '
+                            f'for ~{1 / slow:.0f} s and pushes the wrong way') + extra))
     if have((lo, 'E'), (lo, 'F')):
         e, f = mean[(lo, 'E')], mean[(lo, 'F')]
-        out.append(('E slightly better than F at 3 mm/s (what the paper observed)', e < f,
-                    f'E {e:.3f} um vs F {f:.3f} um'))
-    hi = 'paper_circle_high'
+        why = ''
+        if results and lo in results:
+            tm = max_times({lo: results[lo]}, 'EF')
+            if (lo, 'E') in tm:
+                (te, trev), (tf, _) = tm[(lo, 'E')], tm[(lo, 'F')]
+                where = (lambda t: 'in the start-up transient' if t < trev else
+                         'after the first reversal')
+                why = (f'; first trial: E\'s max at t = {te:.2f} s ({where(te)}), F\'s at '
+                       f'{tf:.2f} s ({where(tf)}); first reversal at {trev:.2f} s')
+        out.append(('E slightly better than F on the max at 3 mm/s (what the paper observed, '
+                    'attributed to model-observer coupling)', e < f,
+                    f'E {e:.3f} um vs F {f:.3f} um' + why))
+        er, fr = m(lo, 'E', 'rms'), m(lo, 'F', 'rms')
+        out.append(('E better than F on the RMS at 3 mm/s (Table 2: 0.43 < 0.55 um)', er < fr,
+                    f'E {er:.3f} um vs F {fr:.3f} um' + (
+                        '' if er < fr else
+                        '; eq. (2) is the family of the simulated truth, eq. (1) is not: F\'s '
+                        'residual is smaller everywhere but at the reversals')))
+    if all((hi, k) in mean for k in 'BE'):
+        for c in 'BE':
+            mx, gl = m(hi, c), m(hi, c, 'max_glitch')
+            out.append((f'9.5 mm/s: {c}\'s max contour error is greater than its max quadrant '
+                        'glitch (nonlinear friction dominates at higher speed)', mx > gl * 1.001,
+                        f'max {mx:.3f} um, glitch {gl:.3f} um'))
     if all((hi, k) in mean for k in 'ABCDEF'):
         best = min('ABCDEF', key=lambda k: mean[(hi, k)])
-        out.append(('F is best of A-F at 9.5 mm/s', best == 'F',
-                    f'best is {best} ({mean[(hi, best)]:.3f} um); F {mean[(hi, "F")]:.3f} um'))
+        out.append(('F is best of A-F at 9.5 mm/s (max)', best == 'F',
+                    f'best is {best} ({mean[(hi, best)]:.3f} um); F {mean[(hi, "F")]:.3f} um' + (
+                        '' if best == 'F' else
+                        f'; eq. (2) alone (C) already matches the simulated truth, and the '
+                        "observer's slow d_hat adds its lag after each reversal")))
+        for k, name, paper_v in (('rms', 'RMS', 0.49), ('std', 'std', 0.94)):
+            bk = min('ABCDEF', key=lambda c: m(hi, c, k))
+            out.append((f'F has the best {name} of A-F at 9.5 mm/s ({paper_v} um in the paper)',
+                        bk == 'F', f'best is {bk} ({m(hi, bk, k):.3f} um); F '
+                                   f'{m(hi, "F", k):.3f} um' + (
+                                       '' if bk == 'F' else
+                                       f'; {bk} within {100 * (m(hi, "F", k) / m(hi, bk, k) - 1):.0f}'
+                                       " % of F: same model, without the observer's lag")))
+        f = mean[(hi, 'F')]
+        out.append(('the proposed controller (F) reduces the max contour error to less than '
+                    '1.6 um (abstract, 9.5 mm/s)', f < 1.6, f'F {f:.3f} um'))
         gain = 1 - mean[(hi, 'F')] / mean[(hi, 'E')]
-        out.append(("F's max contour error at 9.5 mm/s at least 58 % below E's", gain >= 0.58,
+        out.append(("F's max contour error at 9.5 mm/s at least 58 % below the conventional "
+                    "model's (E; conclusion)", gain >= 0.58,
                     f'{100 * gain:.1f} % below (F {mean[(hi, "F")]:.3f}, E '
-                    f'{mean[(hi, "E")]:.3f} um)'))
+                    f'{mean[(hi, "E")]:.3f} um)' + (
+                        '' if gain >= 0.58 else '; E\'s error here is smaller than the '
+                        "paper's, so the ratio is too")))
+        if have((lo, 'E'), (lo, 'F')):
+            g_lo = 1 - mean[(lo, 'F')] / mean[(lo, 'E')]
+            out.append(('the proposed controller is effective particularly at higher velocity '
+                        '(F over E gains more at 9.5 than at 3 mm/s)', gain > g_lo,
+                        f'F vs E: {100 * gain:.1f} % at 9.5 mm/s, {100 * g_lo:.1f} % at 3 mm/s'))
+    for p in SPEEDS:
+        if have((p, 'F'), (p, 'G')):
+            out.append((f'conclusion (future work): LuGre + the proposed model improves further '
+                        f'(G beats F at {SPEEDS[p]})', mean[(p, 'G')] < mean[(p, 'F')],
+                        f'G {mean[(p, "G")]:.3f} um vs F {mean[(p, "F")]:.3f} um'))
     for p in SPEEDS:
         if all((p, k) in mean for k in 'ABCDEFG'):
             g = mean[(p, 'G')]
@@ -219,6 +345,11 @@ def claims(cs: Sequence[Cell]) -> list[tuple[str, bool, str]]:
                         g < others and g <= 0.8 * ef,
                         f'G {g:.3f} um; best of A-F {others:.3f} um; {100 * (1 - g / ef):.1f} % '
                         f'below the better of E and F ({ef:.3f} um)'))
+    for p in SPEEDS:
+        if have((p, 'G'), (p, 'H')):
+            g, h = mean[(p, 'G')], mean[(p, 'H')]
+            out.append((f'H within 10 % of G at {SPEEDS[p]} on the table it was identified on',
+                        h <= 1.1 * g, f'H {h:.3f} um vs G {g:.3f} um ({100 * (h / g - 1):+.1f} %)'))
     return out
 
 
@@ -239,7 +370,9 @@ def report_markdown(cs: Sequence[Cell], info: dict) -> str:
              'Each cell: mean ± standard deviation over the trials [um]; the paper\'s value '
              '(mean of ten trials on the real table) beside it. G is beyond the paper: the '
              'LuGre + Gaussian feed-forward (bristle dynamics, fitted at the reversals, around '
-             'the identified eq. (2) curve) with the observer.', '']
+             'the identified eq. (2) curve) with the observer. H is G\'s model with its linear '
+             'parameters adapted on line (`feeddrive_ros/core/adaptation.py`); H+ is H started '
+             'from the model its first trial saved (`~/save_friction`).', '']
     for p in SPEEDS:
         rows = [c for c in cs if c.preset == p]
         if not rows:
@@ -257,7 +390,7 @@ def report_markdown(cs: Sequence[Cell], info: dict) -> str:
             lines.append(f'| {c.configuration} | ' + ' | '.join(cols) + ' |')
         lines.append('')
     lines += ['## Claims', '', '| claim | holds | measured |', '|---|---|---|']
-    for text, ok, detail in claims(cs):
+    for text, ok, detail in claims(cs, info.get('results'), info.get('study')):
         lines.append(f'| {text} | {"yes" if ok else "**no**"} | {detail} |')
     lines += ['', '## Plots', '']
     for p in SPEEDS:
@@ -278,6 +411,8 @@ def report_markdown(cs: Sequence[Cell], info: dict) -> str:
                      f'eq. (2) {fit.get("rms_heldout_gaussian", -1):.4f} N; LuGre sigma0 = '
                      f'{lug.get("bristle_stiffness", float("nan")):.3g} N/m, sigma1 = '
                      f'{lug.get("bristle_damping", float("nan")):.3g} N s/m')
+    if info.get('extra'):
+        lines += ['', info['extra']]
     if info.get('spot'):
         lines += ['', '## Spot check through the nodes', '', info['spot']]
     return '\n'.join(lines) + '\n'
@@ -389,24 +524,62 @@ def spot_check(spec: str, results: dict[str, BatchResult], identified_dir: Path,
     return f'Cell {conf}, {preset}, seed {seed}:\n\n' + '\n'.join(rows)
 
 
+def _floats(text: str) -> list[float]:
+    """A comma-separated list of numbers ('' = none)."""
+    try:
+        return [float(x) for x in text.split(',') if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be comma-separated numbers, got {text!r}')
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--output', default='reports/paper', help='report folder')
     ap.add_argument('--trials', type=int, default=10)
-    ap.add_argument('--configurations', default='ABCDEFG')
+    ap.add_argument('--configurations', default='ABCDEFGH')
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--cycles', type=float, default=None, help='shorter circles (tests)')
     ap.add_argument('--params-dir', default=None,
                     help='use axis_x.yaml / axis_y.yaml from here instead of identifying')
     ap.add_argument('--spot-check', default=None, metavar='CONF:PRESET:SEED')
     ap.add_argument('--overwrite', action='store_true', help='replace an existing report')
-    ap.add_argument('--friction-drift', type=float, default=1.0, metavar='K',
+    ap.add_argument('--friction-drift', type=_floats, default=[1.0], metavar='K[,K...]',
                     help="the table's friction during the campaign = K x its friction at "
-                         'identification (e.g. 0.9: a warmed-up machine); default 1')
+                         'identification (e.g. 0.9: a warmed-up machine); a list runs each; '
+                         'the first is the main tables\' case; default 1')
+    ap.add_argument('--mass-error', type=_floats, default=[], metavar='E[,E...]',
+                    help='true masses x (1 + E) (at the first drift); e.g. 0.1,-0.1')
+    ap.add_argument('--drift-ramp', type=_floats, default=[], metavar='R[,R...]',
+                    help='friction ramped from the identified value to (1 + R) x it over the '
+                         'run (sim.friction_drift_rate); e.g. 0.2,-0.2')
+    ap.add_argument('--bandwidths', type=_floats, default=[0.0, 2.0, 5.0, 10.0, 20.0, 40.0],
+                    metavar='W[,W...]', help="observer bandwidth study [rad/s] (0: the paper's "
+                    "k_ev, k_ed; '' = no study)")
+    ap.add_argument('--study-trials', type=int, default=3,
+                    help='trials per cell of the bandwidth study')
+    ap.add_argument('--health-drift', type=float, default=1.1,
+                    help='drift of the health-signal runs (G and H, first seed)')
     a = ap.parse_args(argv)
     out = Path(a.output)
+    from . import robustness as rb
     try:
         check_request(list(a.configurations), a.trials, a.cycles, a.workers)
+        if not a.friction_drift:
+            raise ConfigError('friction-drift', 'needs at least one value', '')
+        for name, vals, ok in (('friction-drift', a.friction_drift, lambda k: k > 0),
+                               ('mass-error', a.mass_error, lambda e: e > -1),
+                               ('drift-ramp', a.drift_ramp, lambda r: r > -1),
+                               ('bandwidths', a.bandwidths, lambda w: w >= 0)):
+            for v in vals:
+                if not (math.isfinite(v) and ok(v)):
+                    raise ConfigError(name, {'friction-drift': 'must be > 0',
+                                             'mass-error': 'must be > -1',
+                                             'drift-ramp': 'must be > -1',
+                                             'bandwidths': 'must be >= 0 rad/s'}[name], v)
+        if not (isinstance(a.study_trials, int) and a.study_trials >= 1):
+            raise ConfigError('study-trials', 'must be an integer >= 1', a.study_trials)
+        scs = rb.scenarios(a.friction_drift, a.mass_error, a.drift_ramp)
+        primary = scs[0]
         if a.spot_check:
             parts = a.spot_check.split(':')
             if len(parts) != 3 or parts[1] not in SPEEDS or not parts[2].isdigit():
@@ -416,10 +589,10 @@ def main(argv=None) -> int:
                 raise ConfigError('spot-check', f'is not a cell of this campaign '
                                   f'(configurations {a.configurations}, seeds 1-{a.trials})',
                                   a.spot_check)
-        if a.spot_check and a.friction_drift != 1.0:
+        if a.spot_check and not primary.nominal:
             raise ConfigError('spot-check', 'runs the nodes with the plant at its identified '
-                              'friction; it cannot be combined with --friction-drift',
-                              a.spot_check)
+                              'friction; it needs 1 among --friction-drift (it cannot be '
+                              'combined with only a drifted table)', a.spot_check)
         existing = [p for p in ('report.md', 'results.csv', 'identified', 'friction_maps.png')
                     if (out / p).exists()] + sorted(p.name for p in out.glob('contour_error_*'))
         if existing and not a.overwrite:
@@ -436,30 +609,58 @@ def main(argv=None) -> int:
         if 'G' in a.configurations:
             from .core.lugre import bristle_parameters
             bristle_parameters(ctrl)                 # G needs them: fail before the work
-        campaign_truth = scaled_friction(truth, a.friction_drift)
+        campaign_truth = scaled_friction(truth, primary.drift)
     except (ConfigError, FileExistsError, ValueError, OSError) as exc:
         print(f'campaign: {exc}', file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
     done: dict[str, BatchResult] = {}
+    scenario_results: dict = {}
+
+    def rows_csv() -> str:
+        text = results_csv(cells(done), primary)
+        for (sc, preset), res in scenario_results.items():
+            if sc != primary:
+                text += ''.join(results_csv(cells({preset: res}), sc).splitlines(True)[1:])
+        return text
 
     def keep(preset, res):                          # partial results survive an interrupt
         done[preset] = res
-        write_text_atomic(out / 'results.csv', results_csv(cells(done)), overwrite=True)
+        scenario_results[(primary, preset)] = res
+        write_text_atomic(out / 'results.csv', rows_csv(), overwrite=True)
+
+    def keep_scenario(preset, sc, res):
+        scenario_results[(sc, preset)] = res
+        write_text_atomic(out / 'results.csv', rows_csv(), overwrite=True)
 
     t0 = time.monotonic()
     interrupted = False
+    study: dict = {}
+    health: dict = {}
     try:
-        run_campaign(ctrl, campaign_truth, list(a.configurations), trials=a.trials,
-                     workers=a.workers,
-                     cycles=a.cycles, on_result=keep)
+        # the main tables' case; through run_scenario where it drifts or H+ follows H
+        direct = primary.nominal and 'H' not in a.configurations
+        run_campaign(ctrl, truth, list(a.configurations), trials=a.trials, workers=a.workers,
+                     cycles=a.cycles, on_result=keep, scenario=None if direct else primary)
+        seeds = list(range(1, a.trials + 1))
+        if len(scs) > 1:
+            rb.run_scenarios(scs[1:], list(SPEEDS), list(a.configurations), seeds, ctrl, truth,
+                             a.cycles, a.workers, on_result=keep_scenario)
+        if a.bandwidths and 'G' in a.configurations:
+            study = rb.bandwidth_study(a.bandwidths, list(SPEEDS), ctrl, truth,
+                                       range(1, a.study_trials + 1), a.cycles)
+        if 'G' in a.configurations and 'H' in a.configurations:
+            for p in SPEEDS:
+                health[p] = (rb.health_runs(p, ctrl, truth, a.health_drift, cycles=a.cycles),
+                             rb.health_runs(p, ctrl, truth, 1.0, cycles=a.cycles,
+                                            seeds=seeds))
     except KeyboardInterrupt:
         interrupted = True
         print(f'campaign: interrupted; keeping {len(done)} finished speed(s)', file=sys.stderr)
     wall = time.monotonic() - t0
-    info = {'date': time.strftime('%Y-%m-%d'), 'trials': a.trials, 'drift': a.friction_drift,
+    info = {'date': time.strftime('%Y-%m-%d'), 'trials': a.trials, 'drift': primary.drift,
             'seeds': f'1-{a.trials}', 'identified': str(ident_dir), 'wall': wall,
-            'axes': ctrl}
+            'axes': ctrl, 'results': done, 'study': study}
     cs = cells(done)
     info['interrupted'] = interrupted
     if done and not interrupted and a.spot_check:
@@ -471,9 +672,52 @@ def main(argv=None) -> int:
     if done:
         plot_contours(done, out)
         plot_friction_maps(ctrl, campaign_truth, out / 'friction_maps.png')
+        extra = ''
+        if len(scs) > 1 and scenario_results:
+            extra += rb.robustness_markdown(scenario_results, SPEEDS, TABLE, METRIC_NAMES,
+                                            METRICS)
+            if rb.plot_robustness(scenario_results, SPEEDS, out / 'robustness.png'):
+                extra += ('\n- `robustness.png`: max contour error against the friction drift, '
+                          'A-H and H+, both speeds\n\n')
+        if study:
+            extra += rb.bandwidth_markdown(study, SPEEDS)
+            rb.plot_bandwidth(study, SPEEDS, out / 'observer_bandwidth.png')
+            extra += ('\n- `observer_bandwidth.png`: max contour error against the observer '
+                      'bandwidth, A and D-H\n\n')
+        if health:
+            extra += health_markdown(health, ctrl, a.health_drift, out)
+        info['extra'] = extra
         write_text_atomic(out / 'report.md', report_markdown(cs, info), overwrite=True)
         print((out / 'report.md').read_text())
     return 130 if interrupted else 0
+
+
+def health_markdown(health: dict, ctrl, drift: float, out: Path) -> str:
+    """The health signal's WARN times at ``drift`` and the false alarms at drift 1."""
+    from . import robustness as rb
+    lines = ['## Friction-model health signal', '',
+             f'`friction_residual` in the batch: the residual f - m q\'\' - F_f of the '
+             f'identified model, per axis, direction and speed bin, relative to the local '
+             f'friction; WARN when it stays above the threshold for the window of in-bin time. '
+             f'Friction drift {drift:g} (first seed) and the undrifted table (all seeds):', '',
+             '| speed | config | first WARN at drift ' + f'{drift:g}' + ' | revolutions after '
+             'the start | trials with a WARN at drift 1 |', '|---|---|---|---|---|']
+    plots = []
+    for p, (drifted, nominal) in health.items():
+        from .core.trajectory import PRESETS
+        period = 2 * math.pi / PRESETS[p].omega
+        for c in drifted.configurations:
+            t = rb.first_warn(drifted, c)
+            n_warn = sum(np.isfinite(rb.first_warn(nominal, c, i))
+                         for i in range(len(nominal.seeds)))
+            lines.append(f'| {SPEEDS[p]} | {c} | {t:.2f} s | '
+                         f'{(t - 0.5) / period:.2f} | {n_warn} of {len(nominal.seeds)} |')
+        path = out / f'friction_residual_{p}.png'
+        rb.plot_health(drifted, [a.name for a in ctrl], f'friction_residual at drift {drift:g}, '
+                       f'{SPEEDS[p]}', path)
+        plots.append(f'- `{path.name}`: the signed relative residual per bin over the run, '
+                     f'G and H, drift {drift:g}, {SPEEDS[p]}')
+    return '\n'.join(lines + [''] + plots) + '\n\n'
 
 
 if __name__ == '__main__':

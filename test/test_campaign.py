@@ -134,16 +134,20 @@ def test_campaign_report_and_an_interrupted_run(tmp_path, monkeypatch):
         save_axis_file(params / f'axis_{a.name}.yaml', a)
     out = tmp_path / 'report'
     code = campaign.main(['--output', str(out), '--params-dir', str(params), '--trials', '2',
-                          '--cycles', '0.3', '--workers', '2'])
+                          '--cycles', '0.3', '--workers', '2', '--bandwidths', '0,10',
+                          '--study-trials', '1'])
     assert code == 0
     text = (out / 'report.md').read_text()
     assert '## Table 2' in text and '## Table 3' in text and '| G |' in text
     assert 'C beats B at 3 mm/s' in text and "F's max contour error" in text
     rows = (out / 'results.csv').read_text().splitlines()
-    assert len(rows) == 1 + 2 * 7 * 2
+    assert len(rows) == 1 + 2 * 9 * 2                  # A-H and H+ (H restarted from its save)
     assert {p.name for p in out.glob('*.png')} == {
         'contour_error_paper_circle_low.png', 'contour_error_paper_circle_high.png',
-        'friction_maps.png'}
+        'friction_maps.png', 'observer_bandwidth.png', 'friction_residual_paper_circle_low.png',
+        'friction_residual_paper_circle_high.png'}
+    assert '## Observer design by bandwidth' in text and 'D against A' in text
+    assert '## Friction-model health signal' in text
     # an interrupt after the first speed keeps that speed's trials
     real = campaign.run_batch
     calls = []
