@@ -30,8 +30,9 @@ safeguards a real machine needs::
 * dead zone: no update where ``|v| < dead_velocity`` (standstill, reversals), for
   ``dead_time`` after the reference velocity of the axis changed sign (the pre-sliding
   transient, where ``m e''`` dominates), or where ``|e| < dead_force`` (noise);
-* leakage towards the identified values (``p -> 0``): slow on the level, faster on the
-  shape, so a drift of the whole curve ends up in kappa;
+* leakage towards the identified values (``p -> 0``) while the axis moves: slow on the
+  level, faster on the shape, so a drift of the whole curve ends up in kappa (at rest
+  nothing changes: a pause does not forget the drift);
 * rate limit ``|p'| <= rate_limit`` per parameter;
 * projection: every factor ``1 + kappa + delta_j`` in ``[lower, upper]`` (keeps
   Coulomb, viscous and heights on their physical side);
@@ -240,19 +241,22 @@ class AdaptiveFriction:
         psi = self.terms(v)
         f_id = np.sum(psi, axis=-1)
         norm = c.n0 ** 2 + c.level_weight * f_id ** 2 + c.shape_weight * np.sum(psi ** 2, -1)
-        on = ((np.abs(v) >= c.dead_velocity) & (self.since_reversal >= c.dead_time)
-              & (np.abs(e) >= c.dead_force))
+        # frozen (no gradient, no leakage) at standstill and near reversals
+        moving = (np.abs(v) >= c.dead_velocity) & (self.since_reversal >= c.dead_time)
         if active is not None:
-            on = on & np.broadcast_to(np.asarray(active, dtype=bool), on.shape)
+            moving = moving & np.broadcast_to(np.asarray(active, dtype=bool), moving.shape)
+        on = moving & (np.abs(e) >= c.dead_force)
         step = np.where(on, c.gain * e / norm, 0.0)                      # normalised gradient
+        leak = np.where(moving, 1.0, 0.0)
         lim = c.rate_limit * h
-        d_kappa = np.clip(h * (c.level_weight * step * f_id - c.leak_level * self.kappa),
+        d_kappa = np.clip(h * (c.level_weight * step * f_id - leak * c.leak_level * self.kappa),
                           -lim, lim)
         pos = (v >= 0)[..., None, None]
         branch = np.stack([pos[..., 0, :], ~pos[..., 0, :]], axis=-2)      # (..., axis, 2, 1)
         grad = np.where(branch, (c.shape_weight * step)[..., None, None] * psi[..., None, :],
                         0.0)
-        d_delta = np.clip(h * (grad - c.leak_shape * self.delta), -lim, lim)
+        d_delta = np.clip(h * (grad - leak[..., None, None] * c.leak_shape * self.delta),
+                          -lim, lim)
         # projection on the bounds: the level first, then every factor of both branches
         kappa = np.clip(self.kappa + d_kappa, c.lower - 1.0, c.upper - 1.0)
         lo = (c.lower - 1.0 - kappa)[..., None, None]
