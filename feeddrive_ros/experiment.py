@@ -99,6 +99,8 @@ class Recording:
     recorder: dict = field(default_factory=dict)      # the recorder's latest status values
     plant: dict = field(default_factory=dict)         # the plant's latest status values
     controller: dict = field(default_factory=dict)    # the controller's latest status
+    #: friction_residual (configuration G/H): (sim time of the last joint_states, message)
+    residual: list = field(default_factory=list)
 
 
 @dataclass
@@ -179,6 +181,10 @@ class Monitor:
                     rec.controller = {'message': s.message,
                                       **{kv.key: kv.value for kv in s.values}}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
+        from std_msgs.msg import Float64MultiArray
+        self.node.create_subscription(
+            Float64MultiArray, 'friction_residual',
+            lambda m: rec.residual.append((rec.t[-1] if rec.t else 0.0, m)), keep_all)
 
     def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
         """Spin until every topic in ``topics`` has a matched publisher."""
@@ -250,7 +256,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     Parameters
     ----------
     configuration : str
-        Controller configuration A-F.
+        Controller configuration A-H.
     preset : str
         Trajectory preset (CONTRACT.md).
     seed : int
@@ -478,9 +484,47 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
             'controller_topic_max_difference_um': diff * 1e6}, indent=2) + '\n')
         _plot(out_dir / 'contour_error.png', ts, qs, ref, e_c, configuration, preset, metrics)
         log(f'  written: {out_dir}/metrics.json, contour_error.png')
+        if rec.residual:
+            plot_friction_residual(out_dir / 'friction_residual.png', rec.residual,
+                                   f'configuration {configuration}, {preset}, seed {seed}')
+            log(f'  written: {out_dir}/friction_residual.png')
     raw = {'t': t, 'position': q, 'velocity': np.asarray(rec.velocity)[first],
            'effort': np.asarray(rec.effort)[first]}
     return ExperimentResult(metrics, ts, qs, e_c, diff, wall, codes, out_dir, raw)
+
+
+def plot_friction_residual(path: Path, samples, title: str) -> Path:
+    """The friction_residual messages of a run (std_msgs/Float64MultiArray, axis x
+    direction x bin x quantity): the signed relative residual of every bin over time."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    t = np.array([s[0] for s in samples])
+    dims = samples[-1][1].layout.dim
+    shape = tuple(d.size for d in dims)
+    data = np.array([np.asarray(m.data).reshape(shape) for _, m in samples])
+    axes = dims[0].label.split(':', 1)[1].split(',')
+    edges = [float(x) for x in dims[2].label.split(':', 1)[1].split(',')]
+    fig, axs = plt.subplots(1, 2 * len(axes), figsize=(4 * 2 * len(axes), 3.8), sharey=True,
+                            squeeze=False)
+    for i, a in enumerate(axes):
+        for d, name in enumerate(('positive', 'negative')):
+            ax = axs[0, 2 * i + d]
+            for k, lo in enumerate(edges):
+                hi = f'{edges[k + 1] * 1e3:.1f}' if k + 1 < len(edges) else 'inf'
+                ax.plot(t, 100 * data[:, i, d, k, 2], lw=0.9, label=f'{lo * 1e3:.1f}-{hi} mm/s')
+            ax.set_title(f'{a} {name}', fontsize=9)
+            ax.set_xlabel('time [s]')
+            ax.grid(alpha=0.3)
+    axs[0, 0].set_ylabel('residual / local friction [%]')
+    axs[0, 0].legend(fontsize=6)
+    fig.suptitle(f'friction_residual: {title}', fontsize=10)
+    fig.tight_layout()
+    tmp = path.with_suffix('.tmp.png')
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
 
 
 def _new_dir(root: Path, name: str) -> Path:

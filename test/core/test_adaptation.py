@@ -191,3 +191,29 @@ def test_health_warns_within_two_revolutions_of_a_10_percent_drift_and_never_und
         text = ' '.join(res.health.stale_bins(['x', 'y'], (0, 0)))
         assert ('positive' in text or 'negative' in text) and 'mm/s' in text, text
         assert ('+' if drift > 1 else '-') in text
+
+
+def test_ramped_drift_in_the_plant_is_the_scaled_curve_at_that_time():
+    """sim.friction_drift_rate: a step at t = 2 s with rate 0.01/s is a step of the plant
+    whose friction is the whole curve x 1.02; the scalar kernel refuses it; NaN is named."""
+    from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
+    cfg = PlantConfig(friction_drift_rate=0.01, force_noise_std=0.0, ripple_amplitude=0.0)
+    mass = [a.mass for a in AXES]
+    a = SimulatedPlant(mass, FrictionMap.for_axes('gaussian', AXES), cfg, initial_position=0.0)
+    for k in range(400):
+        a.step(2.0 * np.sin(0.01 * k + np.array([0.0, 1.0])))
+    assert a.t == pytest.approx(2.0)
+    b = SimulatedPlant(mass, FrictionMap.for_axes('gaussian', campaign.scaled_friction(AXES,
+                                                                                        1.02)),
+                       replace(cfg, friction_drift_rate=0.0), initial_position=0.0)
+    for k in ('x', 'v', 'z', 't', 'steps', '_xm', '_xm_prev', 'applied'):
+        setattr(b, k, np.copy(getattr(a, k)) if isinstance(getattr(a, k), np.ndarray)
+                else getattr(a, k))
+    f = np.array([1.7, -1.3])
+    ma, mb = a.step(f), b.step(f)
+    assert_allclose(a.v, b.v, rtol=1e-9, atol=1e-15)
+    assert_allclose(a.z, b.z, rtol=1e-9, atol=1e-18)
+    assert_allclose(ma.position, mb.position, atol=1e-12)
+    assert 'friction_drift_rate' in a.scalar_unavailable and b.scalar_unavailable is None
+    with pytest.raises(ConfigError, match=r'sim\.friction_drift_rate'):
+        PlantConfig(friction_drift_rate=float('nan')).validate()

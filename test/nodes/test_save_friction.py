@@ -187,3 +187,23 @@ def test_friction_residual_topic_and_health_status(ros_context, tmp_path, drift)
                     or 'negative' in last.message) and 'mm/s' in last.message, last.message
     finally:
         peer.close()
+
+
+def test_experiment_draws_friction_residual(tmp_path):
+    """The experiment's plot of recorded friction_residual messages (the controller's
+    message builder, a health signal fed 10 % residuals)."""
+    from feeddrive_ros.core.adaptation import FrictionHealth, HealthConfig
+    from feeddrive_ros.experiment import plot_friction_residual
+    from feeddrive_ros.nodes._adaptation import residual_message
+    h = FrictionHealth(HealthConfig(), 0.005, 2)
+    samples = []
+    for k in range(400):
+        v = np.array([0.004, -0.002])
+        h.update(v, np.array([0.15, -0.12]), np.array([1.5, -1.2]))
+        if k % 20 == 0:
+            samples.append((k * 0.005, residual_message(h, ['x', 'y'])))
+    rel = np.asarray(samples[-1][1].data).reshape(2, 2, len(h.edges), 3)[..., 2]
+    assert_allclose(rel[0, 0, 2], 0.1, rtol=0.02) and assert_allclose(rel[1, 1, 1], 0.1,
+                                                                       rtol=0.02)
+    path = plot_friction_residual(tmp_path / 'friction_residual.png', samples, 'test')
+    assert path.stat().st_size > 10000
