@@ -137,6 +137,22 @@ def _max_mean(res: BatchResult, c: str) -> float:
     return float(np.mean([m.max_error for m in res.metrics[res.configurations.index(c)]])) * 1e6
 
 
+#: the start from rest: the table's first half second of motion, when no adaptive law has
+#: seen the drifted friction yet (reported beside the goal, never instead of it)
+START_TRANSIENT = 0.5
+
+
+def _max_after_start(res: BatchResult, c: str) -> float:
+    """Mean over the trials of the max contour error after the start transient [um]."""
+    from .core.batch import contour_samples
+    i = res.configurations.index(c)
+    vals = []
+    for k in range(res.position.shape[2]):
+        ts, e, _ = contour_samples(res.t, res.position[:, i, k], res.reference)
+        vals.append(float(np.max(e[ts >= res.reference.t[0] + START_TRANSIENT])))
+    return float(np.mean(vals)) * 1e6
+
+
 def goal_rows(results: dict, speeds: dict) -> list[dict]:
     """Per scenario and speed: H (and H+) against the best of A-G, and G."""
     rows = []
@@ -148,7 +164,9 @@ def goal_rows(results: dict, speeds: dict) -> list[dict]:
         best = min(others, key=lambda c: _max_mean(res, c))
         b = _max_mean(res, best)
         row = {'scenario': s, 'preset': p, 'speed': speeds[p], 'best': best, 'best_um': b,
-               'G_um': _max_mean(res, 'G') if 'G' in confs else math.nan}
+               'G_um': _max_mean(res, 'G') if 'G' in confs else math.nan,
+               'H_late_um': _max_after_start(res, 'H'),
+               'best_late_um': min(_max_after_start(res, c) for c in others)}
         for h in ('H', WARM):
             if h in confs:
                 v = _max_mean(res, h)
@@ -174,16 +192,22 @@ def robustness_markdown(results: dict, speeds: dict, tables: dict, metric_names,
         lines += ['### Goal: H at least 30 % below the best of A-G (at drift 1: within 10 % '
                   'of G)', '',
                   '| scenario | speed | best of A-G | G | H | H below best | H holds | H+ | '
-                  'H+ below best | H+ holds |', '|---|---|---|---|---|---|---|---|---|---|']
+                  'H+ below best | H+ holds | after the start: best of A-G / H |',
+                  '|---|---|---|---|---|---|---|---|---|---|---|']
         for r in rows:
             h = r.get('H', (math.nan, math.nan, False))
             w = r.get(WARM, (math.nan, math.nan, False))
             lines.append(f'| {r["scenario"].label} | {r["speed"]} | {r["best"]} '
                          f'{r["best_um"]:.3f} | {r["G_um"]:.3f} | {h[0]:.3f} | '
                          f'{100 * h[1]:.1f} % | {"yes" if h[2] else "**no**"} | {w[0]:.3f} | '
-                         f'{100 * w[1]:.1f} % | {"yes" if w[2] else "**no**"} |')
-        lines += ['', 'At drift 1 "holds" is the nominal goal (H within 10 % of G); the '
-                  '"below best" column still gives H against the best of A-G there.', '']
+                         f'{100 * w[1]:.1f} % | {"yes" if w[2] else "**no**"} | '
+                         f'{r["best_late_um"]:.3f} / {r["H_late_um"]:.3f} |')
+        lines += ['', 'Max contour error [um], mean of the trials. At drift 1 "holds" is the '
+                  'nominal goal (H within 10 % of G); the "below best" column still gives H '
+                  'against the best of A-G there. The last column (information only, not the '
+                  f'goal) is the max over the run without its first {START_TRANSIENT:g} s of '
+                  'motion: the start from rest, before any adaptive law has seen the drifted '
+                  'friction, bounds what H can reach in a fresh start.', '']
     for (s, p), res in sorted(results.items(), key=lambda kv: (kv[0][0].drift,
                                                                 kv[0][0].mass_error,
                                                                 kv[0][0].ramp, kv[0][1])):
