@@ -12,9 +12,16 @@
    LuGre + Gaussian feed-forward with the observer, the paper's future work), both
    circular tests (eqs. 12, 13), ``trials`` seeds each, as batches
    (:func:`feeddrive_ros.core.batch.run_batch`), one process per speed.
+   H (G's model adapted on line, :mod:`feeddrive_ros.core.adaptation`) and H+ (H started
+   from the model its first trial saved) run beside them.
 4. **Report**: ``report.md`` and ``results.csv`` (per trial), Tables 2 and 3 beside the
    paper's, the paper's claims checked, contour-error plots of D, E, F, G at both speeds
    (Figs. 7 and 8) and the friction maps used.
+
+Robustness (:mod:`feeddrive_ros.robustness`): ``--friction-drift`` and ``--mass-error``
+take lists, ``--drift-ramp`` ramps the friction during the run; the report gives Tables 2-3
+per scenario and the goal table, the observer bandwidth study (``--bandwidths``) and the
+health signal drawn.
 
 ``--spot-check CONF:PRESET:SEED`` also runs that cell through the real nodes over DDS
 (plant with the truth, controller with the identified files) and reports how far it is

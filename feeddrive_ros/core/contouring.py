@@ -258,7 +258,10 @@ class ContouringController:
         The model used for F_f: a map for ``config.friction_compensation`` (its
         per-axis model choice is overridden by it), or, with ``variants``, a mapping
         ``{'conventional': map, 'gaussian': map, 'lugre': LuGreFeedForward}`` of the
-        models the variants use (a LuGre feed-forward is stateful: one per batch).
+        models the variants use (a LuGre feed-forward is stateful: one per batch);
+        ``'adaptive'``: configuration H's
+        :class:`~feeddrive_ros.core.adaptation.AdaptiveFeedForward`, whose law runs after
+        each step's force is known.
     batch_shape : tuple of int
         Leading dimensions for many trials at once.
     variants : Variants, optional
