@@ -29,10 +29,10 @@
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-canopen</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>std_msgs</test_depend>
   <test_depend>python3-mcap-ros2-support</test_depend>
 
   <export>

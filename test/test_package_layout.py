@@ -97,7 +97,7 @@ def test_package_xml_declares_every_runtime_import():
               'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
               'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags',
               'mcap': 'python3-mcap', 'can': 'python3-can', 'canopen': 'python3-canopen',
-              'std_srvs': 'std_srvs', 'lifecycle_msgs': 'lifecycle_msgs'}
+              'std_srvs': 'std_srvs', 'lifecycle_msgs': 'lifecycle_msgs', 'std_msgs': 'std_msgs'}
     imported = set()
     for path in (REPO / 'feeddrive_ros').rglob('*.py'):
         for node in ast.walk(ast.parse(path.read_text())):
