@@ -174,9 +174,12 @@ def goal_rows(results: dict, speeds: dict) -> list[dict]:
                 ok = below >= GOAL_MARGIN
                 if s.nominal and not math.isnan(row['G_um']):
                     ok = v <= (1.0 + GOAL_NOMINAL) * row['G_um']
+                if s.mass_error:
+                    ok = None                 # the issue sets no goal for a mass error
                 row[h] = (v, below, ok)
         rows.append(row)
-    return sorted(rows, key=lambda r: (r['scenario'].mass_error, r['scenario'].ramp,
+    return sorted(rows, key=lambda r: (r['scenario'].mass_error != 0, r['scenario'].ramp != 0,
+                                       r['scenario'].mass_error, r['scenario'].ramp,
                                        r['scenario'].drift, r['preset']))
 
 
@@ -197,14 +200,17 @@ def robustness_markdown(results: dict, speeds: dict, tables: dict, metric_names,
         for r in rows:
             h = r.get('H', (math.nan, math.nan, False))
             w = r.get(WARM, (math.nan, math.nan, False))
+            def verdict(ok):
+                return 'n/a' if ok is None else ('yes' if ok else '**no**')
             lines.append(f'| {r["scenario"].label} | {r["speed"]} | {r["best"]} '
                          f'{r["best_um"]:.3f} | {r["G_um"]:.3f} | {h[0]:.3f} | '
-                         f'{100 * h[1]:.1f} % | {"yes" if h[2] else "**no**"} | {w[0]:.3f} | '
-                         f'{100 * w[1]:.1f} % | {"yes" if w[2] else "**no**"} | '
+                         f'{100 * h[1]:.1f} % | {verdict(h[2])} | {w[0]:.3f} | '
+                         f'{100 * w[1]:.1f} % | {verdict(w[2])} | '
                          f'{r["best_late_um"]:.3f} / {r["H_late_um"]:.3f} |')
         lines += ['', 'Max contour error [um], mean of the trials. At drift 1 "holds" is the '
                   'nominal goal (H within 10 % of G); the "below best" column still gives H '
-                  'against the best of A-G there. The last column (information only, not the '
+                  'against the best of A-G there; the issue sets no goal for a mass error '
+                  '("n/a"). The last column (information only, not the '
                   f'goal) is the max over the run without its first {START_TRANSIENT:g} s of '
                   'motion: the start from rest, before any adaptive law has seen the drifted '
                   'friction, bounds what H can reach in a fresh start.', '']
