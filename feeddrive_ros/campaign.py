@@ -1,6 +1,6 @@
 """The paper end to end: identify on the simulated table, compensate, compare A-F (and G).
 
-    python -m feeddrive_ros.campaign --output reports/paper            # everything, ~1 min
+    python -m feeddrive_ros.campaign --output reports/paper            # everything, a few minutes
     python -m feeddrive_ros.campaign --output reports/paper --spot-check F:paper_circle_high:1
 
 1. **Identification experiments** on the simulated plant (default configuration, the
