@@ -29,6 +29,7 @@
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-canopen</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
   <!-- tuning studies (python -m feeddrive_ros.study) -->
   <exec_depend>python3-optuna</exec_depend>
@@ -38,7 +39,6 @@
   <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>std_msgs</test_depend>
   <test_depend>python3-mcap-ros2-support</test_depend>
 
   <export>

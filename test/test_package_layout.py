@@ -99,7 +99,7 @@ def test_package_xml_declares_every_runtime_import():
               'mcap': 'python3-mcap', 'can': 'python3-can', 'canopen': 'python3-canopen',
               'std_srvs': 'std_srvs', 'lifecycle_msgs': 'lifecycle_msgs',
               'optuna': 'python3-optuna', 'optuna_integration': 'python3-optuna-integration-pip',
-              'dask': 'python3-dask', 'tqdm': 'python3-tqdm'}
+              'dask': 'python3-dask', 'tqdm': 'python3-tqdm', 'std_msgs': 'std_msgs'}
     imported = set()
     for path in (REPO / 'feeddrive_ros').rglob('*.py'):
         for node in ast.walk(ast.parse(path.read_text())):
