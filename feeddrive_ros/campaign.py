@@ -318,7 +318,7 @@ def claims(cs: Sequence[Cell], results: dict[str, BatchResult] | None = None,
         out.append(('F is best of A-F at 9.5 mm/s (max)', best == 'F',
                     f'best is {best} ({mean[(hi, best)]:.3f} um); F {mean[(hi, "F")]:.3f} um' + (
                         '' if best == 'F' else
-                        f'; eq. (2) alone (C) already matches the simulated truth, and the '
+                        '; eq. (2) alone (C) already matches the simulated truth, and the '
                         "observer's slow d_hat adds its lag after each reversal")))
         for k, name, paper_v in (('rms', 'RMS', 0.49), ('std', 'std', 0.94)):
             bk = min('ABCDEF', key=lambda c: m(hi, c, k))

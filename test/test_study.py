@@ -249,3 +249,16 @@ def test_tuned_gains_through_the_nodes_over_dds_agree_with_the_batch(tmp_path, d
     diff = float(text.splitlines()[-1].split('|')[-2])
     assert diff < 1e-6, text                                  # um
     assert (tmp_path / 'spot' / 'truth_1.1000' / 'axis_x.yaml').exists()
+
+
+def test_the_contour_objective_takes_the_controller_files_force_offset():
+    """The study's controller adds the axis files' force_offset like run_batch's (and the
+    node's): with a 0.5 N offset in the controller's files a row is still run_batch's."""
+    from dataclasses import replace as dc_replace
+    ctrl_axes = [dc_replace(a, force_offset=0.5) for a in AXES]
+    sample = PlantSample(np.array([1.0]), np.array([1.0]), np.array([2]))
+    (row,) = simulate('paper_circle_high', [PAPER_GAINS], sample, ctrl_axes, AXES, cycles=0.2)
+    ref = run_batch('paper_circle_high', ['F'], [2], ctrl_axes, AXES, cycles=0.2)
+    plain = run_batch('paper_circle_high', ['F'], [2], AXES, AXES, cycles=0.2)
+    assert row.metrics == ref.metrics[0][0]
+    assert row.metrics != plain.metrics[0][0]

@@ -12,7 +12,7 @@ configuration, and the timeline of :func:`feeddrive_ros.experiment.run_experimen
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -149,10 +149,7 @@ def run_batch(preset: str, configurations: Sequence[str], seeds: Sequence[int],
     """
     spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
     ref = generate(spec, start_time)
-    mass = tuple(a.mass for a in controller_axes)
-    cfg = controller or ControllerConfig()
-    cfg = replace(cfg, mass=mass, period=plant.period,
-                  force_offset=tuple(a.offset for a in controller_axes))
+    cfg = (controller or ControllerConfig()).for_axes(controller_axes, plant.period)
     shape = (len(configurations), len(seeds))
     maps = friction_maps or {m: FrictionMap.for_axes(m, controller_axes)
                              for m in ('conventional', 'gaussian')}

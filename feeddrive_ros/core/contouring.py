@@ -31,7 +31,7 @@ Arrays have shape (..., 2) so that one call can advance many trials.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -237,6 +237,12 @@ class ControllerConfig:
                               self.observer_bandwidth)
         if not (math.isfinite(self.observer_damping) and self.observer_damping > 0):
             raise ConfigError('observer.damping', 'must be > 0', self.observer_damping)
+
+    def for_axes(self, axes, period: float) -> 'ControllerConfig':
+        """This configuration with what the axis files give (nominal masses, force
+        offsets) and the plant's ``period``: the one place batch runs take them."""
+        return replace(self, mass=tuple(a.mass for a in axes), period=period,
+                       force_offset=tuple(a.offset for a in axes))
 
 
 @dataclass

@@ -21,7 +21,7 @@ Units: SI (m, m/s, N, kg, s); objectives are reported in um.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -299,8 +299,7 @@ def simulate(preset: str, gains: Sequence[Mapping[str, float]], sample: PlantSam
     ref = generate(spec, START_TIME)
     rows = len(gains)
     shape = (rows,)
-    cfg = replace(controller or ControllerConfig(), mass=tuple(a.mass for a in controller_axes),
-                  period=plant.period)
+    cfg = (controller or ControllerConfig()).for_axes(controller_axes, plant.period)
     maps = {m: FrictionMap.for_axes(m, controller_axes) for m in ('conventional', 'gaussian')}
     if ALL_CONFIGURATIONS[configuration][0] == 'lugre':
         from .lugre import LuGreFeedForward, bristle_parameters

@@ -446,7 +446,7 @@ def decode_joint_trajectories(raws: Sequence[bytes], names: Sequence[str],
         Rows for the usable points in input order; the others counted in ``dropped``.
     """
     target = tuple(names)
-    k, n_in = len(target), len(raws)
+    k = len(target)
     chunks: list[tuple[np.ndarray, ...]] = []   # (message, point, time_ns, pos, vel, acc)
     dropped: dict[str, int] = {}
 

@@ -17,7 +17,6 @@ Prints one JSON line with what it saw.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from feeddrive_ros.core.cia402 import DriveScaling, State
+from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.safety import SafetyLimits
 from feeddrive_ros.drives.master import BusConfig, Cia402Backend, open_network
 from feeddrive_ros.drives.simulated import default_eds

@@ -298,9 +298,9 @@ def test_heartbeat_loss_detected_within_its_bound(rig):
     # injection and that heartbeat would otherwise count against the check)
     # (no command stream: its load puts the SYNC loop behind, and a backlog adds cycles
     # whose deadlines are past; the age itself is taken at the deadlines)
-    lat = _latency(rig, lambda: rig.sim.inject(1, 'heartbeat_loss'), 'heartbeat_lost',
-                   math.ceil(0.1 / T) + 1, since=lambda: rig.master.links[1].heartbeat_cycle,
-                   stream=False)
+    _latency(rig, lambda: rig.sim.inject(1, 'heartbeat_loss'), 'heartbeat_lost',
+               math.ceil(0.1 / T) + 1, since=lambda: rig.master.links[1].heartbeat_cycle,
+               stream=False)
 
 
 def test_stale_command_detected_after_the_configured_periods(rig):
