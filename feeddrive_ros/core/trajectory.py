@@ -29,6 +29,7 @@ the last point its last position at rest. Units: m, m/s, m/s^2, s.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -152,7 +153,7 @@ class TrajectorySpec:
         if self.shape == 'sweep':
             return _sweep_duration(self)
         if self.shape == 'iso230_4':
-            return iso230_4_planned(self).plan.duration
+            return iso230_4_plan(self).duration     # planned, not sampled
         return self.repeat * self.cycles * 2.0 * math.pi / self.omega
 
 
@@ -211,9 +212,11 @@ def check_sampling(spec: 'TrajectorySpec', max_points: int = MAX_POINTS) -> None
     if spec.shape == 'sweep':
         longest, what = spec.blend_time / MIN_POINTS_PER_BLEND, \
             f'{MIN_POINTS_PER_BLEND} points per velocity blend of {spec.blend_time:g} s'
-    elif spec.shape not in ('circle', 'sine'):
-        return                                   # a shape without a rule here: the count only
-    else:
+    elif spec.shape == 'multisine':              # the period of the top harmonic
+        cycle = 2.0 * math.pi / (spec.harmonics * spec.omega)
+        longest, what = cycle / MIN_POINTS_PER_CYCLE, \
+            f'{MIN_POINTS_PER_CYCLE} points per period 2 pi / (harmonics omega) = {cycle:.6g} s'
+    else:                                        # circle, sine, the ISO 230-4 circle
         cycle = 2.0 * math.pi / spec.omega
         longest, what = cycle / MIN_POINTS_PER_CYCLE, \
             f'{MIN_POINTS_PER_CYCLE} points per period 2 pi / omega = {cycle:.6g} s'
@@ -485,14 +488,24 @@ def iso230_4_program(spec: TrajectorySpec) -> str:
     return '\n'.join(out) + '\n'
 
 
+@functools.lru_cache(maxsize=8)
+def _iso230_4_plan(program: str, start: tuple[float, float]):
+    from .feed import plan
+    from .gcode import parse
+    return plan(parse(program, 'iso230_4', start=start))
+
+
+def iso230_4_plan(spec: TrajectorySpec):
+    """The ISO 230-4 preset's feed plan (not sampled; planned once per program)."""
+    r, (cx, cy) = spec.radius, spec.center
+    return _iso230_4_plan(iso230_4_program(spec), (float(cx), float(cy - r)))
+
+
 def iso230_4_planned(spec: TrajectorySpec, start_time: float = 0.0):
     """The ISO 230-4 preset planned and sampled (a
     :class:`~feeddrive_ros.core.feed.PlannedReference`)."""
-    from .feed import plan, sample
-    from .gcode import parse
-    r, (cx, cy) = spec.radius, spec.center
-    prog = parse(iso230_4_program(spec), 'iso230_4', start=(cx, cy - r))
-    return sample(plan(prog), spec.sample_period, start_time)
+    from .feed import sample
+    return sample(iso230_4_plan(spec), spec.sample_period, start_time)
 
 
 def iso230_4_passes(spec: TrajectorySpec, start_time: float = 0.0) -> dict[str, tuple]:
@@ -606,5 +619,5 @@ def spec_with(spec: TrajectorySpec, **overrides) -> TrajectorySpec:
 
 
 __all__ = ['PAPER_SWEEP_SPEEDS', 'PRESETS', 'Reference', 'ReferenceBuffer', 'ReferenceSample',
-           'TrajectorySpec', 'generate', 'iso230_4_passes', 'iso230_4_planned',
+           'TrajectorySpec', 'generate', 'iso230_4_passes', 'iso230_4_plan', 'iso230_4_planned',
            'iso230_4_program', 'spec_with', 'SHAPES']

@@ -40,7 +40,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
-from ..core.trajectory import (DEFAULT_AXIS_LIMITS, MAX_POINTS, PRESETS, AxisLimits,
+from ..core.trajectory import (MAX_POINTS, PRESETS, AxisLimits,
                                Reference, TrajectorySpec, check_limits, check_sampling,
                                generate, spec_with)
 from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, interruptible,
@@ -88,7 +88,7 @@ class TrajectoryNode(FeeddriveNode):
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
         self.axes = list(self.get_parameter('axes').value)
-        self._declare_limits()
+        self._declare_limits(params_files)
         self.declare_parameter('preset', 'paper_circle_high',
                                d(f'one of {", ".join(PRESETS)}'))
         for name, (unset, text) in OVERRIDES.items():
@@ -104,7 +104,7 @@ class TrajectoryNode(FeeddriveNode):
                                                    1e-3, 3600.0))
         self.declare_parameter('stream_period', 0.05, d('stream: publish period [s]', 1e-3, 60.0))
         self.declare_parameter('frame_id', '', d('header.frame_id of the reference'))
-        self._declare_program(params_files)
+        self._declare_program()
 
         self.ref, self.spec = self._build({})
         self.add_on_set_parameters_callback(validating(self._build))
@@ -142,15 +142,13 @@ class TrajectoryNode(FeeddriveNode):
         return generate(spec), spec
 
     # --- part programs (G-code) -------------------------------------------------------------
-    def _declare_program(self, params_files) -> None:
-        from ..io.axis_yaml import limits_from_files
+    def _declare_program(self) -> None:
         d = descriptor
         self.declare_parameter('program', '', d("RS274/NGC part program to run; '' = preset"))
         self.declare_parameter('scale', math.nan, d('program: scale of its coordinates; '
                                                     'unset = 1'))
         self.declare_parameter('feed_override', math.nan, d('program: factor on its feeds; '
                                                             'unset = 1'))
-        self.limits = limits_from_files(params_files, self.axes)
 
     def _program(self, changes: dict):
         from types import SimpleNamespace
@@ -176,7 +174,11 @@ class TrajectoryNode(FeeddriveNode):
             raise ConfigError('sample_period', 'must be > 0', ts)
         try:
             prog = read(path)
-            planned = program_reference(prog, self.limits, ts, feed_override=override,
+            limits = self._limits(changes)
+            for a, lim in limits.items():
+                lim.validate(a)
+            planned = program_reference(prog, [limits[a] for a in self.axes], ts,
+                                        feed_override=override,
                                         scale=scale, offset=[float(v) for v in offset],
                                         max_points=MAX_POINTS)
         except ConfigError:
@@ -219,17 +221,20 @@ class TrajectoryNode(FeeddriveNode):
         self.pub.publish(reference_to_msg(ref, self.axes, self._p('frame_id')))
         self.published += 1
 
-    # --- bounds (issue 13): finite values, a bounded number of points, axis limits -----
+    # --- bounds: finite values, a bounded number of points, axis limits ---------------
     NUMERIC = tuple(OVERRIDES) + ('start_time', 'start_delay', 'lookahead', 'stream_period')
 
-    def _declare_limits(self) -> None:
-        """``<axis>.limits.{velocity,acceleration,jerk}``: from a per-axis file when it has
-        them (the same keys, under /**), else core's DEFAULT_AXIS_LIMITS."""
+    def _declare_limits(self, params_files) -> None:
+        """``<axis>.limits.{velocity,acceleration,jerk}``: from the per-axis files when they
+        have them (validated there, naming the file), else core's DEFAULT_AXIS_LIMITS; ``-p``
+        and run-time changes override either, for presets and programs alike."""
+        from ..io.axis_yaml import limits_from_files
+        from_files = dict(zip(self.axes, limits_from_files(params_files, self.axes)))
         for axis in self.axes:
-            for k in ('velocity', 'acceleration', 'jerk'):
+            for k in AxisLimits.KEYS:
                 name = f'{axis}.limits.{k}'
                 if not self.has_parameter(name):
-                    self.declare_parameter(name, float(getattr(DEFAULT_AXIS_LIMITS, k)),
+                    self.declare_parameter(name, float(getattr(from_files[axis], k)),
                                            descriptor(f'largest |{k}| of the reference on '
                                                       f'axis {axis}', dynamic=True))
 
@@ -253,10 +258,13 @@ class TrajectoryNode(FeeddriveNode):
         """ConfigError unless the reference has at most core's MAX_POINTS points and
         enough for its motion, and stays within the axis limits; before it is generated."""
         check_sampling(spec)
-        limits = {a: AxisLimits(**{k: self._p(f'{a}.limits.{k}', changes)
-                                   for k in ('velocity', 'acceleration', 'jerk')})
-                  for a in self.axes}
-        check_limits(spec, self.axes, limits)
+        check_limits(spec, self.axes, self._limits(changes))
+
+    def _limits(self, changes: dict) -> dict[str, AxisLimits]:
+        """The ``<axis>.limits.*`` parameters (a per-axis file's values, or ``-p``)."""
+        return {a: AxisLimits(**{k: self._p(f'{a}.limits.{k}', changes)
+                                 for k in AxisLimits.KEYS})
+                for a in self.axes}
 
     def _stream(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9

@@ -108,3 +108,21 @@ def test_peaks_of_the_points_for_a_shape_without_a_closed_form():
         np.testing.assert_allclose(got[:2], want[:2], rtol=1e-3)
         np.testing.assert_allclose(got[2], want[2], rtol=2e-2)
     assert peak_motion(spec_with(spec, shape='other')) is None
+
+
+def test_iso230_4_and_multisine_sample_periods_are_bounded_before_sampling():
+    import tracemalloc
+    iso = PRESETS['iso230_4_circle']
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError, match='at most 100000'):
+            check_sampling(spec_with(iso, sample_period=1e-6))     # 4e7 points: refused
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6                      # planned, not sampled (4e7 points: > 1 GB)
+    with pytest.raises(ConfigError, match=r'100 points per period 2 pi / omega'):
+        check_sampling(spec_with(iso, sample_period=0.5))
+    with pytest.raises(ConfigError, match=r'2 pi / \(harmonics omega\) = 1.25 s'):
+        check_sampling(spec_with(PRESETS['ident_multisine'], sample_period=0.5))
+    check_sampling(spec_with(PRESETS['ident_multisine'], sample_period=0.001))
