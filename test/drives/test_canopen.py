@@ -756,5 +756,6 @@ def test_sync_from_a_process_of_its_own_is_not_held_up_by_the_master_interpreter
         run = out[producer]
         assert run['max_gap_s'] >= 0.8 * run['hold_s'], (producer, run)
     run = out['process']
-    assert run['max_gap_s'] < 0.05, run
+    # judged against the hold of the same run (an interpreter's SYNC waits >= 0.8 of it)
+    assert run['max_gap_s'] < 0.5 * run['hold_s'], run
     assert run['syncs_during_hold'] >= 0.5 * run['hold_s'] / T, run

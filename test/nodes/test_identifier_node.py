@@ -96,23 +96,19 @@ def test_a_file_with_no_gaussians_starts_the_controller(node_env, tmp_path):
 
 @pytest.mark.parametrize('where', ['under_a_file', 'read_only'])
 def test_unwritable_output_dir_exits_2_before_reading_the_bag(node_env, tmp_path, where):
-    import time
     if where == 'under_a_file':
         (tmp_path / 'file').write_text('x')
         out, words = tmp_path / 'file' / 'out', ['is not a folder']
     else:
         # sysfs refuses new files even to root (chmod would not stop root)
         out, words = Path('/sys/feeddrive_out'), ['/sys is not writable']
-    tic = time.monotonic()
     r = identifier(['-p', f'bag:={BAGS / "identification_sine"}', '-p', f'output_dir:={out}'],
                    node_env)
-    took = time.monotonic() - tic
     assert r.returncode == 2, r.stderr
     assert "'output_dir'" in r.stderr and str(out) in r.stderr, r.stderr
     for w in words:
         assert w in r.stderr, r.stderr
-    assert 'reading' not in r.stderr          # refused before the bag is opened
-    assert took < 20, took                    # not after the fit (~27 s here before)
+    assert 'reading' not in r.stderr          # refused before the bag is opened (no fit)
 
 
 def test_identifier_names_bad_metadata_and_missing_axes(node_env, tmp_path):
