@@ -177,9 +177,9 @@ PRESETS: dict[str, TrajectorySpec] = {
 # --- bounds of a reference a node publishes ------------------------------------------
 
 #: Most points a node generates for one reference: 1e5 is 500 s at the default 5 ms, three
-#: times the paper's longest run (the sweep, 30,000 points). Its JointTrajectory is about
-#: 9 MB and takes about a second to build here; a million points took 10x that and held
-#: off SIGTERM meanwhile (issue 13: 1e-6 s grew past 13 GB).
+#: times the paper's longest run (the sweep, 30,000 points); its JointTrajectory is about
+#: 9 MB. The bound keeps memory and the time to build one message (when a signal waits)
+#: small, whatever sample_period a user gives.
 MAX_POINTS = 100_000
 #: Circle and sine: at least this many points per period 2 pi / omega. The controller
 #: interpolates positions between points with cubic Hermite polynomials, whose error on

@@ -700,7 +700,7 @@ class PlantNode(FeeddriveLifecycleNode):
                 # time starts at this tick's deadline, continuing the steps of an earlier
                 # activation. The stamp base is the ROS time of the deadline, not of this
                 # line: a pause since the wake-up (the subscriber count above) would
-                # otherwise stamp every later sample ahead of real time (2.8 ms seen in CI)
+                # otherwise stamp every later sample ahead of real time
                 self.k0 = loop.index - plant.steps
                 self.mono_t0 = loop.wake_ns * 1e-9
                 ros_now = self.get_clock().now().nanoseconds
