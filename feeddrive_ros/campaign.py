@@ -56,6 +56,7 @@ from .core.errors import ConfigError
 from .core.friction import FrictionMap
 from .core.metrics import ContourMetrics
 from .io.axis_yaml import load_axis_file, write_text_atomic
+from .io.figures import save_figure
 
 SPEEDS = {'paper_circle_low': '3 mm/s (eq. 12)', 'paper_circle_high': '9.5 mm/s (eq. 13)'}
 TABLE = {'paper_circle_low': 'Table 2', 'paper_circle_high': 'Table 3'}
@@ -463,8 +464,7 @@ def plot_contours(results: dict[str, BatchResult], out: Path) -> list[Path]:
         ax.grid(alpha=0.3)
         fig.tight_layout()
         path = out / f'contour_error_{p}.png'
-        fig.savefig(path)
-        plt.close(fig)
+        save_figure(fig, path)
         paths.append(path)
     return paths
 
@@ -491,8 +491,7 @@ def plot_friction_maps(identified, truth, path: Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 
@@ -572,8 +571,7 @@ def plot_iso230_4(r: BatchResult, path: Path, cycles: float | None = None) -> Pa
     fig.suptitle(f'ISO 230-4 circular test, R = {spec.radius * 1e3:g} mm, '
                  f'{spec.radius * spec.omega * 1e3:g} mm/s, seed {r.seeds[0]}')
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 

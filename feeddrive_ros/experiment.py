@@ -37,6 +37,7 @@ from .core.batch import contour_samples
 from .core.metrics import ContourMetrics, ProgramMetrics, summarize
 from .core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
 from .io.axis_yaml import write_text_atomic
+from .io.figures import save_figure
 
 NODES = ('plant', 'controller', 'trajectory')
 
@@ -586,10 +587,7 @@ def _plot_program(path: Path, t, q, planned, e_c, configuration, pm) -> None:
                  f'{um["reference_max_contour_error_um"]:.2f} um to the reference, '
                  f'{pm.time_taken:.2f} s')
     fig.tight_layout()
-    tmp = path.with_suffix('.tmp.png')
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path, dpi=110)
 
 
 def plot_friction_residual(path: Path, samples, title: str) -> Path:
@@ -619,10 +617,7 @@ def plot_friction_residual(path: Path, samples, title: str) -> Path:
     axs[0, 0].legend(fontsize=6)
     fig.suptitle(f'friction_residual: {title}', fontsize=10)
     fig.tight_layout()
-    tmp = path.with_suffix('.tmp.png')
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path, dpi=100)
     return path
 
 
@@ -671,10 +666,7 @@ def _plot(path: Path, t, q, ref, e_c, configuration, preset, metrics) -> None:
                  f'{um["max_quadrant_glitch_um"]:.2f} um, RMS {um["rms_um"]:.2f} um, '
                  f'std {um["std_um"]:.2f} um')
     fig.tight_layout()
-    tmp = path.with_suffix('.tmp.png')
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path, dpi=110)
 
 
 def main(argv=None) -> int:

@@ -31,6 +31,7 @@ from .core.contouring import ControllerConfig
 from .core.observer import error_poles
 from .core.plant import PlantConfig
 from .core.trajectory import PRESETS, spec_with
+from .io.figures import save_figure
 
 #: the goal of issue 17: H's max contour error this far below the best of A-G at every
 #: drift (and within GOAL_NOMINAL of G at drift 1)
@@ -255,8 +256,7 @@ def plot_robustness(results: dict, speeds: dict, path: Path) -> Path | None:
         ax.grid(alpha=0.3, which='both')
         ax.legend(fontsize=7, ncol=3)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 
@@ -354,8 +354,7 @@ def plot_bandwidth(study: dict, speeds: dict, path: Path) -> Path:
         ax.grid(alpha=0.3, which='both')
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 
@@ -406,6 +405,5 @@ def plot_health(res: BatchResult, axes, title: str, path: Path) -> Path:
     fig.suptitle(title + ' (red line: first WARN of that axis and direction; dashed: '
                  'threshold)', fontsize=10)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path

@@ -60,6 +60,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .core.errors import ConfigError
+from .io.figures import save_figure
 from .core.tuning import (AGGREGATES, METRICS, MONOTONE, PAPER_GAINS, TUNABLE, Dimension,
                           PlantSample, TrialOutcome, default_space, gains_of, objective_of,
                           parse_space, simulate, stability_margin)
@@ -704,8 +705,7 @@ def plot_history(study, path: Path, baseline: float | None) -> Path:
     ax.grid(alpha=0.3, which='both')
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 
@@ -717,8 +717,7 @@ def plot_importance(imp: Mapping[str, float], path: Path) -> Path:
     ax.set_xlabel('importance (PED-ANOVA)')
     ax.set_title('parameter importances')
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 
@@ -740,8 +739,7 @@ def plot_robustness(paper_rows, best_rows, path: Path, metric: str = 'max_error'
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis='y')
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 
@@ -1008,8 +1006,7 @@ def _main_monte_carlo(a, out, client, where, gains, sample, circle) -> int:
     axs[1].set_xlabel('friction drift k')
     axs[1].set_ylabel('mass error [%]')
     fig.tight_layout()
-    fig.savefig(out / 'monte_carlo.png')
-    plt.close(fig)
+    save_figure(fig, out / 'monte_carlo.png')
     write_text_atomic(out / 'monte_carlo.md', '\n'.join(lines), overwrite=True)
     print('\n'.join(lines))
     return 0

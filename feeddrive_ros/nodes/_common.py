@@ -630,3 +630,16 @@ def publisher_conflict(node: Node, topic: str, own: bool) -> str | None:
         return None
     return (f'{topic} has {n} publishers; {who}: {", ".join(names)} (two tables on one '
             'network? run each in its own namespace, with /clock remapped)')
+
+
+def check_publishers(node: Node, checks, lockstep: bool) -> None:
+    """Set ``node.conflict`` from :func:`publisher_conflict` over ``checks`` ((topic, own)
+    pairs): the ERROR text, or None; each change is logged once."""
+    texts = [t for t in (publisher_conflict(node, topic, own) for topic, own in checks) if t]
+    conflict = '; '.join(texts) or None
+    if conflict != node.conflict:
+        if conflict:
+            node.get_logger().error(conflict + (': not stepping (lockstep)' if lockstep else ''))
+        else:
+            node.get_logger().info('one publisher per topic again')
+        node.conflict = conflict

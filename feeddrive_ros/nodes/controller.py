@@ -67,7 +67,7 @@ from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
 from ._adaptation import _AdaptationMixin, _keep_adaptation
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
-from ._common import publisher_conflict
+from ._common import check_publishers
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
 
@@ -286,16 +286,8 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
     def _check_publishers(self) -> None:
         """ERROR (and, in lockstep, no step) while another node publishes joint_states or
         joint_commands: two tables meeting on one network."""
-        texts = [t for t in (publisher_conflict(self, self.state_sub.topic_name, own=False),
-                             publisher_conflict(self, self.pub_cmd.topic_name, own=True)) if t]
-        conflict = '; '.join(texts) or None
-        if conflict != self.conflict:
-            if conflict:
-                self.get_logger().error(conflict + (': not stepping (lockstep)' if
-                                                    self.lockstep else ''))
-            else:
-                self.get_logger().info('one publisher per topic again')
-            self.conflict = conflict
+        check_publishers(self, [(self.state_sub.topic_name, False),
+                                (self.pub_cmd.topic_name, True)], self.lockstep)
 
     @staticmethod
     def _describe(cfg: ControllerConfig) -> str:

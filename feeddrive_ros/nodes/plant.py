@@ -64,7 +64,7 @@ from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, publisher_conflict, run_node,
+                      axis_order, check_publishers, check_values, descriptor, run_node,
                       status, validating)
 from ._datapath import DataPath
 from ._msgs import raw_to_reference
@@ -661,17 +661,8 @@ class PlantNode(FeeddriveLifecycleNode):
     def _check_publishers(self) -> None:
         """ERROR (and, in lockstep, no step) while another node publishes joint_states
         or joint_commands: two tables meeting on one network."""
-        texts = [t for t in (publisher_conflict(self, self.pub_state.topic_name, own=True),
-                             publisher_conflict(self, self.sub_command.topic_name, own=False))
-                 if t]
-        conflict = '; '.join(texts) or None
-        if conflict != self.conflict:
-            if conflict:
-                self.get_logger().error(conflict + (': not stepping (lockstep)'
-                                                    if self.mode == 'lockstep' else ''))
-            else:
-                self.get_logger().info('one publisher per topic again')
-            self.conflict = conflict
+        check_publishers(self, [(self.pub_state.topic_name, True),
+                                (self.sub_command.topic_name, False)], self.mode == 'lockstep')
 
     def _subscribers_ready(self) -> bool:
         """``wait_for_subscribers`` is met (latched once it is)."""
