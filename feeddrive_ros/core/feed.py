@@ -671,14 +671,5 @@ def program_reference(prog: Program, limits: Sequence[AxisLimits] = (DEFAULT_LIM
     return sample(pl, sample_period, start_time)
 
 
-def limits_from_axes(axes, n: int = 2) -> list[AxisLimits]:
-    """Per-axis limits of ``axes`` (AxisParams), :data:`DEFAULT_LIMITS` where absent."""
-    out = []
-    for a in axes[:n]:
-        lim = AxisLimits.from_axis(a)
-        out.append(lim if lim is not None else DEFAULT_LIMITS)
-    return out
-
-
 __all__ = ['AxisLimits', 'BLEND', 'DEFAULT_LIMITS', 'Plan', 'PlannedReference',
-           'distance_to_program', 'limits_from_axes', 'plan', 'program_reference', 'sample']
+           'distance_to_program', 'plan', 'program_reference', 'sample']

@@ -38,7 +38,7 @@ class AxisLimits:
                 raise ConfigError(f'{key}.{k}', 'must be a number', v)
             v = float(v)
             if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f'{key}.{k}', 'must be > 0 and finite', v)
+                raise ConfigError(f'{key}.{k}', 'must be a finite number > 0', v)
             vals[k] = v
         return cls(**vals)
 

@@ -26,7 +26,7 @@ import yaml
 
 from ..core.axis import AxisParams
 from ..core.errors import ConfigError
-from ..core.feed import AxisLimits
+from ..core.limits import DEFAULT_LIMITS, AxisLimits
 
 
 PACKAGE = 'feeddrive_ros'
@@ -157,7 +157,6 @@ def save_axis_file(path: str | os.PathLike, axis: AxisParams, overwrite: bool = 
 def limits_from_files(paths, axes=('x', 'y')):
     """The feed planner's per-axis limits (``<axis>.limits.*``) from per-axis files: the last
     file defining an axis wins; an axis without limits gets the planner's defaults."""
-    from ..core.feed import DEFAULT_LIMITS
     found = {}
     for path in paths:
         for axis in load_axis_file(path, require=False):
