@@ -115,10 +115,15 @@ class Polyline:
         return float(math.sqrt(d2.min()))
 
 
+def radial_error(q, center, radius) -> np.ndarray:
+    """Signed distance from a circle: ``|q - c| - R`` [m], shape (N,) (> 0 outside)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    return np.hypot(*(q - np.asarray(center)).T) - radius
+
+
 def circle_contour_error(q, center, radius) -> np.ndarray:
     """Exact contour error to a circle: ``| |q - c| - R |`` [m], shape (N,)."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    return np.abs(np.hypot(*(q - np.asarray(center)).T) - radius)
+    return np.abs(radial_error(q, center, radius))
 
 
 def reversal_times(t, v_ref) -> list[tuple[int, float]]:
@@ -276,7 +281,7 @@ class CircularTest:
 def radial_deviation(q, center, radius):
     """Angle [rad] about ``center`` and radial deviation from the nominal circle [m]."""
     d = np.asarray(q, dtype=float) - np.asarray(center, dtype=float)
-    return np.arctan2(d[:, 1], d[:, 0]), np.hypot(d[:, 0], d[:, 1]) - radius
+    return np.arctan2(d[:, 1], d[:, 0]), radial_error(q, center, radius)
 
 
 def circular_test(t, q, center, radius, passes: dict, bins: int = 720) -> CircularTest:
