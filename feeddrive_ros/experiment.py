@@ -82,6 +82,14 @@ def pick_domain_id() -> int:
     return int(env) if env.isdigit() else 1 + os.getpid() % 100
 
 
+def progress_line(t: float, end_time: float, motion_start: float | None = None) -> str:
+    """The run's progress: simulated seconds in lockstep; in a wall-clock run (stamps in
+    wall-clock time) the seconds since the motion's start, negative before it."""
+    if motion_start is None:
+        return f'  t = {t:7.2f} / {end_time:.2f} s simulated'
+    return (f'  t = {t - motion_start:7.2f} / {end_time - motion_start:.2f} s of the motion '
+            '(wall clock)')
+
 class _SetupError(Exception):
     """The run could not start (reported with the nodes' output)."""
 
@@ -203,8 +211,13 @@ class Monitor:
             self.executor.spin_once(timeout_sec=0.05)
         raise TimeoutError(f'no publisher on {", ".join(topics)} after {timeout:.0f} s')
 
-    def run(self, end_time: float, procs: dict, timeout: float, log) -> None:
-        """Spin until the plant reaches ``end_time`` or a node process exits."""
+    def run(self, end_time: float, procs: dict, timeout: float, log,
+            motion_start: float | None = None) -> None:
+        """Spin until the plant reaches ``end_time`` or a node process exits.
+
+        ``motion_start``: the stamp [s] the motion starts at in a wall-clock run (stamps
+        are then wall-clock time, which the progress line counts from it); None in
+        lockstep, where stamps are simulated seconds from 0."""
         rec, spin = self.rec, self.executor.spin_once
         deadline = time.monotonic() + timeout
         last_report = time.monotonic()
@@ -218,7 +231,7 @@ class Monitor:
                 break
             if time.monotonic() - last_report > 2.0 and rec.t:
                 last_report = time.monotonic()
-                log(f'  t = {rec.t[-1]:7.2f} / {end_time:.2f} s simulated')
+                log(progress_line(rec.t[-1], end_time, motion_start))
         else:
             raise TimeoutError(f'no end of run after {timeout:.0f} s (last joint_states t = '
                                f'{rec.t[-1] if rec.t else None})')
@@ -417,7 +430,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                 monitor.executor.spin_once(timeout_sec=0.05)
         else:
             launch('trajectory')
-        monitor.run(end_time, procs, timeout, log)
+        monitor.run(end_time, procs, timeout, log, t_start if wall_clock else None)
         if record:
             monitor.wait_for_recorder(monitor.node.resolve_topic_name('reference'))
     except _SetupError as exc:
