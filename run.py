@@ -3,6 +3,7 @@
 
     python3.11 run.py demo     # main job: configuration F, 9.5 mm/s circle, over DDS
     python3.11 run.py test     # the whole test suite (pytest)
+    python3.11 run.py lint     # ruff: pyflakes and syntax errors (F, E9), zero findings
 
 Both first make sure ``.venv/`` holds the pinned ``requirements.txt`` and this package
 (editable). The environment is rebuilt only when ``requirements.txt``, ``setup.py``,
@@ -54,7 +55,7 @@ def ensure_venv() -> None:
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ('demo', 'test', 'venv'):
+    if not argv or argv[0] not in ('demo', 'test', 'lint', 'venv'):
         print(__doc__)
         return 2
     ensure_venv()
@@ -64,6 +65,9 @@ def main(argv: list[str]) -> int:
                '--preset', 'paper_circle_high', *argv[1:]]
     elif argv[0] == 'test':
         cmd = [str(PY), '-m', 'pytest', *argv[1:]]
+    elif argv[0] == 'lint':
+        cmd = [str(PY), '-m', 'ruff', 'check', '--select', 'F,E9', '--output-format',
+               'concise', *(argv[1:] or ['.'])]
     else:
         return 0
     return subprocess.run(cmd, cwd=ROOT, env=env).returncode
