@@ -224,7 +224,7 @@ def test_the_params_file_round_trips_and_names_bad_values(tmp_path):
     p.write_text(st.params_document(g, 'F', 'a header'))
     assert st.load_gains(p) == g
     text = p.read_text()
-    assert text.startswith('# a header\n/**:\n  ros__parameters:\n')
+    assert text.startswith('# a header\n/**/controller:\n  ros__parameters:\n')
     p.write_text(text.replace('77.0', '-3.0'))
     with pytest.raises(ConfigError, match='observer.k_ed'):
         st.load_gains(p)
