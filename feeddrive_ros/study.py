@@ -5,9 +5,11 @@
     python -m feeddrive_ros.study --output runs/s1 --resume                     # after Ctrl-C
     python -m feeddrive_ros.study --output runs/mc --monte-carlo 10000          # fixed gains
 
-**Tuning.** Each trial is a set of controller gains (``--space NAME=LOW:HIGH[:log]``, the
-``controller`` node's parameter names: ``k_v.tangential``, ``k_v.normal``,
-``k_p.tangential``, ``k_p.normal``, ``observer.k_ev``, ``observer.k_ed``), judged on the
+**Tuning.** Each trial is a set of controller parameters (``--space NAME=LOW:HIGH[:log]``,
+the ``controller`` node's parameter names: the gains ``k_v.tangential``, ``k_v.normal``,
+``k_p.tangential``, ``k_p.normal``, ``observer.k_ev``, ``observer.k_ed``, run per batch row,
+and ``max_force``, ``v_min``, ``observer.bandwidth``, ``observer.damping``, one
+ControllerConfig per distinct set of their values), judged on the
 chosen circles (``--circles``) over a sample of plant variations (``--friction-drift``,
 ``--mass-error``, ``--grid``, ``--seeds``): the max contour error, the quadrant glitch or
 the RMS (``--metric``), worst case or mean over the sample (``--aggregate``). The first
@@ -59,11 +61,13 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from .core.contouring import ControllerConfig
 from .core.errors import ConfigError
 from .io.figures import save_figure
-from .core.tuning import (AGGREGATES, METRICS, MONOTONE, PAPER_GAINS, TUNABLE, Dimension,
-                          PlantSample, TrialOutcome, default_space, gains_of, objective_of,
-                          parse_space, simulate, stability_margin)
+from .core.tuning import (AGGREGATES, CONFIG_PARAMETERS, DEFAULTS, METRICS, MONOTONE,
+                          PAPER_GAINS, SEARCHABLE, TUNABLE, Dimension, PlantSample,
+                          TrialOutcome, default_space, gains_of, objective_of, parse_space,
+                          simulate, stability_margin, with_parameters)
 
 # DaskStorage unpickles on every worker with an ExperimentalWarning; once is enough
 warnings.filterwarnings('ignore', message='DaskStorage is experimental')
@@ -454,7 +458,7 @@ def _run_study(optuna, DaskStorage, dask_wait, evaluator, dims, n_trials, out, c
     generation = int(generation or chunk * workers)
     if not resume:
         study.set_user_attr('settings', dict(settings, generation=generation))
-        if start and all(d.low <= start[d.name] <= d.high for d in dims):
+        if start and all(d.name in start and d.low <= start[d.name] <= d.high for d in dims):
             study.enqueue_trial({d.name: start[d.name] for d in dims})
     done0 = finished_count(study)
     study.sampler = make_sampler(sampler, dims, seed + done0, start)
@@ -603,16 +607,25 @@ def run_monte_carlo(gains: dict, sample: PlantSample, circle: str = 'paper_circl
 
 def params_document(gains: Mapping[str, float], configuration: str, header: str = '') -> str:
     """The ROS 2 parameter file of a gain set, for the ``controller`` node in any
-    namespace (``/**/controller``): ``k_v``, ``k_p``, ``observer.k_ev``, ``observer.k_ed``.
-    Keyed to the controller so that other nodes given the same file (they refuse
-    parameters they do not declare) see none of it."""
+    namespace (``/**/controller``): ``k_v``, ``k_p``, ``observer.k_ev``, ``observer.k_ed``,
+    and those of ``max_force``, ``v_min``, ``observer.bandwidth``, ``observer.damping``
+    that ``gains`` names (a study that searched them), by the node's names. Keyed to the
+    controller so that other nodes given the same file (they refuse parameters they do
+    not declare) see none of it."""
     import yaml
     g = gains_of(gains)
-    doc = {'/**/controller': {'ros__parameters': {
-        'configuration': configuration,
-        'k_v': [g['k_v.tangential'], g['k_v.normal']],
-        'k_p': [g['k_p.tangential'], g['k_p.normal']],
-        'observer': {'k_ev': g['observer.k_ev'], 'k_ed': g['observer.k_ed']}}}}
+    params = {'configuration': configuration,
+              'k_v': [g['k_v.tangential'], g['k_v.normal']],
+              'k_p': [g['k_p.tangential'], g['k_p.normal']]}
+    obs = {'k_ev': g['observer.k_ev'], 'k_ed': g['observer.k_ed']}
+    for k in CONFIG_PARAMETERS:
+        if k in g:
+            if k.startswith('observer.'):
+                obs[k.split('.', 1)[1]] = g[k]
+            else:
+                params[k] = g[k]
+    params['observer'] = obs
+    doc = {'/**/controller': {'ros__parameters': params}}
     prefix = ''.join(f'# {line}\n' for line in header.splitlines()) if header else ''
     return prefix + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
 
@@ -636,20 +649,35 @@ def load_gains(path: str | os.PathLike) -> dict[str, float]:
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ConfigError(k, 'must be a number > 0', v, source=str(path))
         out[k] = float(v)
+    for k in CONFIG_PARAMETERS:             # the node's names, nested or dotted
+        head, _, tail = k.partition('.')
+        v = (p.get(head, {}).get(tail, p.get(k)) if tail and isinstance(p.get(head), dict)
+             else p.get(k))
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(k, 'must be a number', v, source=str(path))
+        try:
+            with_parameters(ControllerConfig(), {k: float(v)}).validate()
+        except ConfigError as exc:
+            raise ConfigError(k, exc.reason, v, source=str(path)) from None
+        out[k] = float(v)
     return gains_of(out)
 
 
 def trials_csv(study) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator='\n')
-    names = list(TUNABLE)
+    names = list(TUNABLE) + [k for k in CONFIG_PARAMETERS
+                             if any(k in t.params for t in study.get_trials(deepcopy=False))]
     w.writerow(['number', 'state', 'value_um', 'first_revolution_um', 'feasible'] + names)
     for t in study.get_trials(deepcopy=False):
         g = gains_of(t.params)
         v = t.user_attrs.get('objective_um', t.value) if t.state.name == 'COMPLETE' else None
         w.writerow([t.number, t.state.name, '' if v is None else f'{v:.5f}',
                     f'{t.user_attrs.get("first_revolution_um", float("nan")):.5f}',
-                    t.user_attrs.get('feasible', '')] + [f'{g[n]:.6g}' for n in names])
+                    t.user_attrs.get('feasible', '')] + [f'{g.get(n, DEFAULTS[n]):.6g}'
+                                                         for n in names])
     return buf.getvalue()
 
 
@@ -757,9 +785,12 @@ def report_markdown(info: dict) -> str:
         lines += ['**INTERRUPTED:** the study stopped before its trial count; '
                   '`--resume` continues it.', '']
     lines += ['## Best gains beside the paper\'s', '',
-              '| parameter | paper | tuned |', '|---|---|---|']
+              '| parameter | paper / default | tuned |', '|---|---|---|']
     for k in TUNABLE:
         lines.append(f'| `{k}` | {g_paper[k]:g} | {g_best[k]:.5g} |')
+    for k in CONFIG_PARAMETERS:             # the searched non-gain parameters
+        if k in g_best:
+            lines.append(f'| `{k}` | {DEFAULTS[k]:g} | {g_best[k]:.5g} |')
     lines += ['', '| | paper | tuned | change |', '|---|---|---|---|']
     pw, bw = info['paper_value'], info['best_value']
     lines.append(f'| objective [um] | {pw:.4f} | {bw:.4f} | {100 * (bw / pw - 1):+.1f} % |')
@@ -774,7 +805,8 @@ def report_markdown(info: dict) -> str:
     lines += ['', 'Parameter file: `tuned.yaml` (`controller --ros-args --params-file '
               'tuned.yaml`).', '',
               '## Constraints', '',
-              '- saturation: the command never reaches `max_force` (200 N) on any draw;',
+              '- saturation: the command never reaches `max_force` (the trial\'s; default '
+              f'{DEFAULTS["max_force"]:g} N) on any draw;',
               '- observer poles: the discrete poles of eq. (11) inside the unit circle;',
               f'- stability margin: the linearised sampled loop (plant hold, backward-'
               f'difference velocity, eq. (10) per direction, the observer) keeps every pole '
@@ -857,8 +889,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  description=__doc__.split('\n\n')[0])
     ap.add_argument('--output', default='reports/study', help='study folder')
     ap.add_argument('--space', nargs='+', default=None, metavar='NAME=LOW:HIGH[:log]',
-                    help=f'searched parameters, of {", ".join(TUNABLE)} (default: all six, '
-                         "log scale, around the paper's)")
+                    help=f'searched parameters, of {", ".join(SEARCHABLE)} (default: the six '
+                         "gains, log scale, around the paper's)")
     ap.add_argument('--trials', type=int, default=300)
     ap.add_argument('--sampler', default='tpe', choices=('tpe', 'cmaes'))
     ap.add_argument('--seed', type=int, default=1)
@@ -1023,7 +1055,7 @@ def _main_study(a, out, client, where, dims, evaluator, sample, circles) -> int:
     try:
         run = run_study(evaluator, dims, a.trials, out, client, seed=a.seed, sampler=a.sampler,
                         chunk=chunk, generation=a.generation, resume=a.resume,
-                        prune=not a.no_prune, start=dict(PAPER_GAINS), settings=settings,
+                        prune=not a.no_prune, start=dict(DEFAULTS), settings=settings,
                         storage_url=a.storage, progress=not a.no_progress)
     except (ConfigError, FileExistsError, FileNotFoundError) as exc:
         print(f'study: {exc}', file=sys.stderr)
@@ -1051,7 +1083,8 @@ def _main_study(a, out, client, where, dims, evaluator, sample, circles) -> int:
     # the paper's gains over the same sample: the first trial, or evaluated now
     paper_t = next((t for t in study.get_trials(deepcopy=False)
                     if t.state == optuna.trial.TrialState.COMPLETE and
-                    all(abs(gains_of(t.params)[k] - PAPER_GAINS[k]) < 1e-12 for k in TUNABLE)
+                    all(abs({**DEFAULTS, **t.params}[k] - DEFAULTS[k]) < 1e-12
+                        for k in SEARCHABLE)
                     and t.user_attrs.get('rows')), None)
     if paper_t is not None:
         paper_rows, paper_value = paper_t.user_attrs['rows'], paper_t.user_attrs['objective_um']

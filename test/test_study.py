@@ -262,3 +262,71 @@ def test_the_contour_objective_takes_the_controller_files_force_offset():
     plain = run_batch('paper_circle_high', ['F'], [2], AXES, AXES, cycles=0.2)
     assert row.metrics == ref.metrics[0][0]
     assert row.metrics != plain.metrics[0][0]
+
+
+def test_a_space_with_non_gain_controller_parameters_is_accepted():
+    dims = parse_space(['k_p.tangential=100:10000:log', 'v_min=0:1e-3', 'max_force=50:400',
+                        'observer.bandwidth=1:100:log', 'observer.damping=0.5:5'])
+    assert [d.name for d in dims][1:] == ['v_min', 'max_force', 'observer.bandwidth',
+                                          'observer.damping']
+    assert dims[1].low == 0.0 and not dims[1].log       # v_min may be 0 (the node's range)
+
+
+@pytest.mark.parametrize('item, words', [
+    ('v_min=-1e-3:1e-3', ['space.v_min', 'low bound', '>= 0']),
+    ('max_force=0:400', ['space.max_force', 'low bound', '> 0']),
+    ('observer.damping=-1:2', ['space.observer.damping', 'low bound']),
+    ('observer.bandwidth=0:100:log', ['space.observer.bandwidth', 'log scale']),
+    ('v_min=1e-3:1e-4', ['space.v_min', 'empty range']),
+    ('period=0.001:0.01', ['space.period', 'not searchable']),
+    ('contour_window=10:100', ['space.contour_window', 'not a tunable']),
+])
+def test_a_bad_non_gain_bound_is_refused_naming_it(item, words):
+    with pytest.raises(ConfigError) as e:
+        parse_space([item])
+    assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def test_rows_with_non_gain_parameters_are_the_batch_engine_with_that_config():
+    """Rows are grouped by their non-gain parameters, each group one ControllerConfig
+    (dataclasses.replace): every row is run_batch with that ControllerConfig bit for bit,
+    rows of several groups and per-row gains in one call alike."""
+    sample = PlantSample(np.ones(4), np.array([1.0, 1.0, 1.0, 0.9]), np.array([2, 3, 4, 5]))
+    a = dict(PAPER_GAINS, **{'observer.bandwidth': 30.0, 'observer.damping': 0.8})
+    b = dict(PAPER_GAINS, **{'max_force': 60.0, 'v_min': 1e-3, 'k_p.normal': 5000.0})
+    rows = simulate('paper_circle_high', [a, PAPER_GAINS, b, a], sample, AXES, AXES,
+                    cycles=0.2)
+    ca = ControllerConfig(observer_bandwidth=30.0, observer_damping=0.8)
+    cb = ControllerConfig(max_force=(60.0, 60.0), v_min=1e-3, k_p=(1600.0, 5000.0))
+    ref = [run_batch('paper_circle_high', ['F'], [2], AXES, AXES, cycles=0.2, controller=ca),
+           run_batch('paper_circle_high', ['F'], [3], AXES, AXES, cycles=0.2),
+           run_batch('paper_circle_high', ['F'], [4], AXES, AXES, cycles=0.2, controller=cb),
+           run_batch('paper_circle_high', ['F'], [5], AXES, AXES, cycles=0.2, controller=ca,
+                     plant=PlantConfig(mass_scale=0.9))]
+    for r, bt in zip(rows, ref):
+        assert r.metrics == bt.metrics[0][0]
+    assert rows[0].metrics != rows[1].metrics            # the bandwidth matters here
+    # the stability margin takes the observer's gains from the bandwidth
+    from feeddrive_ros.core.observer import gains_for_bandwidth
+    k_ev, k_ed = gains_for_bandwidth(30.0, 0.8)
+    assert stability_margin(a).observer_radius == stability_margin(
+        dict(PAPER_GAINS, **{'observer.k_ev': k_ev, 'observer.k_ed': k_ed})).observer_radius
+
+
+def test_the_params_file_round_trips_non_gain_parameters(tmp_path):
+    import yaml
+    g = dict(PAPER_GAINS, **{'k_v.normal': 70.0, 'v_min': 2e-4, 'max_force': 150.0,
+                             'observer.bandwidth': 12.5, 'observer.damping': 0.9})
+    p = tmp_path / 'tuned.yaml'
+    p.write_text(st.params_document(g, 'F'))
+    assert st.load_gains(p) == g
+    node = yaml.safe_load(p.read_text())['/**/controller']['ros__parameters']
+    assert node['max_force'] == 150.0 and node['v_min'] == 2e-4      # the node's names
+    assert node['observer'] == {'k_ev': 40.0, 'k_ed': 20.0, 'bandwidth': 12.5,
+                                'damping': 0.9}
+    # the paper's file stays the gains only
+    assert 'max_force' not in yaml.safe_load(st.params_document(PAPER_GAINS, 'F'))[
+        '/**/controller']['ros__parameters']
+    p.write_text(p.read_text().replace('150.0', '-5.0'))
+    with pytest.raises(ConfigError, match='max_force'):
+        st.load_gains(p)

@@ -21,7 +21,7 @@ Units: SI (m, m/s, N, kg, s); objectives are reported in um.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -31,7 +31,7 @@ from .contouring import ALL_CONFIGURATIONS, ContouringController, ControllerConf
 from .errors import ConfigError
 from .friction import FrictionMap
 from .metrics import ContourMetrics
-from .observer import DisturbanceObserver
+from .observer import DisturbanceObserver, gains_for_bandwidth
 from .plant import PlantConfig, SimulatedPlant
 from .trajectory import PRESETS, ReferenceBuffer, generate, spec_with
 
@@ -46,6 +46,23 @@ PAPER_GAINS: dict[str, float] = {
     'k_v.tangential': 40.0, 'k_v.normal': 60.0, 'k_p.tangential': 1600.0,
     'k_p.normal': 3600.0, 'observer.k_ev': 40.0, 'observer.k_ed': 20.0,
 }
+#: the other numeric ControllerConfig fields the ``controller`` node declares, by its
+#: parameter name -> (field, component); 'all' = one node value for every axis
+#: (``max_force``). A row's values of these select its ControllerConfig (one batch per
+#: distinct set, :func:`simulate`); ``period`` is the plant's in the batch engine, not
+#: searchable. ``adaptation.*`` are AdaptationConfig's, not ControllerConfig's.
+CONFIG_PARAMETERS: dict[str, tuple[str, int | str | None]] = {
+    'max_force': ('max_force', 'all'), 'v_min': ('v_min', None),
+    'observer.bandwidth': ('observer_bandwidth', None),
+    'observer.damping': ('observer_damping', None),
+}
+#: every name ``--space`` takes
+SEARCHABLE: dict[str, tuple[str, int | str | None]] = {**TUNABLE, **CONFIG_PARAMETERS}
+#: ControllerConfig's defaults (the node's) of CONFIG_PARAMETERS
+CONFIG_DEFAULTS: dict[str, float] = {'max_force': 200.0, 'v_min': 1e-6,
+                                     'observer.bandwidth': 0.0, 'observer.damping': 1.0}
+#: the value of every searchable parameter when a study does not search it
+DEFAULTS: dict[str, float] = {**PAPER_GAINS, **CONFIG_DEFAULTS}
 METRICS = ('max_error', 'max_glitch', 'rms')
 #: metrics that only grow as a run goes on: the first revolution's value bounds the
 #: whole run's from below (so a first revolution worse than the best is hopeless)
@@ -75,16 +92,20 @@ def parse_dimension(text: str) -> Dimension:
     ------
     ConfigError
         Naming the parameter: unknown name, missing or non-numeric bound, a bound that
-        is not finite and > 0 (every tunable gain is), an empty range (LOW >= HIGH), or
-        an unknown scale.
+        is not finite, a gain bound not > 0, a bound the node would refuse
+        (:meth:`ControllerConfig.validate` at that value, e.g. ``v_min`` < 0), a log
+        scale with LOW <= 0, an empty range (LOW >= HIGH), or an unknown scale.
     """
     name, eq, rng = text.partition('=')
     name = name.strip()
     if not eq:
         raise ConfigError('space', 'must be NAME=LOW:HIGH[:log]', text)
-    if name not in TUNABLE:
+    if name == 'period':
+        raise ConfigError('space.period', 'is not searchable: the batch engine runs the '
+                          "controller at the plant's period", text)
+    if name not in SEARCHABLE:
         raise ConfigError(f'space.{name}', 'is not a tunable controller parameter (one of '
-                          f'{", ".join(TUNABLE)})', text)
+                          f'{", ".join(SEARCHABLE)})', text)
     parts = rng.split(':')
     if len(parts) not in (2, 3):
         raise ConfigError(f'space.{name}', 'must be LOW:HIGH or LOW:HIGH:log', rng)
@@ -97,9 +118,20 @@ def parse_dimension(text: str) -> Dimension:
             v = float(s)
         except ValueError:
             raise ConfigError(f'space.{name}', f'{which} bound is not a number', s) from None
-        if not (math.isfinite(v) and v > 0):
+        if not math.isfinite(v):
+            raise ConfigError(f'space.{name}', f'{which} bound must be finite', s)
+        if name in TUNABLE and not v > 0:
             raise ConfigError(f'space.{name}', f'{which} bound must be finite and > 0 '
                               '(a gain)', s)
+        if name in CONFIG_PARAMETERS:
+            try:
+                with_parameters(ControllerConfig(), {name: v}).validate()
+            except ConfigError as exc:
+                raise ConfigError(f'space.{name}', f'{which} bound is outside what the '
+                                  f'node takes ({exc.reason})', s) from None
+        if scale == 'log' and not v > 0:
+            raise ConfigError(f'space.{name}', f'{which} bound must be > 0 on a log scale',
+                              s)
         bounds.append(v)
     low, high = bounds
     if not low < high:
@@ -136,24 +168,51 @@ def default_space() -> list[Dimension]:
 
 def gains_of(values: Mapping[str, float], base: Mapping[str, float] | None = None
              ) -> dict[str, float]:
-    """The paper's gains (or ``base``) with ``values`` replacing the named ones."""
+    """The paper's gains (or ``base``) with ``values`` replacing the named ones; other
+    :data:`SEARCHABLE` names in ``values`` are kept (absent ones mean the defaults)."""
     out = dict(PAPER_GAINS if base is None else base)
     for k, v in values.items():
-        if k not in TUNABLE:
+        if k not in SEARCHABLE:
             raise ConfigError(k, f'is not a tunable controller parameter (one of '
-                              f'{", ".join(TUNABLE)})', v)
+                              f'{", ".join(SEARCHABLE)})', v)
         out[k] = float(v)
     return out
 
 
+def config_values(values: Mapping[str, float]) -> dict[str, float]:
+    """The :data:`CONFIG_PARAMETERS` of ``values`` (the non-gain ones)."""
+    return {k: float(v) for k, v in values.items() if k in CONFIG_PARAMETERS}
+
+
+def with_parameters(cfg: ControllerConfig, values: Mapping[str, float]) -> ControllerConfig:
+    """``cfg`` with the :data:`CONFIG_PARAMETERS` of ``values`` (node names) replaced,
+    by :func:`dataclasses.replace`; gains in ``values`` are ignored (they run per row)."""
+    kw = {}
+    for k, v in config_values(values).items():
+        f, comp = CONFIG_PARAMETERS[k]
+        kw[f] = (float(v),) * len(cfg.mass) if comp == 'all' else float(v)
+    return replace(cfg, **kw) if kw else cfg
+
+
+def effective_observer_gains(values: Mapping[str, float]) -> tuple[float, float]:
+    """(k_ev, k_ed) the observer runs with: by ``observer.bandwidth`` where one > 0 is
+    given (:meth:`ControllerConfig.observer_gains`), else ``observer.k_ev``, ``k_ed``."""
+    g = {**DEFAULTS, **values}
+    if g['observer.bandwidth'] > 0:
+        return gains_for_bandwidth(g['observer.bandwidth'], g['observer.damping'])
+    return float(g['observer.k_ev']), float(g['observer.k_ed'])
+
+
 def trial_gains(rows: Sequence[Mapping[str, float]]) -> dict[str, np.ndarray]:
-    """Per-row gains as :class:`ContouringController`'s ``trial_gains`` arrays."""
-    g = [gains_of(r, PAPER_GAINS) if set(r) != set(PAPER_GAINS) else dict(r) for r in rows]
+    """Per-row gains as :class:`ContouringController`'s ``trial_gains`` arrays (the
+    observer's by bandwidth where a row gives one, as the node's)."""
+    g = [gains_of(r, PAPER_GAINS) for r in rows]
+    obs = [effective_observer_gains(r) for r in g]
     return {
         'k_v': np.array([[r['k_v.tangential'], r['k_v.normal']] for r in g]),
         'k_p': np.array([[r['k_p.tangential'], r['k_p.normal']] for r in g]),
-        'k_ev': np.array([r['observer.k_ev'] for r in g]),
-        'k_ed': np.array([r['observer.k_ed'] for r in g]),
+        'k_ev': np.array([o[0] for o in obs]),
+        'k_ed': np.array([o[1] for o in obs]),
     }
 
 
@@ -283,7 +342,10 @@ def simulate(preset: str, gains: Sequence[Mapping[str, float]], sample: PlantSam
     Parameters
     ----------
     gains : sequence of mappings
-        Per row, :data:`TUNABLE` names -> values (missing ones: the paper's).
+        Per row, :data:`SEARCHABLE` names -> values (missing gains: the paper's; missing
+        other parameters: ``controller``'s). Rows are grouped by their non-gain values,
+        each group simulated with ``dataclasses.replace(controller, ...)``
+        (:func:`with_parameters`), so a row is run_batch with that ControllerConfig.
     sample : PlantSample
         One draw per row (``len(sample) == len(gains)``).
     checkpoint : callable, optional
@@ -298,22 +360,41 @@ def simulate(preset: str, gains: Sequence[Mapping[str, float]], sample: PlantSam
     spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
     ref = generate(spec, START_TIME)
     rows = len(gains)
-    shape = (rows,)
-    cfg = (controller or ControllerConfig()).for_axes(controller_axes, plant.period)
+    base = (controller or ControllerConfig()).for_axes(controller_axes, plant.period)
     maps = {m: FrictionMap.for_axes(m, controller_axes) for m in ('conventional', 'gaussian')}
-    if ALL_CONFIGURATIONS[configuration][0] == 'lugre':
+    lugre = ALL_CONFIGURATIONS[configuration][0] == 'lugre'
+    if lugre:
         from .lugre import LuGreFeedForward, bristle_parameters
         s0, s1 = bristle_parameters(controller_axes)
-        maps['lugre'] = LuGreFeedForward(maps['gaussian'], s0, s1, plant.period,
-                                         batch_shape=shape)
-    v = Variants.of([configuration], rows)            # shape (1, rows): one configuration
-    ctl = ContouringController(cfg, maps, batch_shape=shape,
-                               variants=Variants(v.compensation[0], v.observer[0]),
-                               trial_gains=trial_gains(gains))
-    masses = np.array([a.mass for a in truth_axes])[None, :] * sample.mass_scale[:, None]
-    truth = ScaledFriction(FrictionMap.for_axes('gaussian', truth_axes), sample.drift)
-    sim = SimulatedPlant(masses, truth, plant, initial_position=ref.p[0], batch_shape=shape,
-                         seeds=np.asarray(sample.seed))
+    # rows grouped by their non-gain parameters: one ControllerConfig (and one batch,
+    # stepped on the same timeline) per distinct set; the gains stay per row
+    groups: dict[tuple, list[int]] = {}
+    for r, g in enumerate(gains):
+        groups.setdefault(tuple(sorted(config_values(g).items())), []).append(r)
+    masses_all = np.array([a.mass for a in truth_axes])[None, :] * sample.mass_scale[:, None]
+    runs = []                                           # (rows, controller, plant, max_force)
+    for key, idx in groups.items():
+        cfg = with_parameters(base, dict(key))
+        cfg.validate()
+        shape = (len(idx),)
+        gmaps = dict(maps)
+        if lugre:
+            gmaps['lugre'] = LuGreFeedForward(maps['gaussian'], s0, s1, plant.period,
+                                              batch_shape=shape)
+        v = Variants.of([configuration], len(idx))      # shape (1, rows): one configuration
+        tg = trial_gains([gains[r] for r in idx])
+        if cfg.observer_bandwidth > 0:                  # the node's rule: poles by bandwidth
+            k_ev, k_ed = cfg.observer_gains()
+            tg['k_ev'] = np.full(shape, k_ev)
+            tg['k_ed'] = np.full(shape, k_ed)
+        ctl = ContouringController(cfg, gmaps, batch_shape=shape,
+                                   variants=Variants(v.compensation[0], v.observer[0]),
+                                   trial_gains=tg)
+        sub = sample.take(np.asarray(idx))
+        truth = ScaledFriction(FrictionMap.for_axes('gaussian', truth_axes), sub.drift)
+        sim = SimulatedPlant(masses_all[idx], truth, plant, initial_position=ref.p[0],
+                             batch_shape=shape, seeds=np.asarray(sub.seed))
+        runs.append((np.asarray(idx), ctl, sim, np.asarray(cfg.max_force)))
     buf = ReferenceBuffer(ref.p.shape[1])
     buf.insert(ref)
     steps = int(round((START_TIME + spec.duration + TAIL) / plant.period)) + 1
@@ -323,21 +404,23 @@ def simulate(preset: str, gains: Sequence[Mapping[str, float]], sample: PlantSam
     pos = np.empty((steps, rows, ref.p.shape[1]))
     n_sat = np.zeros(rows, dtype=int)
     peak = np.zeros(rows)
-    fmax = np.asarray(cfg.max_force)
     partial = None
     for k in range(steps):
         if checkpoint is not None and k == k_rev and k_rev < steps:
             partial = [evaluate(t[:k], pos[:k, r], ref, glitch_window) for r in range(rows)]
             if not checkpoint(Checkpoint(partial, float(t[k - 1]))):
                 return None
-        meas = sim.measure()
-        s = buf.sample(meas.t)
-        out = ctl.step(s.p, s.v, s.a, s.j, meas.position, meas.velocity)
-        t[k] = meas.t
-        pos[k] = meas.position
-        n_sat += out.saturated.any(axis=-1)
-        np.maximum(peak, np.max(np.abs(out.force) / fmax, axis=-1), out=peak)
-        sim.step(out.force)
+        s = None
+        for idx, ctl, sim, fmax in runs:
+            meas = sim.measure()
+            if s is None:
+                s = buf.sample(meas.t)
+                t[k] = meas.t
+            out = ctl.step(s.p, s.v, s.a, s.j, meas.position, meas.velocity)
+            pos[k, idx] = meas.position
+            n_sat[idx] += out.saturated.any(axis=-1)
+            peak[idx] = np.maximum(peak[idx], np.max(np.abs(out.force) / fmax, axis=-1))
+            sim.step(out.force)
     bad = ~np.all(np.isfinite(pos), axis=(0, 2))
     res = []
     for r in range(rows):
@@ -424,6 +507,7 @@ def stability_margin(gains: Mapping[str, float], masses=(57.65, 58.93), period: 
     margin: it covers a true mass half to twice the nominal, far past a +/-10 % error.
     """
     g = gains_of(gains)
+    k_ev, k_ed = effective_observer_gains(g)           # by observer.bandwidth where > 0
     use_obs = ALL_CONFIGURATIONS[configuration][1]
     worst = nominal = 0.0
     lg = np.logspace(-gain_db / 20, gain_db / 20, points)
@@ -433,13 +517,12 @@ def stability_margin(gains: Mapping[str, float], masses=(57.65, 58.93), period: 
         for m in masses:
             for x in np.append(lg, 1.0):
                 rad = float(np.max(np.abs(np.linalg.eigvals(loop_matrix(
-                    kv, kp, g['observer.k_ev'], g['observer.k_ed'], m, period, x, use_obs,
+                    kv, kp, k_ev, k_ed, m, period, x, use_obs,
                     observer_velocity)))))
                 worst = max(worst, rad)
                 if x == 1.0:
                     nominal = max(nominal, rad)
-    obs = max(float(np.max(np.abs(observer_poles(g['observer.k_ev'], g['observer.k_ed'], m,
-                                                  period)))) for m in masses)
+    obs = max(float(np.max(np.abs(observer_poles(k_ev, k_ed, m, period)))) for m in masses)
     return Margin(worst, nominal, obs, gain_db)
 
 
