@@ -330,3 +330,24 @@ def test_the_params_file_round_trips_non_gain_parameters(tmp_path):
     p.write_text(p.read_text().replace('150.0', '-5.0'))
     with pytest.raises(ConfigError, match='max_force'):
         st.load_gains(p)
+
+
+def test_a_tuned_file_with_non_gain_parameters_runs_the_same_through_the_nodes(tmp_path,
+                                                                               domain_id):
+    """tuned.yaml with max_force, v_min, observer.bandwidth and observer.damping loads into
+    the controller node, and the draw through the nodes over DDS is the batch row's."""
+    g = dict(PAPER_GAINS, **{'k_p.normal': 5000.0, 'max_force': 150.0, 'v_min': 1e-4,
+                             'observer.bandwidth': 15.0, 'observer.damping': 0.9})
+    draw = PlantSample(np.array([1.05]), np.array([0.95]), np.array([6]))
+    (row,) = simulate('paper_circle_high', [g], draw, AXES, AXES, cycles=0.3)
+    (gains_only,) = simulate('paper_circle_high', [dict(PAPER_GAINS, **{'k_p.normal': 5000.0})],
+                             draw, AXES, AXES, cycles=0.3)
+    assert row.metrics.max_error != gains_only.metrics.max_error   # the parameters matter
+    p = tmp_path / 'tuned.yaml'
+    p.write_text(st.params_document(g, 'F'))
+    d = {'circle': 'paper_circle_high', 'drift': 1.05, 'mass_scale': 0.95, 'seed': 6,
+         'max_error_um': row.metrics.max_error * 1e6}
+    text = st.spot_check({'tuned': p}, {'tuned': d}, 'F', tmp_path, cycles=0.3,
+                         domain_id=domain_id)
+    diff = float(text.splitlines()[-1].split('|')[-2])
+    assert diff < 1e-6, text                                  # um
