@@ -66,7 +66,8 @@ from .core.errors import ConfigError
 from .io.figures import save_figure
 from .core.tuning import (AGGREGATES, CONFIG_PARAMETERS, DEFAULTS, METRICS, MONOTONE,
                           PAPER_GAINS, SEARCHABLE, TUNABLE, Dimension, PlantSample,
-                          TrialOutcome, default_space, gains_of, objective_of, parse_space,
+                          TrialOutcome, default_space, effective_observer_gains, gains_of,
+                          objective_of, parse_space,
                           simulate, stability_margin, with_parameters)
 
 # DaskStorage unpickles on every worker with an ExperimentalWarning; once is enough
@@ -791,6 +792,11 @@ def report_markdown(info: dict) -> str:
     for k in CONFIG_PARAMETERS:             # the searched non-gain parameters
         if k in g_best:
             lines.append(f'| `{k}` | {DEFAULTS[k]:g} | {g_best[k]:.5g} |')
+    if g_best.get('observer.bandwidth', 0.0) > 0:
+        k_ev, k_ed = effective_observer_gains(g_best)
+        lines += ['', f'The tuned observer runs by bandwidth (as the node does): k_ev = '
+                  f'{k_ev:.5g} 1/s, k_ed = {k_ed:.5g} 1/s^2 in place of `observer.k_ev`, '
+                  '`observer.k_ed`.']
     lines += ['', '| | paper | tuned | change |', '|---|---|---|---|']
     pw, bw = info['paper_value'], info['best_value']
     lines.append(f'| objective [um] | {pw:.4f} | {bw:.4f} | {100 * (bw / pw - 1):+.1f} % |')
