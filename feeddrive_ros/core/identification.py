@@ -54,8 +54,11 @@ ACCELERATION_SOURCES = ('reference_corrected', 'reference', 'position')
 N_TOLERANCE = 0.0025
 #: gaps of up to this many missing samples are bridged (linearly) for the filter
 MAX_FILL = 10
-#: a plateau whose velocity spread std(v) / |v| exceeds this is stick-slip, not sliding
-MAX_SPREAD = 0.25
+#: a plateau sample has stopped when its speed along the plateau's direction is below
+#: this fraction of the plateau's mean speed (or it moves backwards)
+STOP_SPEED = 0.1
+#: a plateau is stick-slip, not sliding, when this fraction of its samples stopped
+MAX_STOPPED = 0.05
 #: cost of a point outside the bounds (finite: Nelder-Mead compares costs by difference)
 _OUTSIDE = 1e30
 #: the Stribeck term of eq. (1) is kept when it lowers the held-out RMS by this fraction
@@ -91,6 +94,26 @@ def segments(t, max_gap: float) -> list[slice]:
     cuts = np.flatnonzero(np.diff(t) > max_gap) + 1
     edges = np.concatenate([[0], cuts, [t.size]])
     return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def runs(t) -> list[slice]:
+    """Contiguous stretches of stamps ``t`` [s] of one sample period each.
+
+    A step above :data:`MAX_FILL` + 0.5 periods of the local period (the median step of
+    the neighbours) ends a stretch, and so does a change of the sample period by more
+    than 30 % (a bag holding runs recorded at different rates)."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        return segments(t, math.inf)
+    d = np.diff(t)
+    w = min(5, d.size)
+    pad = np.concatenate([np.full(w // 2, d[0]), d, np.full(w - 1 - w // 2, d[-1])])
+    local = np.median(np.lib.stride_tricks.sliding_window_view(pad, w), axis=1)
+    cut = d > (MAX_FILL + 0.5) * np.minimum(local, np.r_[local[1:], local[-1]])
+    ratio = local[1:] / local[:-1]
+    cut[1:] |= (ratio > 1.3) | (ratio < 1 / 1.3)
+    e = np.concatenate([[0], np.flatnonzero(cut) + 1, [t.size]])
+    return [slice(int(x), int(y)) for x, y in zip(e[:-1], e[1:]) if y > x]
 
 
 @dataclass
@@ -185,11 +208,21 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
     if n < 2:
         return Estimate(v_out, d_out, a_out, None, valid, valid.copy(), f_out, am_out,
                         valid.copy())
-    period = float(np.median(np.diff(t)))
-    min_len = max(int(np.ceil(2 * edge / period)) + 16, 32)
+    period0 = float(np.median(np.diff(t)))
     refs = [None if r is None else np.asarray(r, dtype=float) for r in (ref_p, ref_v, ref_a)]
-    for seg in segments(t, (MAX_FILL + 0.5) * period):
+    for seg in runs(t):
         ts = t[seg]
+        # each run (one sample period) is filtered at its own rate, the cut-off kept at
+        # the same fraction of its Nyquist frequency when it is sampled more slowly
+        period = float(np.median(np.diff(ts))) if ts.size > 1 else period0
+        fc = min(cutoff_hz, cutoff_hz * period0 / period)
+        # the edge dropped at both ends: as asked, but a run shorter than four edges
+        # (a short constant-speed run) loses 15 % of its length at each end, never
+        # less than the filter's start-up (2 cut-off periods)
+        dur = float(ts[-1] - ts[0])
+        edge_s = edge if dur >= 4 * edge else max(min(edge, 0.15 * dur),
+                                                   min(edge, 2.0 / fc))
+        min_len = max(int(np.ceil(2 * edge_s / period)) + 16, 32)
         k = int(round((ts[-1] - ts[0]) / period)) + 1
         if k < min_len:
             continue
@@ -202,21 +235,21 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
         fs = g(f)
         # re-centre the held force on the stamps: f(t_k) ~ (f_k + f_{k+1}) / 2
         fk = np.concatenate([0.5 * (fs[:-1] + fs[1:]), fs[-1:]])
-        ff = lowpass(fk, period, cutoff_hz)
+        ff = lowpass(fk, period, fc)
         if source == 'position':
-            xf = lowpass(g(x), period, cutoff_hz)
+            xf = lowpass(g(x), period, fc)
             v = np.gradient(xf, period)
             a = np.gradient(v, period)
             am = a
             d = ff - mass * a                                          # eq. (7)
         else:
             rp, rv, ra = (g(r) for r in refs)
-            base = lowpass(fk - mass * ra, period, cutoff_hz)         # eq. (7) with r''
-            ra_f = lowpass(ra, period, cutoff_hz)
+            base = lowpass(fk - mass * ra, period, fc)                # eq. (7) with r''
+            ra_f = lowpass(ra, period, fc)
             if source == 'reference':
                 v, a, d, am = rv, ra, base, ra_f
             else:
-                ef = lowpass(g(x) - rp, period, cutoff_hz)
+                ef = lowpass(g(x) - rp, period, fc)
                 e_d = np.gradient(ef, period)
                 e_dd = np.gradient(e_d, period)
                 v, a, d = rv + e_d, ra + e_dd, base - mass * e_dd    # x'' = r'' + e''
@@ -225,7 +258,8 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
             v, a, d, ff, am = (np.interp(ts, grid, y) for y in (v, a, d, ff, am))
         v_out[seg], a_out[seg], d_out[seg] = v, a, d
         f_out[seg], am_out[seg] = ff, am
-        valid[seg] = (ts >= ts[0] + edge) & (ts <= ts[-1] - edge)
+        valid[seg] = (ts >= ts[0] + edge_s) & (ts <= ts[-1] - edge_s)
+    period = period0
     inner = valid & np.isfinite(d_out) & np.isfinite(v_out) & np.isfinite(am_out)
     valid = inner & (np.abs(v_out) >= v_min)
     steady = inner
@@ -458,43 +492,96 @@ def passes(v, valid) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Plateau:
-    """A constant-velocity stretch: sample range, mean velocity [m/s], mean friction [N]
-    and the spread std(v) / |mean v| (large when the axis stick-slips instead of sliding)."""
+    """A constant-velocity stretch: sample range, mean velocity [m/s], mean friction [N],
+    the spread std(v) / |mean v|, the standard error of the mean friction [N] (batch
+    means, so correlated samples do not flatter it), the samples used, their period [s]
+    and the fraction of them that stopped (see :attr:`sliding`)."""
 
     start: int
     stop: int
     velocity: float
     friction: float
     spread: float = 0.0
+    standard_error: float = 0.0
+    samples: int = 0
+    period: float = 0.0
+    stopped: float = 0.0
 
     @property
     def sliding(self) -> bool:
-        """Steady sliding: the velocity stays within :data:`MAX_SPREAD` of its mean."""
-        return self.spread <= MAX_SPREAD
+        """Steady sliding: fewer than :data:`MAX_STOPPED` of the samples stopped (speed
+        below :data:`STOP_SPEED` of the plateau's mean speed, or reversed). A
+        stick-slipping axis stops in every cycle; noise on a slow plateau widens the
+        spread without stopping it."""
+        return self.stopped < MAX_STOPPED
+
+
+def _batch_se(x, blocks: int = 10) -> float:
+    """Standard error of the mean of correlated samples by batch means."""
+    n = x.size
+    nb = min(blocks, n // 4)
+    if nb < 2:
+        return float(np.std(x) / math.sqrt(max(n, 1)))
+    m = np.array([np.mean(c) for c in np.array_split(x, nb)])
+    return float(max(np.std(m, ddof=1) / math.sqrt(nb), np.std(x) / math.sqrt(n)))
+
+
+def settle_samples(v, period: float, cutoff_hz: float | None = None) -> int:
+    """Samples at the start of a plateau before the closed loop has settled, from the data.
+
+    The velocity's settled level and noise are the median and MAD of the plateau's second
+    half; the loop has settled after the last sample of the first half more than four
+    noise widths (at least 1 % of the speed) away from it. At least the filter's smear
+    (one cut-off period), at most a third of the plateau."""
+    v = np.asarray(v, dtype=float)
+    n = v.size
+    if n < 6:
+        return 0
+    tail = v[n // 2:]
+    m = float(np.median(tail))
+    noise = 1.4826 * float(np.median(np.abs(tail - m)))
+    off = np.flatnonzero(np.abs(v[:n // 2] - m) > max(4 * noise, 0.01 * abs(m)))
+    k = int(off[-1]) + 1 if off.size else 0
+    if cutoff_hz:
+        k = max(k, int(math.ceil(1.0 / (cutoff_hz * period))))
+    return min(k, n // 3)
 
 
 def plateaus(v, d, accel, valid, sample_period: float, accel_tol: float = 1e-9,
-             settle: float = 1.0, min_length: float = 0.5) -> list[Plateau]:
+             settle: float | None = None, min_length: float | None = None, t=None,
+             cutoff_hz: float | None = None, min_samples: int = 8) -> list[Plateau]:
     """Constant-velocity plateaus (``|accel| <= accel_tol``) of a sweep, Sec. 3.3.
 
     ``accel`` is the reference acceleration (exactly zero on a plateau) or, without a
     reference, the filtered measured one (then a tolerance of order 1e-4 m/s^2 is
-    needed). The first ``settle`` seconds of each plateau are left out (the observer
-    and the drive settle); plateaus shorter than ``min_length`` after that are dropped.
+    needed). The start of each plateau is left out while the loop settles: ``settle``
+    seconds, or with ``settle`` None from the data (:func:`settle_samples`). Plateaus
+    shorter than ``min_length`` seconds after that (None: ``min_samples`` samples) are
+    dropped; short ones are kept with their larger standard error. With the stamps
+    ``t`` each plateau's sample period is its own (bags with runs at several rates).
     """
     v = np.asarray(v, dtype=float)
     d = np.asarray(d, dtype=float)
     flat = (np.abs(np.asarray(accel, dtype=float)) <= accel_tol) & np.asarray(valid, bool)
     out = []
-    skip = int(round(settle / sample_period))
-    need = max(int(round(min_length / sample_period)), 1)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], flat.astype(np.int8), [0]])))
     for a, b in zip(edges[::2], edges[1::2]):
-        a2 = a + skip
+        period = sample_period
+        if t is not None and b - a > 2:
+            period = float(np.median(np.diff(np.asarray(t)[a:b])))
+        if settle is None:
+            a2 = a + settle_samples(v[a:b], period, cutoff_hz)
+        else:
+            a2 = a + int(round(settle / period))
+        need = (max(int(round(min_length / period)), 1) if min_length is not None
+                else min_samples)
         if b - a2 >= need:
             vm = float(np.mean(v[a2:b]))
+            stopped = (float(np.mean(np.sign(vm) * v[a2:b] < STOP_SPEED * abs(vm)))
+                       if vm else 1.0)
             out.append(Plateau(int(a2), int(b), vm, float(np.mean(d[a2:b])),
-                               float(np.std(v[a2:b]) / abs(vm)) if vm else math.inf))
+                               float(np.std(v[a2:b]) / abs(vm)) if vm else math.inf,
+                               _batch_se(d[a2:b]), int(b - a2), period, stopped))
     return out
 
 
@@ -544,15 +631,26 @@ def _stribeck_design(v, v0: float, delta: float) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-def _conventional_lsq(v, f, v0: float, delta: float) -> tuple[np.ndarray, float]:
-    """Eq. (1) is linear in (a0, a2, a1 - a0) for fixed (v0, delta): bounded least squares."""
+def _conventional_lsq(v, f, v0: float, delta: float, offset: bool = False
+                      ) -> tuple[np.ndarray, float]:
+    """Eq. (1) is linear in (a0, a2, a1 - a0) for fixed (v0, delta): bounded least squares.
+    With ``offset`` a last column of ones takes a force offset of either sign."""
     A = _stribeck_design(v, v0, delta)
     lo = [0.0, 0.0] + ([0.0] if v0 > 0 else [])
+    if offset:
+        A = np.column_stack([A, np.ones(A.shape[0])])
+        lo = lo + [-np.inf]
     sol = optimize.lsq_linear(A, f, bounds=(lo, np.inf), method='bvls')
     return sol.x, float(np.mean((A @ sol.x - f) ** 2))
 
 
 def fit_conventional(v, friction, stribeck: bool = False) -> ConventionalParams:
+    """Eq. (1) by least squares over both directions (see :func:`fit_conventional_offset`)."""
+    return fit_conventional_offset(v, friction, stribeck, offset=False)[0]
+
+
+def fit_conventional_offset(v, friction, stribeck: bool = False, offset: bool = True
+                            ) -> tuple[ConventionalParams, float]:
     """Eq. (1) by least squares over both directions.
 
     Parameters
@@ -562,12 +660,22 @@ def fit_conventional(v, friction, stribeck: bool = False) -> ConventionalParams:
     stribeck : bool
         Also fit v0 and delta (Nelder-Mead over them, a0, a1, a2 solved linearly);
         otherwise a1 = a0 and v0 = 0, as Sec. 3.3 found.
+    offset : bool
+        Fit a constant force c beside eq. (1), ``f = c + F(v)``: an axis whose Coulomb
+        level differs between the directions (amplifier offset, cable drag) is then
+        ``c`` plus a symmetric eq. (1) (``<axis>.force_offset``).
+
+    Returns
+    -------
+    (ConventionalParams, float)
+        The parameters and the offset c [N] (0 without ``offset``).
     """
     v = np.asarray(v, dtype=float)
     f = np.asarray(friction, dtype=float)
     if not stribeck:
-        (a0, a2), _ = _conventional_lsq(v, f, 0.0, 2.0)
-        return ConventionalParams(coulomb=float(a0), static=float(a0), viscous=float(a2))
+        x, _ = _conventional_lsq(v, f, 0.0, 2.0, offset)
+        return (ConventionalParams(coulomb=float(x[0]), static=float(x[0]),
+                                   viscous=float(x[1])), float(x[2]) if offset else 0.0)
     speed = np.abs(v[v != 0])
     lo, hi = float(np.min(speed)), float(np.max(speed))
 
@@ -575,7 +683,7 @@ def fit_conventional(v, friction, stribeck: bool = False) -> ConventionalParams:
         v0, delta = np.exp(x[0]), x[1]
         if not (lo * 0.5 <= v0 <= hi and 0.5 <= delta <= 4.0):
             return _OUTSIDE
-        return _conventional_lsq(v, f, v0, delta)[1]
+        return _conventional_lsq(v, f, v0, delta, offset)[1]
 
     best = None
     for v0 in np.geomspace(max(lo, 1e-6), hi, 6):
@@ -584,9 +692,11 @@ def fit_conventional(v, friction, stribeck: bool = False) -> ConventionalParams:
         if best is None or res.fun < best.fun:
             best = res
     v0, delta = float(np.exp(best.x[0])), float(best.x[1])
-    (a0, a2, da), _ = _conventional_lsq(v, f, v0, delta)
-    return ConventionalParams(coulomb=float(a0), static=float(a0 + da), viscous=float(a2),
-                              stribeck_velocity=v0, stribeck_exponent=delta)
+    x, _ = _conventional_lsq(v, f, v0, delta, offset)
+    a0, a2, da = x[:3]
+    return (ConventionalParams(coulomb=float(a0), static=float(a0 + da), viscous=float(a2),
+                               stribeck_velocity=v0, stribeck_exponent=delta),
+            float(x[3]) if offset else 0.0)
 
 
 def conventional_rms(p: ConventionalParams, v, friction) -> float:
@@ -617,6 +727,8 @@ class _Problem:
     f: np.ndarray
     positive: bool
     free_level: bool = False      # eta0 of either sign (a force offset is in the data)
+    weight: np.ndarray | None = None    # per point (plateau means: by their uncertainty)
+    spaced: bool = False          # widths >= the local spacing of the measured speeds
     b_lo: float = field(init=False)
     b_hi: float = field(init=False)
     c_lo: float = field(init=False)
@@ -630,6 +742,16 @@ class _Problem:
         # centres stay on their side of zero and in (a little beyond) the data
         self.b_lo, self.b_hi = 0.0, hi
         self.c_lo, self.c_hi = max(1.5 * step, 1e-3 * span), span
+        self.sw = None if self.weight is None else np.sqrt(self.weight / np.mean(self.weight))
+        self.width_at = None
+        if self.spaced and speed.size >= 2:
+            # sparse speeds (a sweep's plateaus): a Gaussian may not be narrower than the
+            # spacing of the measured speeds where it sits, so it cannot fit the scatter
+            # of one speed or sit in a gap between two
+            gap = np.diff(speed)
+            local = np.maximum(np.r_[gap[:1], gap], np.r_[gap, gap[-1:]])
+            self.width_at = (speed.tolist(), local.tolist())
+            self.c_lo = max(float(np.min(local)), 1e-3 * span)
 
     def sign(self) -> float:
         return 1.0 if self.positive else -1.0
@@ -643,7 +765,10 @@ class _Problem:
         squares.
         """
         A = self.design(b, c)
-        coef, rnorm = optimize.nnls(A, self.f)
+        if self.sw is None:
+            coef, rnorm = optimize.nnls(A, self.f)
+        else:
+            coef, rnorm = optimize.nnls(A * self.sw[:, None], self.f * self.sw)
         if self.free_level:         # eta0 = p - q with p, q >= 0 (last column): either sign
             q = coef[-1]
             coef = coef[:-1]
@@ -664,8 +789,13 @@ class _Problem:
         # on Python floats (the search calls this ~10^5 times on 1-4 values); a NaN is
         # out of bounds, as with the array reductions
         b_lo, b_hi, c_lo, c_hi = self.b_lo, self.b_hi, self.c_lo, self.c_hi
-        return (all(b_lo <= x <= b_hi for x in speed_b.tolist())
-                and all(c_lo <= x <= c_hi for x in c.tolist()))
+        ok = (all(b_lo <= x <= b_hi for x in speed_b.tolist())
+              and all(c_lo <= x <= c_hi for x in c.tolist()))
+        if ok and self.width_at is not None:
+            xp, fp = self.width_at
+            ok = all(w >= float(np.interp(b, xp, fp))
+                     for b, w in zip(speed_b.tolist(), c.tolist()))
+        return ok
 
     def projected_cost(self, x) -> float:
         """MSE for the scaled centres/log-widths ``x`` (see :meth:`unscale`)."""
@@ -726,6 +856,8 @@ def _polish(p: _Problem, br: GaussianBranch, mse: float, max_iter: int
                 or np.any(sgn * lin[2:] < 0)):
             return _OUTSIDE
         r = _branch_force(p.v, lin[0], lin[1], lin[2:], sgn * speed_b, c) - p.f
+        if p.sw is not None:
+            r = r * p.sw
         return float(r @ r) / r.size
 
     res = _nelder_mead(cost, x0, np.r_[np.ones(2 + n), np.full(2 * n, 0.01)], max_iter)
@@ -761,7 +893,7 @@ def _branch_eval(br: GaussianBranch, v) -> np.ndarray:
 def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int = 3,
                           max_iter: int = 2000, polish: bool = True,
                           warm: list[GaussianBranch] | None = None,
-                          free_level: bool = False
+                          free_level: bool = False, weight=None, spaced: bool = False
                           ) -> list[tuple[GaussianBranch, float]]:
     """Eq. (2) fits with n = 0, 1, ..., n_max Gaussians on one direction.
 
@@ -792,7 +924,8 @@ def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int =
     v = np.asarray(v, dtype=float)
     f = np.asarray(friction, dtype=float)
     order = np.argsort(np.abs(v))
-    p = _Problem(v[order], f[order], positive, free_level)
+    p = _Problem(v[order], f[order], positive, free_level,
+                 None if weight is None else np.asarray(weight, dtype=float)[order], spaced)
     speed = np.abs(p.v)
     out = [_to_branch(p, np.zeros(0), np.zeros(0))]
     line_resid = p.f - _branch_eval(out[0][0], p.v)
@@ -819,6 +952,9 @@ def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int =
         for x0 in x0s:
             c_lo = np.log(p.c_lo / p.b_hi) + 1e-9
             x0 = np.r_[np.clip(x0[:n], 0, 1), np.clip(x0[n:], c_lo, 0)]
+            if p.width_at is not None:          # start inside the spacing bound
+                sb, cw = p.unscale(x0)
+                x0 = p.scale(sb, np.maximum(cw, 1.01 * np.interp(sb, *p.width_at)))
             res = _nelder_mead(p.projected_cost, x0, np.r_[np.full(n, 0.05), np.full(n, 0.2)],
                                max_iter)
             if res.fun < _OUTSIDE and (best is None or res.fun < best.fun):
@@ -944,6 +1080,100 @@ def select_gaussians(v, d, fold, edges, positive: bool, n_max: int = 4,
     return GaussianSelection(n, cv, [float(x) for x in sse] + [0.0] * (n_max - top),
                              [int(x) for x in cnt] + [0] * (n_max - top), br,
                              float(np.sqrt(mse)), [b for b, _ in seq], all_bins)
+
+
+def plateau_weights(se) -> np.ndarray:
+    """Weights of plateau means: 1 / (se^2 + median(se)^2), so a short (noisy) plateau
+    counts less, and none counts more than twice the typical one."""
+    se = np.asarray(se, dtype=float)
+    floor = float(np.median(se)) if se.size else 0.0
+    w = 1.0 / (se * se + floor * floor + 1e-300)
+    return w / np.mean(w)
+
+
+def envelope_excursion(branch: GaussianBranch, v, f, se, grid: int = 24) -> float:
+    """How far [N] the branch leaves the envelope of neighbouring measured means.
+
+    Between consecutive measured speeds the curve must stay within the two means'
+    range widened by twice their combined standard error, by half the larger second
+    difference of the means around the gap (a smooth curve's bulge between samples) and
+    by :data:`N_TOLERANCE` of the peak. Returns the largest excess (<= 0: inside)."""
+    v, f, se = (np.asarray(x, dtype=float) for x in (v, f, se))
+    o = np.argsort(np.abs(v))
+    v, f, se = v[o], f[o], se[o]
+    if v.size < 2:
+        return -math.inf
+    d2 = np.zeros(v.size)
+    d2[1:-1] = np.abs(f[:-2] - 2 * f[1:-1] + f[2:])
+    peak = float(np.max(np.abs(f)))
+    worst = -math.inf
+    for i in range(v.size - 1):
+        g = np.linspace(v[i], v[i + 1], grid)
+        c = _branch_eval(branch, g)
+        slack = (2 * math.hypot(se[i], se[i + 1]) + 0.5 * max(d2[i], d2[i + 1])
+                 + N_TOLERANCE * peak)
+        hi, lo = max(f[i], f[i + 1]) + slack, min(f[i], f[i + 1]) - slack
+        worst = max(worst, float(np.max(c - hi)), float(np.max(lo - c)))
+    return worst
+
+
+def select_gaussians_plateaus(v, f, se, positive: bool, n_max: int = 4,
+                              n_force: int | None = None, free_level: bool = False,
+                              counts=None) -> GaussianSelection:
+    """Eq. (2) on the plateau means of one direction (a constant-velocity sweep), n chosen
+    by leave-one-plateau-out.
+
+    Each interior plateau (not the slowest or fastest: that would score extrapolation) is
+    held out in turn; the sequence n = 0..n_max is fitted on the other means (weighted by
+    :func:`plateau_weights`, widths bounded by the local spacing of *their* speeds, so a
+    held-out speed leaves a gap no Gaussian can fill with a spike) and scored on the
+    held-out mean. n is the smallest whose weighted held-out RMS is within
+    :data:`N_TOLERANCE` of the peak of the best, among the fits on all plateaus that stay
+    inside the envelope of neighbouring means (:func:`envelope_excursion`).
+    """
+    v, f, se = (np.asarray(x, dtype=float) for x in (v, f, se))
+    o = np.argsort(np.abs(v))
+    v, f, se = v[o], f[o], se[o]
+    counts = np.ones(v.size, int) if counts is None else np.asarray(counts)[o]
+    w = plateau_weights(se)
+    top = n_max if n_force is None else n_force
+    seq = fit_gaussian_sequence(v, f, positive, top, free_level=free_level, weight=w,
+                                spaced=True)
+    if n_force is not None and len(seq) <= n_force:
+        raise ValueError(f'{v.size} constant-velocity plateaus cannot fit {n_force} '
+                         'Gaussians')
+    sse, cnt = np.zeros(top + 1), np.zeros(top + 1)
+    for i in range(1, v.size - 1):
+        keep = np.arange(v.size) != i
+        fits = fit_gaussian_sequence(v[keep], f[keep], positive, len(seq) - 1, starts=2,
+                                     polish=False, free_level=free_level, weight=w[keep],
+                                     spaced=True, max_iter=800)
+        for n, (br, _) in enumerate(fits):
+            r = float(_branch_eval(br, v[i:i + 1])[0] - f[i])
+            sse[n] += w[i] * r * r
+            cnt[n] += w[i]
+    full = np.isclose(cnt, cnt.max()) & (cnt > 0)
+    cv = [float(np.sqrt(sse[n] / cnt[n])) if full[n] else np.inf for n in range(top + 1)]
+    peak = float(np.max(np.abs(f)))
+    inside = [n == 0 or envelope_excursion(seq[n][0], v, f, se) <= 0
+              for n in range(len(seq))]
+    if n_force is not None:
+        n = n_force
+    else:
+        ok = [c if n < len(seq) and inside[n] else np.inf for n, c in enumerate(cv)]
+        if np.isfinite(min(ok)):
+            best = min(ok)
+            n = next(i for i, c in enumerate(ok) if c <= best + N_TOLERANCE * peak)
+        else:
+            n = 0
+    cv += [np.inf] * (n_max - top)
+    # scaled so that sqrt(sse / count) is the weighted RMS and directions combine
+    scale = (v.size - 2) / max(cnt.max(), 1e-300)
+    br, mse = seq[n]
+    return GaussianSelection(n, cv, [float(x * scale) for x in sse] + [0.0] * (n_max - top),
+                             [int(v.size - 2) if full[k] else 0 for k in range(top + 1)]
+                             + [0] * (n_max - top), br, float(np.sqrt(mse)),
+                             [b for b, _ in seq], Bins(v, f, counts))
 
 
 # --- LuGre bristles (beyond the paper: its named future work) ----------------------------
