@@ -67,6 +67,10 @@ STRIBECK_CHOICES = ('auto', 'on', 'off')
 SOURCE_CHOICES = ('auto',) + idf.ACCELERATION_SOURCES
 
 Progress = Callable[[str], None]
+#: a bag is a constant-velocity sweep when this share of its fitted samples lies on
+#: sliding plateaus and each direction has at least this many of them
+PLATEAU_SHARE = 0.8
+PLATEAU_MIN_PER_DIRECTION = 6
 #: length [s] of the output-error windows around reversals for the LuGre fit
 LUGRE_WINDOW = 0.3
 #: at most this many reversal windows enter the LuGre fit (evenly spread over the bags)
@@ -476,6 +480,24 @@ def _cv_conventional(v, d, fold, edges, plateaus_by_fold, stribeck: bool):
     return math.sqrt(sse / cnt) if cnt else math.inf
 
 
+def _lopo_conventional(pv, pf, w, stribeck: bool, offset: bool) -> float:
+    """Weighted held-out RMS [N] of eq. (1) (with an offset) on plateau means, each interior
+    plateau of each direction held out in turn and the rest of both directions fitted."""
+    sse = cnt = 0.0
+    for positive in (True, False):
+        idx = np.flatnonzero((pv > 0) == positive)
+        idx = idx[np.argsort(np.abs(pv[idx]))][1:-1]
+        for i in idx:
+            keep = np.arange(pv.size) != i
+            p, c = idf.fit_conventional_offset(pv[keep], pf[keep], stribeck=stribeck,
+                                               offset=offset)
+            r = c + float(FrictionMap(['conventional'], [p], [None])(pv[i:i + 1, None])[0, 0]
+                          ) - pf[i]
+            sse += w[i] * r * r
+            cnt += w[i]
+    return math.sqrt(sse / cnt) if cnt else math.inf
+
+
 def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, opts: Options,
                   progress: Progress | None = None,
                   validation: Sequence[AxisSeries] = ()) -> AxisResult:
@@ -556,7 +578,8 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
         accel = est.ref_a if est.ref_a is not None else est.a
         tol = 1e-9 if est.ref_a is not None else 2e-4
         pid = idf.passes(est.v, steady)             # one pass = one direction's stretch
-        for q in idf.plateaus(est.v, est.d, accel, steady, period, accel_tol=tol):
+        for q in idf.plateaus(est.v, est.d, accel, steady, period, accel_tol=tol, t=s.t,
+                              cutoff_hz=p.cutoff):
             if not q.sliding:           # stuck or stick-slipping: not eq. (1)'s steady state
                 stick_slip += 1
                 continue
@@ -584,6 +607,14 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
     fold_all = idf.folds_of(np.concatenate([pid, np.array(plat_pass, dtype=int)]), opts.folds,
                             np.concatenate([v, np.where(plat_sign, 1.0, -1.0)]))
     fold, plat_fold = fold_all[:pid.size], fold_all[pid.size:]
+    # a constant-velocity sweep (Sec. 3.3): most samples on sliding plateaus, enough of
+    # them per direction. Its speeds are sparse, so eq. (2) is fitted on the plateau means
+    # and n chosen by leave-one-plateau-out (idf.select_gaussians_plateaus)
+    plat_v = np.array([q.velocity for q in plats])
+    on_plateaus = sum(q.samples for q in plats if abs(q.velocity) >= opts.velocity_min)
+    sweep = (not estimated and all(np.sum(m) >= PLATEAU_MIN_PER_DIRECTION
+                                   for m in (plat_v > 0, plat_v < 0))
+             and on_plateaus >= PLATEAU_SHARE * v.size)
     edges, sel, bins, ranges = {}, {}, {}, {}
     counts = [(v > 0).sum(), (v < 0).sum()]
     n_bins = opts.bins or min(idf.auto_bins(counts, float(np.ptp(np.abs(v[m]))),
@@ -598,10 +629,18 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
             progress(f'axis {name}: fitting eq. (2), {side} direction ({n_bins} velocity '
                      'bins)')
         try:
-            sel[positive] = idf.select_gaussians(
-                v, d, fold, edges[positive], positive, n_max=opts.max_gaussians,
-                n_force=None if opts.n_gaussians < 0 else opts.n_gaussians,
-                free_level=with_offset)
+            if sweep:
+                qs = [q for q in plats if (q.velocity > 0) == positive]
+                sel[positive] = idf.select_gaussians_plateaus(
+                    [q.velocity for q in qs], [q.friction for q in qs],
+                    [q.standard_error for q in qs], positive, n_max=opts.max_gaussians,
+                    n_force=None if opts.n_gaussians < 0 else opts.n_gaussians,
+                    free_level=with_offset, counts=[q.samples for q in qs])
+            else:
+                sel[positive] = idf.select_gaussians(
+                    v, d, fold, edges[positive], positive, n_max=opts.max_gaussians,
+                    n_force=None if opts.n_gaussians < 0 else opts.n_gaussians,
+                    free_level=with_offset)
         except ValueError as exc:
             raise IdentificationError(f'axis {name}, {side} direction: {exc}; record a run '
                                       f'that covers more speeds: {EXPERIMENT_HINT}') from None
@@ -642,7 +681,11 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
                     bins[positive] = b
     offset = 0.0
     if with_offset:
-        offset = breakaway_offset()
+        if sweep:       # the offset of eq. (1) fitted with one on the plateau means
+            offset = idf.fit_conventional_offset(
+                plat_v, [q.friction for q in plats], stribeck=False)[1]
+        else:
+            offset = breakaway_offset()
         for positive in (True, False):
             sl = sel[positive]
             sgn = 1.0 if positive else -1.0
@@ -651,7 +694,11 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
             if sgn * br.coulomb < 0:
                 # the level took the other sign (a Gaussian holds the breakaway force):
                 # the branch again on the data without the offset, eta0 of its sign
-                seq = idf.fit_gaussian_sequence(b.v, b.d, positive, sl.n, warm=sl.sequence)
+                pw = (idf.plateau_weights([q.standard_error for q in plats
+                                           if (q.velocity > 0) == positive])
+                      if sweep else None)
+                seq = idf.fit_gaussian_sequence(b.v, b.d, positive, sl.n, warm=sl.sequence,
+                                                weight=pw, spaced=sweep)
                 if len(seq) > sl.n:
                     br, mse = seq[sl.n]
                     sl.fit_rms = float(np.sqrt(mse))
@@ -682,14 +729,28 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
         cv_x = np.concatenate([bins[True].v, bins[False].v])
         cv_y = np.concatenate([bins[True].d, bins[False].d])
     has_folds = all(np.unique(fold[(fold >= 0) & m]).size >= 2 for m in (v > 0, v < 0))
-    cv_plain = _cv_conventional(v, d, fold, edges, plateaus_by_fold, False) if has_folds \
-        else math.inf
+    if sweep:
+        has_folds = True
+        pw = np.empty(pv.size)
+        for positive in (True, False):
+            m = (pv > 0) == positive
+            pw[m] = idf.plateau_weights([q.standard_error for q, k in zip(plats, m) if k])
+        cv_plain = _lopo_conventional(pv, pdv, pw, False, with_offset)
+    else:
+        cv_plain = _cv_conventional(v, d, fold, edges, plateaus_by_fold, False) if has_folds \
+            else math.inf
+    # eq. (1) has one parameter set for both directions: on an asymmetric axis it is a
+    # fair baseline only with the force offset beside it (force_offset:=estimate); the
+    # figure with an offset is reported either way
     stribeck = opts.stribeck == 'on'
     cv_str = math.inf
     if opts.stribeck == 'auto' and cv_x.size >= 6 and has_folds:
-        cv_str = _cv_conventional(v, d, fold, edges, plateaus_by_fold, True)
+        cv_str = (_lopo_conventional(pv, pdv, pw, True, with_offset) if sweep else
+                  _cv_conventional(v, d, fold, edges, plateaus_by_fold, True))
         stribeck = cv_str < (1.0 - idf.STRIBECK_GAIN) * cv_plain
     conv = idf.fit_conventional(cv_x, cv_y, stribeck=stribeck)
+    cv_offset = (_lopo_conventional(pv, pdv, pw, stribeck, True) if sweep and not with_offset
+                 else math.inf)
     cv_conv = cv_str if stribeck and math.isfinite(cv_str) else cv_plain
 
     # held-out RMS of eq. (2) on the same test bins, both directions
@@ -706,7 +767,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
         model, selected_by = opts.model, 'forced by the model parameter'
     elif math.isfinite(cv_conv) and math.isfinite(cv_gauss):
         model = 'gaussian' if cv_gauss <= cv_conv else 'conventional'
-        selected_by = f'held-out RMS, {opts.folds}-fold cross-validation by pass'
+        selected_by = ('held-out RMS, leave-one-plateau-out on the plateau means (weighted '
+                       'by their standard errors)' if sweep else
+                       f'held-out RMS, {opts.folds}-fold cross-validation by pass')
     else:
         model = 'gaussian' if fit_gauss <= fit_conv else 'conventional'
         selected_by = 'in-sample RMS (too few passes to hold data out)'
@@ -746,6 +809,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
         'n_negative': int(sel[False].n),
         'n_selection': ('forced by n_gaussians' if opts.n_gaussians >= 0 else
                         f'smallest n within {idf.N_TOLERANCE * 100:g} % of the peak friction '
+                        'of the best leave-one-plateau-out RMS, among fits inside the '
+                        'envelope of neighbouring plateau means' if sweep else
+                        f'smallest n within {idf.N_TOLERANCE * 100:g} % of the peak friction '
                         f'of the best {opts.folds}-fold cross-validated RMS'),
     }
     for side, positive in (('positive', True), ('negative', False)):
@@ -753,7 +819,9 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
         if cv and all(x is not None for x in cv):
             fit[f'cv_rms_{side}'] = cv
     for key, value in (('rms_heldout_conventional', cv_conv),
-                       ('rms_heldout_gaussian', cv_gauss)):
+                       ('rms_heldout_gaussian', cv_gauss),
+                       ('rms_heldout_conventional_with_offset',
+                        cv_offset if not with_offset else math.inf)):
         if math.isfinite(value):
             fit[key] = rounded(value)
     # in-sample RMS only where the bins outnumber the parameters (else it is 0 by
@@ -766,6 +834,15 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
     fit['conventional_data'] = (f'{len(plats)} constant-velocity plateaus' if use_plateaus
                                 else 'velocity bins (no constant-velocity plateaus)')
     fit['plateaus_stick_slip'] = int(stick_slip)
+    fit['plateau_test'] = (f'stick-slip when {100 * idf.MAX_STOPPED:g} % or more of a '
+                           f'plateau\'s samples stopped (speed below '
+                           f'{100 * idf.STOP_SPEED:g} % of its mean, or reversed)')
+    if plats:
+        # per-plateau means (offset removed, as the curves) with their uncertainty
+        fit['plateaus'] = [{'velocity': rounded(q.velocity), 'friction': rounded(q.friction),
+                            'standard_error': rounded(q.standard_error),
+                            'samples': int(q.samples), 'period': round(q.period, 9)}
+                           for q in sorted(plats, key=lambda q: q.velocity)]
     fit['stribeck'] = bool(stribeck)
     shifts = {s.bag: s.reference_shift for s in series if s.reference_shift}
     if shifts:

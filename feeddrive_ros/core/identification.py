@@ -106,14 +106,24 @@ def runs(t) -> list[slice]:
     if t.size < 3:
         return segments(t, math.inf)
     d = np.diff(t)
-    w = min(5, d.size)
-    pad = np.concatenate([np.full(w // 2, d[0]), d, np.full(w - 1 - w // 2, d[-1])])
-    local = np.median(np.lib.stride_tricks.sliding_window_view(pad, w), axis=1)
-    cut = d > (MAX_FILL + 0.5) * np.minimum(local, np.r_[local[1:], local[-1]])
-    ratio = local[1:] / local[:-1]
-    cut[1:] |= (ratio > 1.3) | (ratio < 1 / 1.3)
-    e = np.concatenate([[0], np.flatnonzero(cut) + 1, [t.size]])
-    return [slice(int(x), int(y)) for x, y in zip(e[:-1], e[1:]) if y > x]
+    # gaps first: a step far above both neighbouring steps
+    near = np.minimum(np.r_[d[:1], d[:-1]], np.r_[d[1:], d[-1:]])
+    gap = d > (MAX_FILL + 0.5) * near
+    e = np.concatenate([[0], np.flatnonzero(gap) + 1, [t.size]])
+    out = []
+    for a, b in zip(e[:-1], e[1:]):
+        if b - a < 8:
+            out.append(slice(int(a), int(b)))
+            continue
+        # then changes of the period (median of 5 steps) inside a gap-free stretch
+        dd = d[a:b - 1]
+        pad = np.concatenate([dd[:1], dd[:1], dd, dd[-1:], dd[-1:]])
+        local = np.median(np.lib.stride_tricks.sliding_window_view(pad, 5), axis=1)
+        ratio = local[1:] / local[:-1]
+        k = np.flatnonzero((ratio > 1.3) | (ratio < 1 / 1.3)) + 1 + a
+        c = np.concatenate([[a], k, [b]])
+        out += [slice(int(x), int(y)) for x, y in zip(c[:-1], c[1:]) if y > x]
+    return out
 
 
 @dataclass
@@ -1119,12 +1129,12 @@ def envelope_excursion(branch: GaussianBranch, v, f, se, grid: int = 24) -> floa
 
 def select_gaussians_plateaus(v, f, se, positive: bool, n_max: int = 4,
                               n_force: int | None = None, free_level: bool = False,
-                              counts=None) -> GaussianSelection:
+                              counts=None, max_held: int = 14) -> GaussianSelection:
     """Eq. (2) on the plateau means of one direction (a constant-velocity sweep), n chosen
     by leave-one-plateau-out.
 
-    Each interior plateau (not the slowest or fastest: that would score extrapolation) is
-    held out in turn; the sequence n = 0..n_max is fitted on the other means (weighted by
+    Each interior plateau (not the slowest or fastest: that would score extrapolation; at
+    most ``max_held`` of them, evenly spread) is held out in turn; the sequence n = 0..n_max is fitted on the other means (weighted by
     :func:`plateau_weights`, widths bounded by the local spacing of *their* speeds, so a
     held-out speed leaves a gap no Gaussian can fill with a spike) and scored on the
     held-out mean. n is the smallest whose weighted held-out RMS is within
@@ -1143,7 +1153,10 @@ def select_gaussians_plateaus(v, f, se, positive: bool, n_max: int = 4,
         raise ValueError(f'{v.size} constant-velocity plateaus cannot fit {n_force} '
                          'Gaussians')
     sse, cnt = np.zeros(top + 1), np.zeros(top + 1)
-    for i in range(1, v.size - 1):
+    held = np.arange(1, v.size - 1)
+    if held.size > max_held:        # many speeds: an even spread of them is held out
+        held = held[np.linspace(0, held.size - 1, max_held).round().astype(int)]
+    for i in held:
         keep = np.arange(v.size) != i
         fits = fit_gaussian_sequence(v[keep], f[keep], positive, len(seq) - 1, starts=2,
                                      polish=False, free_level=free_level, weight=w[keep],
@@ -1168,10 +1181,10 @@ def select_gaussians_plateaus(v, f, se, positive: bool, n_max: int = 4,
             n = 0
     cv += [np.inf] * (n_max - top)
     # scaled so that sqrt(sse / count) is the weighted RMS and directions combine
-    scale = (v.size - 2) / max(cnt.max(), 1e-300)
+    scale = held.size / max(cnt.max(), 1e-300)
     br, mse = seq[n]
     return GaussianSelection(n, cv, [float(x * scale) for x in sse] + [0.0] * (n_max - top),
-                             [int(v.size - 2) if full[k] else 0 for k in range(top + 1)]
+                             [int(held.size) if full[k] else 0 for k in range(top + 1)]
                              + [0] * (n_max - top), br, float(np.sqrt(mse)),
                              [b for b, _ in seq], Bins(v, f, counts))
 
