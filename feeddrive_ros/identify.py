@@ -955,9 +955,12 @@ def plot_axis(result: AxisResult, path: Path) -> Path:
         ax.plot(b.v * 1e3, b.d, '.', ms=3, color='tab:blue',
                 label='bin means' if positive else None)
     if result.plateaus:
-        ax.plot([q.velocity * 1e3 for q in result.plateaus],
-                [q.friction for q in result.plateaus], 'kx', ms=5,
-                label='constant-velocity plateaus (Sec. 3.3)')
+        # plateau means with 2 standard errors (batch means), both curves drawn over them
+        ax.errorbar([q.velocity * 1e3 for q in result.plateaus],
+                    [q.friction for q in result.plateaus],
+                    yerr=[2 * q.standard_error for q in result.plateaus], fmt='kx', ms=5,
+                    capsize=2, lw=0.8,
+                    label='constant-velocity plateau means +- 2 s.e. (Sec. 3.3)')
     lo = min(float(np.min(result.v)), -1e-5)
     hi = max(float(np.max(result.v)), 1e-5)
     grid = np.concatenate([np.linspace(lo, -1e-9, 400), np.linspace(1e-9, hi, 400)])
