@@ -834,6 +834,8 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
     fit['conventional_data'] = (f'{len(plats)} constant-velocity plateaus' if use_plateaus
                                 else 'velocity bins (no constant-velocity plateaus)')
     fit['plateaus_stick_slip'] = int(stick_slip)
+    fit['gaussian_data'] = ('constant-velocity plateau means (a sweep: sparse speeds)'
+                            if sweep else 'velocity bins')
     fit['plateau_test'] = (f'stick-slip when {100 * idf.MAX_STOPPED:g} % or more of a '
                            f'plateau\'s samples stopped (speed below '
                            f'{100 * idf.STOP_SPEED:g} % of its mean, or reversed)')
@@ -951,7 +953,8 @@ def plot_axis(result: AxisResult, path: Path) -> Path:
     step = max(1, result.v.size // 20000)
     ax.plot(result.v[::step] * 1e3, result.d[::step], ',', color='0.75',
             label='eq. (7) estimate (samples)')
-    for positive, b in result.bins.items():
+    sweep = result.fit.get('gaussian_data', '').startswith('constant')
+    for positive, b in ({} if sweep else result.bins).items():
         ax.plot(b.v * 1e3, b.d, '.', ms=3, color='tab:blue',
                 label='bin means' if positive else None)
     if result.plateaus:
