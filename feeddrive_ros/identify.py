@@ -484,13 +484,15 @@ def _lopo_conventional(pv, pf, w, stribeck: bool, offset: bool) -> float:
     """Weighted held-out RMS [N] of eq. (1) (with an offset) on plateau means, each interior
     plateau of each direction held out in turn and the rest of both directions fitted."""
     sse = cnt = 0.0
+    full, _ = idf.fit_conventional_offset(pv, pf, stribeck=stribeck, offset=offset)
+    start = (full.stribeck_velocity, full.stribeck_exponent) if stribeck else None
     for positive in (True, False):
         idx = np.flatnonzero((pv > 0) == positive)
         idx = idx[np.argsort(np.abs(pv[idx]))][1:-1]
         for i in idx:
             keep = np.arange(pv.size) != i
             p, c = idf.fit_conventional_offset(pv[keep], pf[keep], stribeck=stribeck,
-                                               offset=offset)
+                                               offset=offset, start=start)
             r = c + float(FrictionMap(['conventional'], [p], [None])(pv[i:i + 1, None])[0, 0]
                           ) - pf[i]
             sse += w[i] * r * r

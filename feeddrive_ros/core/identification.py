@@ -38,6 +38,7 @@ Units: s, m, m/s, m/s^2, N, kg. Arrays are 1-D (one axis at a time) unless state
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -659,7 +660,8 @@ def fit_conventional(v, friction, stribeck: bool = False) -> ConventionalParams:
     return fit_conventional_offset(v, friction, stribeck, offset=False)[0]
 
 
-def fit_conventional_offset(v, friction, stribeck: bool = False, offset: bool = True
+def fit_conventional_offset(v, friction, stribeck: bool = False, offset: bool = True,
+                            start: tuple[float, float] | None = None
                             ) -> tuple[ConventionalParams, float]:
     """Eq. (1) by least squares over both directions.
 
@@ -674,6 +676,9 @@ def fit_conventional_offset(v, friction, stribeck: bool = False, offset: bool = 
         Fit a constant force c beside eq. (1), ``f = c + F(v)``: an axis whose Coulomb
         level differs between the directions (amplifier offset, cable drag) is then
         ``c`` plus a symmetric eq. (1) (``<axis>.force_offset``).
+    start : (v0, delta), optional
+        One Nelder-Mead search from here instead of six starts over the speed range
+        (refits of nearly the same data, e.g. leave-one-out).
 
     Returns
     -------
@@ -696,8 +701,10 @@ def fit_conventional_offset(v, friction, stribeck: bool = False, offset: bool = 
         return _conventional_lsq(v, f, v0, delta, offset)[1]
 
     best = None
-    for v0 in np.geomspace(max(lo, 1e-6), hi, 6):
-        res = optimize.minimize(cost, [np.log(v0), 2.0], method='Nelder-Mead',
+    starts = ([(v0_, 2.0) for v0_ in np.geomspace(max(lo, 1e-6), hi, 6)]
+              if start is None else [(min(max(start[0], 0.5 * lo), hi), start[1])])
+    for v0, d0 in starts:
+        res = optimize.minimize(cost, [np.log(v0), d0], method='Nelder-Mead',
                                 options={'xatol': 1e-4, 'fatol': 1e-12, 'maxiter': 400})
         if best is None or res.fun < best.fun:
             best = res
@@ -803,8 +810,17 @@ class _Problem:
               and all(c_lo <= x <= c_hi for x in c.tolist()))
         if ok and self.width_at is not None:
             xp, fp = self.width_at
-            ok = all(w >= float(np.interp(b, xp, fp))
-                     for b, w in zip(speed_b.tolist(), c.tolist()))
+            for b, w in zip(speed_b.tolist(), c.tolist()):
+                i = bisect.bisect_right(xp, b)
+                if i == 0:
+                    lim = fp[0]
+                elif i == len(xp):
+                    lim = fp[-1]
+                else:               # linear between the measured speeds, as np.interp
+                    u = (b - xp[i - 1]) / (xp[i] - xp[i - 1])
+                    lim = fp[i - 1] + u * (fp[i] - fp[i - 1])
+                if w < lim:
+                    return False
         return ok
 
     def projected_cost(self, x) -> float:
@@ -1158,9 +1174,9 @@ def select_gaussians_plateaus(v, f, se, positive: bool, n_max: int = 4,
         held = held[np.linspace(0, held.size - 1, max_held).round().astype(int)]
     for i in held:
         keep = np.arange(v.size) != i
-        fits = fit_gaussian_sequence(v[keep], f[keep], positive, len(seq) - 1, starts=2,
+        fits = fit_gaussian_sequence(v[keep], f[keep], positive, len(seq) - 1, starts=1,
                                      polish=False, free_level=free_level, weight=w[keep],
-                                     spaced=True, max_iter=800)
+                                     spaced=True, max_iter=500)
         for n, (br, _) in enumerate(fits):
             r = float(_branch_eval(br, v[i:i + 1])[0] - f[i])
             sse[n] += w[i] * r * r
