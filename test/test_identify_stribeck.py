@@ -178,3 +178,38 @@ def test_settling_and_edges_come_from_the_data():
         # at least half of each 500-sample run is used, the rest being edges and settling
         assert q.samples >= 250, q
         assert abs(q.friction - truth_curve([q.velocity])[0]) < 0.01
+
+
+def test_short_plateaus_are_weighted_not_dropped():
+    """A 20-sample plateau beside 500-sample ones is kept, with a larger standard error
+    and so a smaller weight."""
+    rng = np.random.default_rng(2)
+    lengths = (500, 20, 500)
+    v = np.concatenate([np.full(n, 1e-3 * (i + 1)) for i, n in enumerate(lengths)])
+    acc = np.concatenate([np.r_[np.zeros(n - 1), 1.0] for n in lengths])   # cuts between
+    d = 1.0 + rng.normal(0, 0.05, v.size)
+    found = idf.plateaus(v, d, acc, np.ones(v.size, bool), 0.005)
+    assert [q.samples for q in found] == [499, 19, 499]
+    w = idf.plateau_weights([q.standard_error for q in found])
+    assert found[1].standard_error > 3 * found[0].standard_error
+    assert w[1] < 0.5 * w[0] and w[0] <= 2.0
+
+
+def test_envelope_rejects_a_spike_between_measured_speeds():
+    speeds = np.geomspace(2e-4, 0.021, 16)
+    f = truth_curve(speeds)
+    se = np.full(speeds.size, 0.002)
+    pos = TRUTH.positive
+    assert idf.envelope_excursion(pos, speeds, f, se) <= 0
+    gap = 0.5 * (speeds[12] + speeds[13])         # a 0.2 N spike where no speed was run
+    spiky = GaussianBranch(pos.coulomb, pos.viscous, pos.height + (0.2,),
+                           pos.center + (gap,), pos.width + (0.2 * (speeds[13] - speeds[12]),))
+    assert idf.envelope_excursion(spiky, speeds, f, se) > 0.05
+
+
+def test_runs_split_at_gaps_and_rate_changes():
+    t = np.concatenate([np.arange(100) * 0.0064, 0.64 + np.arange(1, 51) * 0.128,
+                        20.0 + np.arange(100) * 0.032])
+    t = np.r_[t[:30], t[31:]]                          # one dropped sample: bridged
+    r = idf.runs(t)
+    assert [(s.stop - s.start) for s in r] == [99, 50, 100], r

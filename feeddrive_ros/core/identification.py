@@ -1121,7 +1121,7 @@ def envelope_excursion(branch: GaussianBranch, v, f, se, grid: int = 24) -> floa
     """How far [N] the branch leaves the envelope of neighbouring measured means.
 
     Between consecutive measured speeds the curve must stay within the two means'
-    range widened by twice their combined standard error, by half the larger second
+    range widened by twice their combined standard error, by a quarter of the larger second
     difference of the means around the gap (a smooth curve's bulge between samples) and
     by :data:`N_TOLERANCE` of the peak. Returns the largest excess (<= 0: inside)."""
     v, f, se = (np.asarray(x, dtype=float) for x in (v, f, se))
@@ -1136,7 +1136,7 @@ def envelope_excursion(branch: GaussianBranch, v, f, se, grid: int = 24) -> floa
     for i in range(v.size - 1):
         g = np.linspace(v[i], v[i + 1], grid)
         c = _branch_eval(branch, g)
-        slack = (2 * math.hypot(se[i], se[i + 1]) + 0.5 * max(d2[i], d2[i + 1])
+        slack = (2 * math.hypot(se[i], se[i + 1]) + 0.25 * max(d2[i], d2[i + 1])
                  + N_TOLERANCE * peak)
         hi, lo = max(f[i], f[i + 1]) + slack, min(f[i], f[i + 1]) - slack
         worst = max(worst, float(np.max(c - hi)), float(np.max(lo - c)))
