@@ -223,10 +223,11 @@ def estimate(t, position, force, mass: float, *, ref_p=None, ref_v=None, ref_a=N
     refs = [None if r is None else np.asarray(r, dtype=float) for r in (ref_p, ref_v, ref_a)]
     for seg in runs(t):
         ts = t[seg]
-        # each run (one sample period) is filtered at its own rate, the cut-off kept at
-        # the same fraction of its Nyquist frequency when it is sampled more slowly
+        # each run (one sample period) is filtered at its own rate: the cut-off holds for
+        # the bag's median period, a run at another rate keeps the same fraction of its
+        # Nyquist frequency (at most 25 Hz faster than that, as auto_cutoff)
         period = float(np.median(np.diff(ts))) if ts.size > 1 else period0
-        fc = min(cutoff_hz, cutoff_hz * period0 / period)
+        fc = min(cutoff_hz * period0 / period, max(cutoff_hz, 25.0))
         # the edge dropped at both ends: as asked, but a run shorter than four edges
         # (a short constant-speed run) loses 15 % of its length at each end, never
         # less than the filter's start-up (2 cut-off periods)
@@ -569,7 +570,8 @@ def plateaus(v, d, accel, valid, sample_period: float, accel_tol: float = 1e-9,
     seconds, or with ``settle`` None from the data (:func:`settle_samples`). Plateaus
     shorter than ``min_length`` seconds after that (None: ``min_samples`` samples) are
     dropped; short ones are kept with their larger standard error. With the stamps
-    ``t`` each plateau's sample period is its own (bags with runs at several rates).
+    ``t`` each plateau's sample period is its own (bags with runs at several rates), and
+    ``cutoff_hz`` (for ``sample_period``) is scaled to it as :func:`estimate` does.
     """
     v = np.asarray(v, dtype=float)
     d = np.asarray(d, dtype=float)
@@ -581,7 +583,10 @@ def plateaus(v, d, accel, valid, sample_period: float, accel_tol: float = 1e-9,
         if t is not None and b - a > 2:
             period = float(np.median(np.diff(np.asarray(t)[a:b])))
         if settle is None:
-            a2 = a + settle_samples(v[a:b], period, cutoff_hz)
+            # the run's own cut-off (see estimate: the same fraction of its Nyquist)
+            fc = (min(cutoff_hz * sample_period / period, max(cutoff_hz, 25.0))
+                  if cutoff_hz else None)
+            a2 = a + settle_samples(v[a:b], period, fc)
         else:
             a2 = a + int(round(settle / period))
         need = (max(int(round(min_length / period)), 1) if min_length is not None
