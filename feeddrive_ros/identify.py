@@ -742,8 +742,8 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
         cv_plain = _cv_conventional(v, d, fold, edges, plateaus_by_fold, False) if has_folds \
             else math.inf
     # eq. (1) has one parameter set for both directions: on an asymmetric axis it is a
-    # fair baseline only with the force offset beside it (force_offset:=estimate); the
-    # figure with an offset is reported either way
+    # fair baseline only with the force offset beside it (force_offset:=estimate); on a
+    # sweep without one, the figure eq. (1) would have with an offset is reported too
     stribeck = opts.stribeck == 'on'
     cv_str = math.inf
     if opts.stribeck == 'auto' and cv_x.size >= 6 and has_folds:
