@@ -842,11 +842,14 @@ def identify_axis(name: str, series: Sequence[AxisSeries], mass: float | None, o
                            f'plateau\'s samples stopped (speed below '
                            f'{100 * idf.STOP_SPEED:g} % of its mean, or reversed)')
     if plats:
-        # per-plateau means (offset removed, as the curves) with their uncertainty
-        fit['plateaus'] = [{'velocity': rounded(q.velocity), 'friction': rounded(q.friction),
-                            'standard_error': rounded(q.standard_error),
-                            'samples': int(q.samples), 'period': round(q.period, 9)}
-                           for q in sorted(plats, key=lambda q: q.velocity)]
+        # per-plateau means (offset removed, as the curves) with their uncertainty, as
+        # parallel arrays (a ROS 2 parameter file holds arrays of one scalar type only)
+        qs = sorted(plats, key=lambda q: q.velocity)
+        fit['plateaus'] = {'velocity': [rounded(q.velocity) for q in qs],
+                           'friction': [rounded(q.friction) for q in qs],
+                           'standard_error': [rounded(q.standard_error) for q in qs],
+                           'samples': [int(q.samples) for q in qs],
+                           'period': [round(q.period, 9) for q in qs]}
     fit['stribeck'] = bool(stribeck)
     shifts = {s.bag: s.reference_shift for s in series if s.reference_shift}
     if shifts:

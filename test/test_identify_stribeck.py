@@ -107,10 +107,29 @@ def test_sparse_sweep_keeps_the_dip(sparse):
     assert 'leave-one-plateau-out' in fit['selected_by'] or fit['selected_by'].startswith(
         'held-out')
     # every run was used, the short fast ones too, at its own sample period
-    assert len(fit['plateaus']) == 32
-    assert sorted({q['period'] for q in fit['plateaus']}) == pytest.approx(list(PERIODS))
+    q = fit['plateaus']
+    assert len(q['velocity']) == len(q['friction']) == len(q['samples']) == 32
+    assert sorted(set(q['period'])) == pytest.approx(list(PERIODS))
     assert fit['plateaus_stick_slip'] == 0
-    assert all(q['standard_error'] > 0 for q in fit['plateaus'])
+    assert all(se > 0 for se in q['standard_error'])
+    assert min(q['samples']) >= 300         # of 500: edges and settling from the data
+
+
+def test_the_file_is_a_ros_parameter_file(tmp_path, sparse):
+    """fit.plateaus as parallel scalar arrays: the file loads back (rcl refuses arrays of
+    mappings) and holds the means."""
+    import yaml
+    from feeddrive_ros.io.axis_yaml import axis_document, load_axis_file
+    result, _ = sparse
+    path = tmp_path / 'axis_x.yaml'
+    path.write_text(axis_document(result.params))
+    doc = yaml.safe_load(path.read_text())
+    plat = doc['/**']['ros__parameters']['x']['fit']['plateaus']
+    for key, values in plat.items():
+        assert isinstance(values, list) and len({type(x) for x in values}) == 1, key
+    back = load_axis_file(path)[0]
+    assert back.extra['fit']['plateaus']['friction'] == pytest.approx(
+        result.fit['plateaus']['friction'])
 
 
 def test_asymmetric_axis_conventional_baseline_is_fair(sparse):
