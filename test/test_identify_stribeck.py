@@ -8,7 +8,6 @@ initial tracking error (x = r + e, e decaying at 40 s^-1 with a 20 um start), th
 force is m x'' + F(x') of the truth plus white noise.
 """
 
-import math
 
 import numpy as np
 import pytest

@@ -1155,7 +1155,8 @@ def select_gaussians_plateaus(v, f, se, positive: bool, n_max: int = 4,
     by leave-one-plateau-out.
 
     Each interior plateau (not the slowest or fastest: that would score extrapolation; at
-    most ``max_held`` of them, evenly spread) is held out in turn; the sequence n = 0..n_max is fitted on the other means (weighted by
+    most ``max_held`` of them, evenly spread) is held out in turn; the sequence
+    n = 0..n_max is fitted on the other means (weighted by
     :func:`plateau_weights`, widths bounded by the local spacing of *their* speeds, so a
     held-out speed leaves a gap no Gaussian can fill with a spike) and scored on the
     held-out mean. n is the smallest whose weighted held-out RMS is within
