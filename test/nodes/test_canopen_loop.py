@@ -37,4 +37,6 @@ def test_canopen_loop_matches_direct_simulation(domain_id, first_undisturbed):
     # in both runs), enough to flip single readings by one count, 6 % of this 0.41 um
     # maximum (benchmarks/canopen_loop.py --only match; README, "CiA 402 drives")
     for key in ('max_contour_error_um', 'rms_um'):
-        assert a[key] == pytest.approx(b[key], rel=0.10), (key, a, b, st)
+        assert a[key] == pytest.approx(b[key], rel=0.10), (
+            f'{key}: cia402 {a[key]:.4f} um, direct {b[key]:.4f} um; plant status '
+            + ', '.join(f'{k}={v}' for k, v in st.items()))
