@@ -298,10 +298,15 @@ def configure_realtime_thread(priority: int) -> str:
         return f'SCHED_OTHER (SCHED_FIFO {priority} refused: {exc})'
 
 
-def quiet_gc() -> None:
+def quiet_gc(collect: bool = True) -> None:
     """Move everything allocated so far out of the collector's sight (``gc.freeze``)
-    and collect young objects less often, so that a collection in the loop is short."""
-    gc.collect()
+    and collect young objects less often, so that a collection in the loop is short.
+
+    ``collect``: a full collection first (garbage is not frozen). Off where other
+    threads of this process already keep time (heartbeats, drives): a full collection
+    of a large heap holds every thread for hundreds of milliseconds."""
+    if collect:
+        gc.collect()
     gc.freeze()
     gc.set_threshold(20_000, 50, 100)
 

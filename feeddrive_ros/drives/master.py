@@ -871,7 +871,9 @@ class Cia402Backend:
 
     # --- the cycle ------------------------------------------------------------------
     def _start_thread(self) -> None:
-        quiet_gc()        # what was allocated so far: out of the collector's sight
+        # what was allocated so far: out of the collector's sight, without a full
+        # collection (the heartbeat threads already run; it would hold them)
+        quiet_gc(collect=False)
         self._running = True
         if self.sync_producer == 'thread':
             self._thread = threading.Thread(target=self._loop, name='cia402-sync',
