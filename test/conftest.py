@@ -51,22 +51,42 @@ def node_env(domain_id) -> dict:
     return env
 
 
-@pytest.fixture
-def first_undisturbed():
-    """``first_undisturbed(attempt, disturbance, tries=3)``: run ``attempt()`` up to
-    ``tries`` times and return the first result in which ``disturbance(result)`` finds
-    nothing (it returns a reason, or a false value); else skip the test with the reasons.
+# --- nothing skips -------------------------------------------------------------------
+# A skipped, xfailed or xpassed test (or a module skipped at collection) fails the run:
+# a test that cannot say "broken" is not a test. Deselection (-k, -m, --deselect) is not
+# a skip: deselected tests are not reported at all.
+_NOT_RUN: list[str] = []
 
-    For checks that a pause of this VM can spoil: ``disturbance`` judges a timing figure
-    of the run (how late a loop was), never the result the test then asserts on.
-    """
-    def run(attempt, disturbance, tries: int = 3):
-        reasons = []
-        for _ in range(tries):
-            result = attempt()
-            why = disturbance(result)
-            if not why:
-                return result
-            reasons.append(why)
-        pytest.skip(f'the machine disturbed each of {tries} runs: {reasons}')
-    return run
+
+def _not_run(report) -> str | None:
+    if hasattr(report, 'wasxfail'):
+        return 'xfailed' if report.skipped else 'xpassed'
+    if report.skipped:
+        return 'skipped'
+    return None
+
+
+def pytest_runtest_logreport(report):
+    why = _not_run(report)
+    if why:
+        reason = (report.wasxfail if hasattr(report, 'wasxfail') else
+                  report.longrepr[-1] if isinstance(report.longrepr, tuple) else report.longrepr)
+        _NOT_RUN.append(f'{report.nodeid}: {why} ({str(reason).removeprefix("Skipped: ")})')
+
+
+def pytest_collectreport(report):
+    if report.skipped:
+        reason = report.longrepr[-1] if isinstance(report.longrepr, tuple) else report.longrepr
+        _NOT_RUN.append(f'{report.nodeid}: skipped at collection ({reason})')
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if _NOT_RUN and exitstatus in (pytest.ExitCode.OK, pytest.ExitCode.NO_TESTS_COLLECTED):
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _NOT_RUN:
+        terminalreporter.section('tests that did not run (skip/xfail fails the run)', red=True)
+        for line in _NOT_RUN:
+            terminalreporter.line(line, red=True)

@@ -32,3 +32,72 @@ def diag_values(msg, prefix: str) -> dict | None:
             return {'level': s.level[0], 'message': s.message,
                     **{kv.key: kv.value for kv in s.values}}
     return None
+
+
+class SteppedClock:
+    """A monotonic clock [ns] that moves only when the test moves it.
+
+    Stands in for ``time`` (``monotonic``, ``monotonic_ns``) and for the clock and sleep
+    of a :class:`~feeddrive_ros.core.rtloop.DeadlineLoop`, so that a loop thread ticks
+    exactly at the deadlines the test reaches with :meth:`run_to`: each expectation is
+    a given cycle, whatever the machine's load.
+    """
+
+    def __init__(self, start_ns: int = 1_000_000_000) -> None:
+        import threading
+        self.now_ns = start_ns
+        self.target_ns: int | None = None      # what the loop thread sleeps to (None: awake)
+        self._cond = threading.Condition()
+        self.closed = False
+
+    def monotonic_ns(self) -> int:
+        if self.closed:                         # after close: 1 ms per reading, so that
+            self.now_ns += 1_000_000            # the loop thread reaches its stop check
+        return self.now_ns
+
+    def monotonic(self) -> float:
+        return self.monotonic_ns() * 1e-9
+
+    def sleep(self, seconds: float) -> None:
+        with self._cond:
+            self.target_ns = self.now_ns + int(round(seconds * 1e9))
+            self._cond.notify_all()
+            self._cond.wait_for(lambda: self.now_ns >= self.target_ns or self.closed)
+            self.target_ns = None
+
+    def wait_asleep(self, timeout: float = 10.0) -> bool:
+        """Wait until the loop thread sleeps (its tick's work is done)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self.target_ns is not None, timeout)
+
+    def run_to(self, t_ns: int, timeout: float = 10.0) -> None:
+        """Set the time to ``t_ns`` and return once the loop thread has done the tick(s)
+        that became due and sleeps again."""
+        assert self.wait_asleep(timeout), 'the loop thread never went to sleep'
+        with self._cond:
+            assert t_ns >= self.now_ns
+            self.now_ns = t_ns
+            self._cond.notify_all()
+            assert self._cond.wait_for(lambda: self.target_ns is not None
+                                       and self.target_ns > self.now_ns, timeout), \
+                f'the loop thread did not finish its tick at {t_ns} ns'
+
+    def close(self) -> None:
+        """Release the loop thread for good (before the node stops it)."""
+        with self._cond:
+            self.closed = True
+            self._cond.notify_all()
+
+
+def stepped_plant_loop(monkeypatch, clock: SteppedClock) -> None:
+    """Make the plant node's wall-clock loop and its command time-out run on ``clock``
+    (patches the names the plant module looks up: ``DeadlineLoop`` and ``time``)."""
+    import types
+
+    import feeddrive_ros.nodes.plant as plant_module
+    from feeddrive_ros.core.rtloop import DeadlineLoop
+
+    monkeypatch.setattr(plant_module, 'DeadlineLoop', lambda spec: DeadlineLoop(
+        spec, clock=clock.monotonic_ns, sleep=clock.sleep))
+    monkeypatch.setattr(plant_module, 'time', types.SimpleNamespace(
+        monotonic=clock.monotonic, monotonic_ns=clock.monotonic_ns, sleep=clock.sleep))

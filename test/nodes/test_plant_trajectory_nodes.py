@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import spin_for, spin_until
+from helpers import SteppedClock, spin_for, spin_until, stepped_plant_loop
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -82,22 +82,75 @@ def test_lockstep_plant_waits_for_the_command_of_its_sample(ros_context):
         peer.close()
 
 
-def test_wallclock_plant_applies_zero_force_without_commands(ros_context):
+def test_wallclock_plant_holds_a_command_for_its_time_out_then_applies_zero_force(
+        ros_context, monkeypatch):
+    """The wall-clock plant on a clock the test advances: one sample per deadline, stamped
+    start + k T; a command applies from the next tick and is held while it is at most
+    command_timeout_periods periods old, then zero force (counted per tick); deadlines
+    passed at once are stepped with the held force and counted as missed and overruns."""
+    clock = SteppedClock()
+    stepped_plant_loop(monkeypatch, clock)
+    T = 5_000_000
     plant = PlantNode(context=ros_context, parameter_overrides=[
         Parameter('mode', value='wallclock'), Parameter('rate', value=200.0),
-        Parameter('command_timeout_periods', value=20),      # 100 ms: robust on a busy machine
+        Parameter('command_timeout_periods', value=4),
         Parameter('sim.force_noise_std', value=0.0), Parameter('sim.ripple_amplitude', value=0.0)])
     peer = Peer(ros_context, plant)
+    loop = plant.rt_loop
     try:
-        assert spin_until(peer.ex, lambda: len(peer.states) >= 20, timeout=5)
-        assert all(list(s.effort) == [0.0, 0.0] for s in peer.states)
-        assert all(list(s.position) == [0.0, 0.0] for s in peer.states)
+        assert clock.wait_asleep()
+        first = loop.t0_ns                         # deadline 0: one period after the start
+
+        def tick(k, count=1):
+            """Run to deadline k; return the sample published there (its stamp checked)."""
+            n = len(peer.states)
+            clock.run_to(first + k * T)
+            assert spin_until(peer.ex, lambda: len(peer.states) >= n + count)
+            s = peer.states[-1]
+            assert s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec == \
+                plant.t0_ns + plant.plant.steps * T
+            return s
+
+        for k in range(5):                          # no command yet: zero force, at rest
+            s = tick(k)
+            assert list(s.effort) == [0.0, 0.0] and list(s.position) == [0.0, 0.0]
+        assert plant.plant.steps == 4 and loop.missed == 0 and plant.timeouts == 0
+        t0 = plant.t0_ns
+        clock.run_to(first + 4 * T + T // 2)        # between deadlines 4 and 5: no tick
+        assert len(peer.states) == 5
         peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[20.0, 0.0]))
-        assert spin_until(peer.ex, lambda: any(s.effort[0] == 20.0 for s in peer.states))
-        # the command goes stale after 20 periods: zero force again, counted
-        assert spin_until(peer.ex, lambda: plant.timeouts > 0 and peer.states[-1].effort[0] == 0)
-        assert peer.states[-1].position[0] > 0          # it did move while pushed
+        assert spin_until(peer.ex, lambda: plant.command == (20.0, 0.0))
+        assert plant.command_rx == clock.monotonic()          # received at 4.5 T
+        for k in range(5, 9):                       # 5..8: 0.5-3.5 periods old: held
+            s = tick(k)
+            assert list(s.effort) == [20.0, 0.0], k
+        assert plant.timeouts == 0 and not plant.in_timeout
+        moved = s.position[0]
+        assert moved > 0
+        s = tick(9)                                 # 4.5 periods old > 4: stale from here
+        assert list(s.effort) == [0.0, 0.0] and plant.timeouts == 1 and plant.in_timeout
+        s = tick(10)
+        assert plant.timeouts == 2                  # every stale tick is counted
+        # three deadlines at once: one tick, three steps of the held (zero) force, one
+        # sample on the time grid; two deadlines missed, two overruns
+        steps = plant.plant.steps
+        s = tick(13)
+        assert plant.plant.steps == steps + 3 and loop.missed == 2 and plant.overruns == 2
+        assert plant.t0_ns == t0 and s.position[0] > moved     # it coasts on
+        # a fresh command ends the time-out at the next tick
+        peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[-5.0, 1.0]))
+        assert spin_until(peer.ex, lambda: plant.command == (-5.0, 1.0))
+        s = tick(14)
+        assert list(s.effort) == [-5.0, 1.0] and not plant.in_timeout and plant.timeouts == 3
+        # more than 1000 periods at once (a stall): 1000 steps, the grid moves on by the rest
+        steps = plant.plant.steps
+        s = tick(14 + 1500)
+        assert plant.plant.steps == steps + 1000 and plant.dropped_periods == 500
+        assert plant.t0_ns == t0 + 500 * T
+        assert stamp_to_sec(s.header.stamp) == pytest.approx((t0 + 1514 * T) * 1e-9, abs=1e-9)
+        assert loop.missed == 2 + 1499 and loop.ticks == 14 and loop.stalls == 1
     finally:
+        clock.close()
         peer.close()
 
 
@@ -212,56 +265,85 @@ def test_three_nodes_close_the_loop_in_one_process(ros_context):
         peer.close()
 
 
-def _wallclock_run(ctx):
-    """One wall-clock run of the three nodes: (contour error [m] of the samples on the path,
-    the plant loop's share of missed deadlines)."""
-    plant = PlantNode(context=ctx, parameter_overrides=[
-        Parameter('mode', value='wallclock'), Parameter('initial_position', value=[0.02, 0.0])])
-    ctrl = ControllerNode(context=ctx, parameter_overrides=[
-        Parameter('configuration', value='F'), Parameter('feedback_timeout_periods', value=20)])
-    traj = TrajectoryNode(context=ctx, parameter_overrides=[
-        # 4 s of path: one pause of this VM (100-150 ms seen under a full suite, when the
-        # plant then advances with a held or zero command) is 3 % of the samples, not 10 %
-        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.3),
+class PacedClock(SteppedClock):
+    """The plant loop's clock for a wall-clock run of the three nodes: each deadline is
+    reached once real time has reached it too (stamps are never ahead of the system
+    clock the controller and the trajectory keep) and ``answered()`` holds (the sample
+    of the last tick has its command), so every period of the run is one tick applying
+    the answer to its own sample, however the machine is loaded."""
+
+    def __init__(self, answered, limit: float = 10.0) -> None:
+        super().__init__(time.monotonic_ns())
+        self.answered, self.limit = answered, limit
+        self.unanswered = 0              # periods given up waiting (after ``limit`` s)
+
+    def sleep(self, seconds: float) -> None:
+        target = self.now_ns + int(round(seconds * 1e9))
+        give_up = time.monotonic() + self.limit
+        while not self.closed:
+            if time.monotonic_ns() >= target and self.answered():
+                break
+            if time.monotonic() > give_up:
+                self.unanswered += 1
+                break
+            time.sleep(2e-4)
+        if not self.closed:
+            self.now_ns = target
+
+
+def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, monkeypatch):
+    """Wall clock: the plant ticks at 200 Hz on its own loop, the controller (event mode,
+    system clock) follows, over DDS. The plant's loop runs on a PacedClock: every tick
+    applies the answer to the previous sample, so the run is exact on any machine (how
+    well the loop holds 200 Hz in real time is measured in benchmarks/control_loop.py)."""
+    box = []
+    clock = PacedClock(lambda: not box or box[0].rt_loop.ticks == 0
+                       or box[0].command_rx == box[0].rt_loop.wake_ns * 1e-9)
+    stepped_plant_loop(monkeypatch, clock)
+    # a far watchdog: a stall of this process is not what this test is about
+    ctrl = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('configuration', value='F'), Parameter('feedback_timeout_periods', value=1000)])
+    traj = TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('preset', value='paper_circle_high'), Parameter('cycles', value=0.1),
         Parameter('start_delay', value=0.3)])
-    peer = Peer(ctx, plant, ctrl, traj)
+    peer = Peer(ros_context, ctrl, traj)
+    # the controller holds the reference before the first sample, so it answers every one
+    assert spin_until(peer.ex, lambda: not ctrl.buffer.empty)
+    clock.now_ns = time.monotonic_ns()
+    # no busy-wait before a deadline: the paced clock moves only in its sleep
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('mode', value='wallclock'), Parameter('initial_position', value=[0.02, 0.0]),
+        Parameter('loop.spin', value=0.0)])
+    box.append(plant)
+    peer.ex.add_node(plant)
+    peer.nodes = (*peer.nodes, plant)
     try:
         t_end = traj.ref.t[-1]
         assert spin_until(peer.ex, lambda: peer.states and
-                          stamp_to_sec(peer.states[-1].header.stamp) > t_end + 0.1, timeout=40)
+                          stamp_to_sec(peer.states[-1].header.stamp) > t_end + 0.1, timeout=30)
+        loop = plant.rt_loop
+        assert plant.rt.error is None
+        assert clock.unanswered == 0
+        # one tick per deadline, one step per tick, each with a fresh command
+        assert loop.missed == 0 and loop.late == 0 and loop.stalls == 0
+        assert plant.overruns == 0 and plant.timeouts == 0 and ctrl.safe_entries == 0
         t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
-        dt = np.diff(t)
-        assert np.median(dt) == pytest.approx(0.005, abs=5e-4)       # 200 Hz by default
+        steps = np.round((t - t[0]) / 0.005).astype(int)
+        assert np.array_equal(steps, np.arange(len(t)))          # 200 Hz, nothing lost
         q = np.array([s.position for s in peer.states])
         active = (t >= traj.ref.t[0]) & (t <= t_end)
-        assert active.sum() > 100
+        assert active.sum() > 200
         # stamps are the start time + k T: they never run ahead of the physics
         last = peer.states[-1].header.stamp
         last_ns = last.sec * 1_000_000_000 + last.nanosec
-        assert (last_ns - plant.t0_ns) % 5_000_000 == 0
-        assert 0 < last_ns - plant.t0_ns <= plant.plant.steps * 5_000_000
+        assert last_ns - plant.t0_ns == plant.plant.steps * 5_000_000
         assert np.hypot(*(q[active][-1] - q[active][0])) > 1e-3      # it really moved
-        missed = float(dict(plant.rt_loop.totals())['missed_ratio'])
-        held_up = {'missed_percent': round(100 * missed, 2), 'stale_command_ticks': plant.timeouts}
-        return circle_contour_error(q[active], (0.0, 0.0), 0.02), held_up
+        e_c = circle_contour_error(q[active], (0.0, 0.0), 0.02)
+        # tracked to microns, as in lockstep (a command answers the sample it follows)
+        assert e_c.max() < 5e-6 and np.percentile(e_c, 50) < 1e-6, np.percentile(e_c, [50, 90])
     finally:
+        clock.close()
         peer.close()
-
-
-def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, first_undisturbed):
-    """Wall clock: the plant ticks at 200 Hz on its own, the controller follows."""
-    # The plant ticks in a loop thread of its own, but the controller shares the test's
-    # executor and the whole process can be paused; the plant then advances every missed
-    # period with the held command, or zero force once the command is stale, which shows
-    # as spikes. Tracking is judged on a run whose plant loop missed at most 10 % of its
-    # deadlines (the benchmark's empty loop misses 6.4-7.2 % on this VM): in one CI run the
-    # machine took 12.9 % (17.2 % in the first 2 s) and the median error was 6.8 um; 10
-    # runs here at 1.8-8.5 % gave medians of 0.10-0.28 um, 6 at 11-28 % 0.15-2.64 um.
-    e_c, held_up = first_undisturbed(
-        lambda: _wallclock_run(ros_context),
-        lambda run: run[1]['missed_percent'] > 10.0 and f'plant loop held up: {run[1]}')
-    # most samples must still be tracked to microns
-    assert np.percentile(e_c, 50) < 2e-6 and np.percentile(e_c, 90) < 10e-6, held_up
 
 
 def test_plant_diagnostics_report_drops_timing_and_timeouts(ros_context):
