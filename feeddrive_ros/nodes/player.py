@@ -7,6 +7,12 @@ recorded for each topic. Timing follows the bag's receive timestamps, scaled by
 ``loop`` repeats, ``clock`` publishes the bag time on ``/clock`` (so nodes run with
 ``use_sim_time`` follow the bag) and ``restamp`` republishes messages that have a
 header with a fresh ``header.stamp`` (deserialized, stamped, serialized again).
+
+The publish loop does per message only what playing needs: the due time (one
+multiplication), a sleep when the message is not due yet, and the serialized bytes
+handed to rclpy's C publisher (``publish_raw``, without the Python wrapper's type
+checks); counts are added up per play. Pacing reads time from a :class:`PlayerClock`
+(the monotonic clock; tests pass one they advance).
 """
 
 from __future__ import annotations
@@ -34,11 +40,32 @@ def _qos(profiles) -> QoSProfile:
                                   else DurabilityPolicy.VOLATILE))
 
 
-class PlayerNode(FeeddriveNode):
-    """Publishes a bag's messages in a playback thread."""
+#: messages already due that are read before they are published in one go
+BATCH = 64
 
-    def __init__(self, params_files=(), **kwargs) -> None:
+
+class PlayerClock:
+    """The player's time for pacing [s]: ``now()`` and ``sleep_until(t, stop)``, which
+    returns True if ``stop`` (a :class:`threading.Event`) was set meanwhile."""
+
+    now = staticmethod(time.monotonic)
+
+    @staticmethod
+    def sleep_until(t: float, stop: threading.Event) -> bool:
+        wait = t - time.monotonic()
+        return stop.wait(wait) if wait > 0 else stop.is_set()
+
+
+class PlayerNode(FeeddriveNode):
+    """Publishes a bag's messages in a playback thread.
+
+    ``clock``: a :class:`PlayerClock` (default: the monotonic clock) for the pacing;
+    waiting for subscribers stays on real time (it waits for DDS matching).
+    """
+
+    def __init__(self, params_files=(), clock: PlayerClock | None = None, **kwargs) -> None:
         super().__init__('player', **kwargs)
+        self.clock = clock if clock is not None else PlayerClock()
         d = descriptor
         self.declare_parameter('bag', '', d('bag directory to play', read_only=True))
         self.declare_parameter('rate', 1.0, d('playback speed factor', 1e-3, 1e3, read_only=True))
@@ -119,7 +146,8 @@ class PlayerNode(FeeddriveNode):
             while need and time.monotonic() < deadline and not self._stop.is_set() and any(
                     p.get_subscription_count() < need for p in self.pubs.values()):
                 time.sleep(0.02)
-            time.sleep(self._p('start_delay'))
+            if self.clock.sleep_until(self.clock.now() + self._p('start_delay'), self._stop):
+                return
             while not self._stop.is_set():
                 self._play_once()
                 self.loops += 1
@@ -134,48 +162,96 @@ class PlayerNode(FeeddriveNode):
             del exc
         self.done = True
 
+    def _sender(self, topic: str):
+        """The publish call for ``topic``'s serialized bytes: rclpy's C publisher's
+        ``publish_raw`` (test_bag_nodes pins that this rclpy has it), else the wrapper's."""
+        pub = self.pubs[topic]._pub
+        impl = getattr(pub, '_Publisher__publisher', None)
+        return getattr(impl, 'publish_raw', None) or pub.publish
+
     def _play_once(self) -> None:
         rate, offset_ns = self._p('rate'), int(self._p('start_offset') * 1e9)
         restamp, clock_period = self._p('restamp'), int(self._p('clock_period') * 1e9)
         t0_bag = self.bag_start + offset_ns     # as ros2 bag play: from the bag's start
-        wall0 = None
-        next_clock = None
-        for topic, _, t_ns, raw in read_messages(self.bag, self.topics):
-            if self._stop.is_set() or not self.context.ok():
+        scale = 1e-9 / rate                     # bag ns -> wall s
+        now, sleep_until, stop = self.clock.now, self.clock.sleep_until, self._stop
+        send = {t: self._sender(t) for t in self.topics}
+        sent = dict.fromkeys(self.topics, 0)
+        with_clock = self.pub_clock is not None
+        # Messages already due are collected in runs of up to BATCH and published in one
+        # go (reading and publishing alternating per message is slower); a run delays its
+        # first message by at most the reading of the rest (~2 us each). The clock is read
+        # only when a message may not be due yet: ``seen`` is its last reading.
+        batch: list = []
+        flush = self._flush
+        messages = read_messages(self.bag, self.topics)
+        try:
+            for topic, _, t_ns, raw in messages:
+                if t_ns >= t0_bag:
+                    break
+            else:
                 return
-            if t_ns < t0_bag:
-                continue
-            if wall0 is None:                   # bag time t0_bag is now: opening the bag and
-                wall0 = time.monotonic()        # skipping to the offset cause no burst
-                next_clock = t0_bag
-            due = wall0 + (t_ns - t0_bag) * 1e-9 / rate
-            if self.pub_clock is not None and not self._clock_until(t_ns, next_clock, wall0,
-                                                                    t0_bag, rate, clock_period):
-                return
-            next_clock = max(next_clock, t0_bag + -(-(t_ns - t0_bag) // clock_period)
-                             * clock_period)
-            wait = due - time.monotonic()
-            if wait > 0 and self._stop.wait(wait):
-                return
-            msg = raw
-            if restamp:
-                obj = deserialize_message(raw, self.classes[topic])
-                if hasattr(obj, 'header'):
-                    obj.header.stamp = self.get_clock().now().to_msg()
-                    msg = obj
-            self.pubs[topic].publish(msg)
-        if self.pub_clock is not None and wall0 is not None:   # /clock on to the bag's end
-            self._clock_until(self.bag_end, next_clock, wall0, t0_bag, rate, clock_period)
+            wall0 = seen = now()            # bag time t0_bag is now: opening the bag and
+            next_clock = t0_bag if with_clock else float('inf')   # skipping cause no burst
+            while True:
+                if t_ns >= next_clock:
+                    flush(batch, send, sent)
+                    next_clock = self._clock_until(t_ns, next_clock, wall0, t0_bag, scale,
+                                                   clock_period)
+                    if next_clock is None:
+                        return
+                due = wall0 + (t_ns - t0_bag) * scale
+                if due > seen:
+                    seen = now()
+                    if due > seen:
+                        flush(batch, send, sent)
+                        if sleep_until(due, stop):
+                            return
+                        seen = due
+                if restamp:
+                    obj = deserialize_message(raw, self.classes[topic])
+                    if hasattr(obj, 'header'):
+                        flush(batch, send, sent)
+                        obj.header.stamp = self.get_clock().now().to_msg()
+                        self.pubs[topic].publish(obj)       # counted by the publisher
+                        raw = None
+                if raw is not None:
+                    batch.append((topic, raw))
+                    if len(batch) >= BATCH:
+                        flush(batch, send, sent)
+                        if stop.is_set():
+                            return
+                nxt = next(messages, None)
+                if nxt is None:
+                    break
+                topic, _, t_ns, raw = nxt
+            flush(batch, send, sent)
+            if with_clock:                  # /clock on to the bag's end
+                self._clock_until(self.bag_end, next_clock, wall0, t0_bag, scale, clock_period)
+        finally:
+            batch.clear()                   # stopped: what was not sent is dropped
+            for t, n in sent.items():
+                self.publish_counts[t] += n
+            messages.close()
 
-    def _clock_until(self, t_ns, next_clock, wall0, t0_bag, rate, period) -> bool:
-        """Publish bag time every ``period`` up to ``t_ns``; False if stopped meanwhile."""
+    @staticmethod
+    def _flush(batch: list, send: dict, sent: dict) -> None:
+        for topic, raw in batch:
+            send[topic](raw)
+            sent[topic] += 1
+        batch.clear()
+
+    def _clock_until(self, t_ns, next_clock, wall0, t0_bag, scale, period) -> int | None:
+        """Publish bag time every ``period`` up to ``t_ns``; the next /clock time, or None
+        if stopped meanwhile."""
+        now, sleep_until, stop = self.clock.now, self.clock.sleep_until, self._stop
         while next_clock <= t_ns:
-            wait = wall0 + (next_clock - t0_bag) * 1e-9 / rate - time.monotonic()
-            if wait > 0 and self._stop.wait(wait):
-                return False
+            due = wall0 + (next_clock - t0_bag) * scale
+            if due > now() and sleep_until(due, stop):
+                return None
             self._publish_clock(next_clock)
             next_clock += period
-        return True
+        return next_clock
 
     def destroy_node(self) -> None:
         self._stop.set()

@@ -159,53 +159,140 @@ def test_recorder_duration_stop(node_env, tmp_path):
     assert (bag / 'metadata.yaml').is_file()
 
 
+class SteppedPlayerClock:
+    """The player's pacing clock [s], moved only by its sleeps (each to the exact time
+    asked for), so every message's publication time is exact; ``sleeps`` lists them."""
+
+    def __init__(self, t: float = 100.0) -> None:
+        self.t = t
+        self.sleeps: list[float] = []
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep_until(self, t: float, stop) -> bool:
+        self.sleeps.append(t)
+        self.t = max(self.t, t)
+        return stop.is_set()
+
+
+class TimedPlayer(PlayerNode):
+    """A player that notes the clock's time of every publication: (time, topic, bytes) in
+    ``sent``, (time, bag time [ns]) in ``clock_sent``."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.sent, self.clock_sent = [], []
+        super().__init__(*args, **kwargs)
+
+    def _sender(self, topic):
+        send = super()._sender(topic)
+
+        def timed(raw):
+            self.sent.append((self.clock.now(), topic, raw))
+            send(raw)
+        return timed
+
+    def _publish_clock(self, t_ns):
+        self.clock_sent.append((self.clock.now(), t_ns))
+        super()._publish_clock(t_ns)
+
+
+def test_player_publishes_through_rclpys_c_publisher(ros_context, tmp_path):
+    """The player hands the bag's bytes to rclpy's C ``publish_raw`` (name-mangled private
+    attribute of rclpy's Publisher): an rclpy without it fails here, not silently slower."""
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 5)
+    player = PlayerNode(context=ros_context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('start_delay', value=60.0)])
+    try:
+        send = player._sender('/joint_states')
+        assert send.__name__ == 'publish_raw' and 'rclpy' in type(send.__self__).__module__
+    finally:
+        player.destroy_node()
+
+
 def test_player_replays_bytes_with_timing_rate_and_topic_selection(ros_context, tmp_path):
     bag = tmp_path / 'bag'
     raws = synthetic_bag(bag, 200, 10_000_000)                   # 2 s at 100 Hz
     rig = Rig(ros_context)
-    got, t_rx, chatter = [], [], []
-    rig.node.create_subscription(JointState, 'joint_states',
-                                 lambda m: (got.append(m), t_rx.append(time.monotonic())),
-                                 STATE_QOS, raw=False)
+    got, chatter = [], []
+    rig.node.create_subscription(JointState, 'joint_states', got.append, STATE_QOS)
     rig.node.create_subscription(String, 'chatter', chatter.append, 10)
+    clock = SteppedPlayerClock()
     try:
-        player = rig.add(PlayerNode(context=ros_context, parameter_overrides=[
+        player = rig.add(TimedPlayer(context=ros_context, clock=clock, parameter_overrides=[
             Parameter('bag', value=str(bag)), Parameter('rate', value=2.0),
             Parameter('topics', value=['/joint_states']),
-            Parameter('wait_for_subscribers', value=1)]))
-        assert spin_until(rig.ex, lambda: player.done, timeout=20)
-        spin_for(rig.ex, 0.2)
+            Parameter('wait_for_subscribers', value=1), Parameter('start_delay', value=0.5)]))
+        assert spin_until(rig.ex, lambda: player.done and len(got) == 200, timeout=20)
+        spin_for(rig.ex, 0.1)
     finally:
         rig.close()
     assert got == [deserialize_message(r, JointState) for r in raws]   # every message
     assert chatter == []                                        # not selected
-    # 10 ms of bag take 5 ms at rate 2. Judged on the slope of receipt time over bag time
-    # (median of the slopes of all pairs 0.5 s of bag or more apart) rather than on the
-    # span: a pause of this VM that delays the first or the last message alone moved the
-    # span by 12 % (1.117 s against 0.995 s in a CI run); the player's deadlines are
-    # absolute, so the messages after a pause are back on the line.
-    tr, tb = np.asarray(t_rx), 0.01 * np.arange(len(t_rx))
-    i, j = np.triu_indices(len(tr), k=50)
-    assert np.median((tr[j] - tr[i]) / (tb[j] - tb[i])) == pytest.approx(0.5, rel=0.1)
+    assert [r for _, _, r in player.sent] == raws               # the bag's bytes, in order
+    # 10 ms of bag take 5 ms at rate 2: message k goes out at exactly t_0 + 5 k ms, t_0
+    # the start delay after the start
+    t = np.array([s[0] for s in player.sent])
+    assert t[0] == 100.5
+    np.testing.assert_allclose(t - t[0], 0.005 * np.arange(200), rtol=0, atol=1e-12)
+    assert clock.sleeps == [100.5] + list(t[1:])                # one sleep per message
+
+
+def test_player_start_offset_counts_from_the_bag_start_without_a_burst(ros_context, tmp_path,
+                                                                       monkeypatch):
+    """Opening the bag and skipping 14 s of it take time (here 0.3 s on the player's clock,
+    while the reader skips): bag time start_offset is when the first message is read, so
+    the first messages are not sent in a burst to catch up."""
+    import feeddrive_ros.nodes.player as player_module
+    bag = tmp_path / 'bag'
+    synthetic_bag(bag, 1500, 10_000_000)                        # 15 s at 100 Hz
+    clock = SteppedPlayerClock()
+    read = player_module.read_messages
+
+    def slow_open(*args, **kwargs):
+        clock.t += 0.3
+        yield from read(*args, **kwargs)
+    monkeypatch.setattr(player_module, 'read_messages', slow_open)
+    rig = Rig(ros_context)
+    got = []
+    rig.node.create_subscription(JointState, 'joint_states', got.append, STATE_QOS)
+    try:
+        player = rig.add(TimedPlayer(context=ros_context, clock=clock, parameter_overrides=[
+            Parameter('bag', value=str(bag)), Parameter('start_offset', value=14.0),
+            Parameter('topics', value=['/joint_states']),
+            Parameter('wait_for_subscribers', value=1), Parameter('start_delay', value=0.5)]))
+        assert spin_until(rig.ex, lambda: player.done and len(got) == 100, timeout=20)
+    finally:
+        rig.close()
+    assert got[0].position[0] == pytest.approx(1400e-6)          # k = 1400..1499
+    t = np.array([s[0] for s in player.sent])
+    # message 1400 + j at the first one's time + 10 j ms: paced from the first on
+    assert t[0] == pytest.approx(100.8, abs=1e-12)               # start delay + opening
+    np.testing.assert_allclose(t - t[0], 0.01 * np.arange(100), rtol=0, atol=1e-12)
 
 
 def test_player_offset_loop_clock_and_restamp(ros_context, tmp_path):
     bag = tmp_path / 'bag'
-    synthetic_bag(bag, 100, 10_000_000)                         # 1 s
+    synthetic_bag(bag, 100, 10_000_000)                         # 1 s: 5.00 .. 5.99 s
     rig = Rig(ros_context)
     got, clocks = [], []
     rig.node.create_subscription(JointState, 'joint_states', got.append, STATE_QOS)
-    rig.node.create_subscription(Clock, '/clock', clocks.append, 10)
+    rig.node.create_subscription(Clock, '/clock', clocks.append, STATE_QOS)
+    clock = SteppedPlayerClock()
     try:
         t_start = rig.node.get_clock().now().nanoseconds
-        player = rig.add(PlayerNode(context=ros_context, parameter_overrides=[
+        player = rig.add(TimedPlayer(context=ros_context, clock=clock, parameter_overrides=[
             Parameter('bag', value=str(bag)), Parameter('start_offset', value=0.5),
             Parameter('topics', value=['/joint_states']), Parameter('loop', value=True),
-            Parameter('clock', value=True), Parameter('restamp', value=True),
+            Parameter('clock', value=True), Parameter('clock_period', value=0.02),
+            Parameter('restamp', value=True), Parameter('start_delay', value=0.0),
             Parameter('wait_for_subscribers', value=1), Parameter('rate', value=4.0)]))
         assert spin_until(rig.ex, lambda: player.loops >= 2, timeout=20)
         player._stop.set()
-        spin_for(rig.ex, 0.2)
+        assert spin_until(rig.ex, lambda: player.done)
+        assert spin_until(rig.ex, lambda: len(got) == player.publish_counts['/joint_states']
+                          and len(clocks) == len(player.clock_sent))
     finally:
         rig.close()
     first = [m for m in got if m.position[0] >= 49.5e-6]
@@ -213,9 +300,14 @@ def test_player_offset_loop_clock_and_restamp(ros_context, tmp_path):
     assert min(m.position[0] for m in got) == pytest.approx(50e-6)   # offset: from k = 50
     stamps = np.array([m.header.stamp.sec * 1e9 + m.header.stamp.nanosec for m in got])
     assert np.all(stamps >= t_start)                            # fresh stamps, not bag's
-    ct = np.array([c.clock.sec * 1e9 + c.clock.nanosec for c in clocks])
-    assert ct.min() >= 5.5e9 - 1 and ct.max() <= 6.0e9          # bag time from the offset
-    assert len(clocks) > 20
+    # /clock: bag time 5.50, 5.52, ... 5.98 s per loop (every clock_period up to the bag's
+    # end at 5.99 s), each at its due time: the loop's start + (bag time - 5.5 s) / 4
+    ct = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks]
+    one = [5_500_000_000 + 20_000_000 * j for j in range(25)]
+    assert ct[:50] == one + one
+    assert [b for _, b in player.clock_sent] == ct
+    w = np.array([w for w, _ in player.clock_sent[:25]])
+    np.testing.assert_allclose(w - w[0], 0.005 * np.arange(25), rtol=0, atol=1e-12)
 
 
 def test_player_errors_name_bag_and_topic(ros_context, tmp_path):
@@ -287,35 +379,6 @@ def test_recorder_killed_hard_leaves_every_closed_chunk_readable(ros_context, no
     msgs = [deserialize_message(m[3], JointState) for m in read_messages(bag)]
     assert len(msgs) >= 600 - 130                       # at most one chunk (~128 msgs) lost
     assert [m.position[0] for m in msgs] == [float(k) for k in range(len(msgs))]
-
-
-def test_player_start_offset_counts_from_the_bag_start_without_a_burst(ros_context, tmp_path):
-    bag = tmp_path / 'bag'
-    synthetic_bag(bag, 1500, 10_000_000)                        # 15 s at 100 Hz
-    rig = Rig(ros_context)
-    got, t_pub = [], []
-    rig.node.create_subscription(JointState, 'joint_states', got.append, STATE_QOS)
-    try:
-        player = rig.add(PlayerNode(context=ros_context, parameter_overrides=[
-            Parameter('bag', value=str(bag)), Parameter('start_offset', value=14.0),
-            Parameter('topics', value=['/joint_states']),
-            Parameter('wait_for_subscribers', value=1), Parameter('start_delay', value=0.5)]))
-        # time the publish calls themselves (reception of the first reliable samples after
-        # matching can be bunched by the transport)
-        inner = player.pubs['/joint_states']._pub
-        original = inner.publish
-        inner.publish = lambda m: (t_pub.append(time.monotonic()), original(m))
-        assert spin_until(rig.ex, lambda: player.done, timeout=20)
-        spin_for(rig.ex, 0.2)
-    finally:
-        rig.close()
-    assert len(got) == 100 and got[0].position[0] == pytest.approx(1400e-6)   # k = 1400..1499
-    t_pub = np.array(t_pub) - t_pub[0]
-    # paced from the first message on: no burst of the messages "due" while the bag was
-    # opened and 14 s of it skipped (that took ~0.1-0.3 s: 10-30 messages at once); at
-    # 10 ms spacing the first 40 ms hold 5 messages
-    assert len(t_pub) == 100 and np.sum(t_pub < 0.040) <= 8, t_pub[:20]
-    assert t_pub[-1] > 0.5                        # paced, not dumped
 
 
 def test_player_names_an_undecodable_metadata_file(ros_context, tmp_path):
