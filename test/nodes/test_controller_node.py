@@ -132,36 +132,40 @@ def test_non_increasing_time_is_dropped(harness):
 
 
 def test_stale_feedback_gives_zero_force_and_error(ros_context):
-    # feed with a far watchdog first, then arm a 4-period one: no race with the feeding
-    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=100000),
+    """The event-mode watchdog on a node clock the test sets: feedback 4 periods (20 ms)
+    old is fresh, 1 us more is stale (zero force, ERROR); the next sample ends it."""
+    h = Harness(ros_context, [Parameter('feedback_timeout_periods', value=4),
                               Parameter('diagnostics_period', value=0.05)])
+    now = [1000.0]
+    h.ctrl._now = lambda: now[0]        # the node clock of the watchdog and of admission
     try:
-        h.send_reference(0.0)
-        # fresh feedback in wall-clock time, with a tracking error so the force is not 0
-        t0 = h.ctrl.get_clock().now().nanoseconds * 1e-9
+        h.send_reference(now[0])
+        # fresh feedback, with a tracking error so the force is not 0
         for k in range(3):
-            h.send_state(t0 + k * 0.005, pos=(0.0201, 0.0))
+            now[0] = 1000.0 + k * 0.005
+            h.send_state(now[0], pos=(0.0201, 0.0))
             assert spin_until(h.ex, lambda: len(h.commands) == k + 1)
         assert any(abs(e) > 1.0 for e in h.commands[-1].effort)
-        assert not h.ctrl.safe
-        n = len(h.commands)
-        assert h.ctrl.set_parameters([Parameter('feedback_timeout_periods',
-                                                value=4)])[0].successful
-        assert spin_until(h.ex, lambda: h.ctrl.safe, timeout=2)      # 4 x 5 ms without feedback
-        assert spin_until(h.ex, lambda: len(h.commands) > n + 2)
-        assert all(list(c.effort) == [0.0, 0.0] for c in h.commands[n:])
+        last = now[0]
+        now[0] = last + 0.020 - 1e-6
+        h.ctrl._watchdog()
+        spin_for(h.ex, 0.05)                 # the timer's own ticks see the same time
+        assert not h.ctrl.safe and len(h.commands) == 3
+        now[0] = last + 0.020 + 1e-6
+        h.ctrl._watchdog()
+        assert h.ctrl.safe and h.ctrl.safe_entries == 1
+        assert h.ctrl.safe_reason == 'feedback stale: joint_states is 20.0 ms old (limit 20.0 ms)'
+        assert spin_until(h.ex, lambda: len(h.commands) > 3 + 2)   # zero, every period
+        assert all(list(c.effort) == [0.0, 0.0] for c in h.commands[3:])
         assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=2)
         assert 'stale' in h.diags[-1]['message']
-        # fresh feedback ends the safe state
-        k = [0]
-
-        def fresh():
-            k[0] += 1
-            h.send_state(h.ctrl.get_clock().now().nanoseconds * 1e-9, pos=(0.0201, 0.0))
-            spin_for(h.ex, 0.004)
-            return not h.ctrl.safe and h.diags[-1]['level'] != 2
-        assert spin_until(h.ex, fresh, timeout=3)
-        assert any(abs(e) > 1.0 for e in h.commands[-1].effort)
+        # fresh feedback ends the safe state, at once
+        now[0] += 0.005
+        h.send_state(now[0], pos=(0.0201, 0.0))
+        assert spin_until(h.ex, lambda: not h.ctrl.safe)
+        assert spin_until(h.ex, lambda: any(abs(e) > 1.0 for e in h.commands[-1].effort))
+        assert h.commands[-1].header.stamp.sec == 1000 and h.ctrl.safe_entries == 1
+        assert spin_until(h.ex, lambda: h.diags[-1]['level'] != 2, timeout=2)
     finally:
         h.close()
 
