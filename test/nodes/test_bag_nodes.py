@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +63,22 @@ class Rig:
         self.ex.shutdown()
         for n in (*self.nodes, self.node):
             n.destroy_node()
+
+
+def recorder_count(rig) -> list:
+    """The number of messages a recorder process says (in its /diagnostics) it recorded:
+    ``[n]``, updated as its statuses come (1 Hz)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from helpers import diag_values
+    from feeddrive_ros.nodes._common import DIAG_QOS
+    seen = [-1]
+
+    def on_diag(msg):
+        d = diag_values(msg, 'recorder')
+        if d is not None:
+            seen[0] = max(seen[0], int(d['messages']))
+    rig.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
+    return seen
 
 
 def test_recorder_stops_after_max_messages_with_a_complete_bag(ros_context, tmp_path):
@@ -132,18 +147,22 @@ def test_recorder_discovers_a_topic_that_appears_later(ros_context, tmp_path):
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_recorder_process_stops_cleanly_on_signals(node_env, tmp_path, sig):
+def test_recorder_process_stops_cleanly_on_signals(ros_context, node_env, tmp_path, sig):
     bag = tmp_path / 'rec'
+    rig = Rig(ros_context)                           # the process's domain
+    count = recorder_count(rig)
     proc = subprocess.Popen(node_command('recorder') + [
         '--ros-args', '-p', f'bag:={bag}', '-p', 'topics:=[/diagnostics]'], env=node_env,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    for line in proc.stdout:                         # up, with its signal handlers
-        if 'recording' in line or time.monotonic() > deadline:
-            break
-    time.sleep(2.5)                                  # its own 1 Hz diagnostics get recorded
-    proc.send_signal(sig)
-    out = proc.communicate(timeout=20)[0]
+    try:
+        # up, with its signal handlers, and its own 1 Hz diagnostics recorded
+        assert spin_until(rig.ex, lambda: count[0] >= 1, timeout=30)
+        proc.send_signal(sig)
+        out = proc.communicate(timeout=20)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        rig.close()
     assert proc.returncode == 0, out
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert 'feeddrive_ros.provisional' not in meta['custom_data']
@@ -335,16 +354,19 @@ def test_round_trip_live_loop_replay_record(domain_id, tmp_path, node_env):
     assert counts['/joint_commands'] > 150 and counts['/contour_error'] > 150
     second = tmp_path / 'replayed'
     rec = subprocess.Popen(node_command('recorder') + [
-        '--ros-args', '-p', f'bag:={second}', '-p',
-        "topics:=['joint_states', 'joint_commands', 'reference', 'contour_error']"],
+        '--ros-args', '-p', f'bag:={second}', '-p', f'max_messages:={sum(counts.values())}',
+        '-p', "topics:=['joint_states', 'joint_commands', 'reference', 'contour_error']"],
         env=node_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     play = subprocess.run(node_command('player') + [
         '--ros-args', '-p', f'bag:={first}', '-p', 'rate:=4.0', '-p', 'wait_for_subscribers:=1'],
         env=node_env, capture_output=True, text=True, timeout=120)
     assert play.returncode == 0, play.stderr
-    time.sleep(0.5)
-    rec.send_signal(signal.SIGINT)
-    assert rec.wait(timeout=20) == 0, rec.communicate()[0]
+    # every message recorded again: the recorder stops at that count by itself
+    try:
+        assert rec.wait(timeout=30) == 0, rec.communicate()[0]
+    finally:
+        if rec.poll() is None:
+            rec.kill()
     for topic in counts:
         a = [m[3] for m in read_messages(first, [topic])]
         b = [m[3] for m in read_messages(second, [topic])]
@@ -358,6 +380,7 @@ def test_recorder_killed_hard_leaves_every_closed_chunk_readable(ros_context, no
     import os
     bag = tmp_path / 'killed'
     rig = Rig(ros_context)
+    count = recorder_count(rig)
     pub = rig.node.create_publisher(JointState, 'joint_states', STATE_QOS)
     proc = subprocess.Popen(node_command('recorder') + [
         '--ros-args', '-p', f'bag:={bag}', '-p', 'topics:=[joint_states]', '-p',
@@ -369,7 +392,7 @@ def test_recorder_killed_hard_leaves_every_closed_chunk_readable(ros_context, no
         for k in range(600):                            # ~5 MB: several 1 MiB chunks
             pub.publish(joint_state(k * 1e-3, ['x', 'y'], [k, 0.0], big, big))
             spin_for(rig.ex, 0.001)
-        spin_for(rig.ex, 1.0)
+        assert spin_until(rig.ex, lambda: count[0] == 600, timeout=30)   # all written
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
     finally:

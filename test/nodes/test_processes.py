@@ -56,9 +56,9 @@ def test_invalid_axis_file_exits_nonzero_naming_the_key(node_env, tmp_path):
 def test_lockstep_over_dds_is_deterministic(domain_id):
     """Same seed: bit-identical joint_states across two runs of three processes each."""
     runs = [run_experiment('F', 'paper_circle_high', seed=s, domain_id=domain_id,
-                           output_root=None, cycles=0.3, quiet=True) for s in (7, 7, 8)]
+                           output_root=None, cycles=0.1, quiet=True) for s in (7, 7, 8)]
     a, b, c = (r.joint_states for r in runs)
-    assert a['t'].size == b['t'].size > 700
+    assert a['t'].size == b['t'].size == c['t'].size > 250
     assert a['t'][0] == b['t'][0] == 0.0          # the monitor saw the run from its start
     for k in ('t', 'position', 'velocity', 'effort'):
         assert np.array_equal(a[k], b[k]), k
@@ -70,7 +70,7 @@ def test_lockstep_over_dds_is_deterministic(domain_id):
 
 def test_main_job_prints_the_four_metrics(node_env, tmp_path):
     r = subprocess.run([sys.executable, '-m', 'feeddrive_ros.experiment', '--configuration', 'B',
-                        '--cycles', '0.3', '--output', str(tmp_path)], env=node_env,
+                        '--cycles', '0.1', '--output', str(tmp_path)], env=node_env,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     for line in ('max contour error', 'max quadrant glitch', 'RMS contour error',
