@@ -1,7 +1,6 @@
 """DeadlineLoop: absolute deadlines, skipped deadlines, stalls, the once-only rate report."""
 
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -205,26 +204,28 @@ def test_configure_realtime_thread_refuses_a_bad_priority_and_reports_the_policy
     assert out == ['SCHED_OTHER']
 
 
-def test_loop_thread_on_the_real_clock_runs_ticks_and_keeps_the_body_error():
+def test_loop_thread_runs_one_body_per_deadline_and_keeps_the_body_error():
+    """On the loop's own (fake) clock: bodies at deadlines 0..19 exactly, each after the
+    deadline it serves; the error of the 20th ends the thread and is kept."""
     ticks = []
-    loop = DeadlineLoop(LoopSpec(period=2e-3))
+    loop, clock = make(period=2e-3)
 
     def body():
-        ticks.append(loop.index)
+        ticks.append((loop.index, loop.wake_ns - loop.deadline_ns))
         loop.done()
         if len(ticks) == 20:
             raise RuntimeError('body failed at tick 20')
 
     th = LoopThread(loop, body, priority=0)
     th.start()
-    deadline = time.monotonic() + 5
-    while th.running and time.monotonic() < deadline:
-        time.sleep(0.01)
+    th._thread.join(10)                    # it ends by itself, at the 20th body
     assert not th.running
     assert isinstance(th.error, RuntimeError) and 'tick 20' in str(th.error)
-    assert len(ticks) == 20 and ticks == sorted(set(ticks))   # increasing deadline indices
+    assert [k for k, _ in ticks] == list(range(20))
+    assert all(0 <= late <= 1000 for _, late in ticks)        # woken at the deadline
+    assert loop.missed == 0 and loop.ticks == 20
     assert th.scheduler == 'SCHED_OTHER'
-    th.stop()
+    assert th.stop()
 
 
 def test_a_summary_line_reads_back_as_its_figures():
