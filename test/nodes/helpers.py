@@ -82,6 +82,14 @@ class SteppedClock:
                                        and self.target_ns > self.now_ns, timeout), \
                 f'the loop thread did not finish its tick at {t_ns} ns'
 
+    def release(self) -> None:
+        """Move the time to what the loop thread sleeps to (after its stop was set: it
+        ends there without a tick)."""
+        with self._cond:
+            if self.target_ns is not None:
+                self.now_ns = max(self.now_ns, self.target_ns)
+            self._cond.notify_all()
+
     def close(self) -> None:
         """Release the loop thread for good (before the node stops it)."""
         with self._cond:

@@ -147,7 +147,7 @@ def test_wallclock_plant_holds_a_command_for_its_time_out_then_applies_zero_forc
         s = tick(14 + 1500)
         assert plant.plant.steps == steps + 1000 and plant.dropped_periods == 500
         assert plant.t0_ns == t0 + 500 * T
-        assert stamp_to_sec(s.header.stamp) == pytest.approx((t0 + 1514 * T) * 1e-9, abs=1e-9)
+        assert s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec == t0 + 1514 * T
         assert loop.missed == 2 + 1499 and loop.ticks == 14 and loop.stalls == 1
     finally:
         clock.close()
@@ -415,32 +415,51 @@ def test_axis_without_a_shipped_file_comes_from_its_params_file(ros_context, tmp
             Parameter('axes', value=['v', 'y'])])
 
 
-def test_wallclock_plant_continues_after_deactivate_and_activate(ros_context):
+def test_wallclock_plant_continues_after_deactivate_and_activate(ros_context, monkeypatch):
     """The loop thread stops on deactivate and a new one continues the same time grid on
-    activate: samples resume at once, stamped from now, never ahead of the physics."""
+    activate: the first new sample is stamped with the ROS time of its tick (not in the
+    past of the reactivation, not the earlier steps' time ahead), then every period on."""
+    clock = SteppedClock()
+    stepped_plant_loop(monkeypatch, clock)
+    T = 5_000_000
     plant = PlantNode(context=ros_context, parameter_overrides=[
-        Parameter('mode', value='wallclock')])
+        Parameter('mode', value='wallclock'), Parameter('loop.spin', value=0.0)])
     peer = Peer(ros_context, plant)
+
+    def ns(s):
+        return s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec
     try:
-        assert spin_until(peer.ex, lambda: len(peer.states) > 100)
+        assert clock.wait_asleep()
+        first = plant.rt_loop.t0_ns
+        for k in range(10):
+            clock.run_to(first + k * T)
+        clock.run_to(first + 209 * T)           # 200 periods at once: 1 s of steps more
+        assert spin_until(peer.ex, lambda: len(peer.states) == 11)
+        # stop the loop thread as deactivate does; it sleeps on the clock the test holds,
+        # so its stop is seen once the clock reaches the next deadline (no tick then)
+        plant.rt._stop.set()
+        clock.release()
         plant.trigger_deactivate()
-        spin_for(peer.ex, 0.3)
         assert plant.rt is None
         n, steps = len(peer.states), plant.plant.steps
-        last = stamp_to_sec(peer.states[-1].header.stamp)
-        t_react = plant.get_clock().now().nanoseconds * 1e-9
-        plant.trigger_activate()            # (a collection of the test process's heap first)
-        t_active = plant.get_clock().now().nanoseconds * 1e-9
-        assert spin_until(peer.ex, lambda: len(peer.states) > n + 20, timeout=3)
-        t = [stamp_to_sec(s.header.stamp) for s in peer.states[n:]]
-        # the first new sample is stamped when the new loop starts: not in the past of the
-        # reactivation, not 0.5 s of earlier steps in the future
-        assert t_react - 1e-3 <= t[0] <= t_active + 0.1 and t[0] > last + 0.25
-        assert all(b > a for a, b in zip(t, t[1:]))
-        assert plant.plant.steps > steps
-        now = plant.get_clock().now().nanoseconds * 1e-9
-        assert t[-1] <= now + 1e-3                      # never ahead of real time
+        assert steps == 209
+        t_react = plant.get_clock().now().nanoseconds
+        plant.trigger_activate()
+        assert clock.wait_asleep()
+        first = plant.rt_loop.t0_ns
+        clock.run_to(first)
+        t_after = plant.get_clock().now().nanoseconds
+        for k in range(1, 21):
+            clock.run_to(first + k * T)
+        assert spin_until(peer.ex, lambda: len(peer.states) == n + 21)
+        t = [ns(s) for s in peer.states[n:]]
+        # (continuing the old grid would stamp it 1 s after the last tick's ROS time)
+        assert t_react <= t[0] <= t_after
+        assert [b - a for a, b in zip(t, t[1:])] == [T] * 20       # the grid from there on
+        assert plant.plant.steps == steps + 20 and plant.rt_loop.missed == 0
+        assert t[-1] == plant.t0_ns + plant.plant.steps * T
     finally:
+        clock.close()
         peer.close()
 
 
