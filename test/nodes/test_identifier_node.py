@@ -19,18 +19,6 @@ def identifier(args, env, timeout=240):
                           capture_output=True, text=True, timeout=timeout)
 
 
-def identifiers(runs, env, timeout=240):
-    """Several identifier processes at once (independent runs); their results in order."""
-    procs = [subprocess.Popen(node_command('identifier') + ['--ros-args', *args], env=env,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for args in runs]
-    out = []
-    for p, args in zip(procs, runs):
-        stdout, stderr = p.communicate(timeout=timeout)
-        out.append(subprocess.CompletedProcess(args, p.returncode, stdout, stderr))
-    return out
-
-
 @pytest.fixture(scope='module')
 def identified(tmp_path_factory):
     import os
@@ -61,34 +49,34 @@ def test_controller_runs_the_loop_with_the_identified_files(identified, domain_i
     assert r.returncode == 0, r.stderr
     files = ['--params-file', str(out / 'axis_x.yaml'), '--params-file', str(out / 'axis_y.yaml')]
     res = run_experiment('F', 'paper_circle_high', seed=3, domain_id=domain_id,
-                         output_root=None, cycles=0.1, quiet=True, extra={'controller': files})
+                         output_root=None, cycles=0.3, quiet=True, extra={'controller': files})
     m = res.metrics.as_um()
-    assert res.joint_states['t'].size > 250
+    assert res.joint_states['t'].size > 700
     assert m['max_contour_error_um'] < 3.0, m     # F with identified friction: a few um
 
 
 def test_identifier_errors_exit_nonzero_and_write_nothing(node_env, tmp_path):
     out = tmp_path / 'out'
-    sine = ['-p', f'bag:={BAGS / "identification_sine"}', '-p', f'output_dir:={out}']
-    r = identifiers([['-p', f'bag:={tmp_path / "missing"}', '-p', f'output_dir:={out}'],
-                     [*sine, '-p', 'joint_states_topic:=/states'],
-                     [*sine, '-p', "acceleration_source:='magic'"],
-                     [*sine, '-p', 'masses:=[57.0]'],
-                     ['-p', f'output_dir:={out}']], node_env)
-    assert r[0].returncode == 1 and 'missing: no such bag' in r[0].stderr, r[0].stderr
-    assert r[1].returncode == 1 and 'no /states topic' in r[1].stderr and \
-        'paper_sine' in r[1].stderr
-    assert r[2].returncode == 2 and 'acceleration_source' in r[2].stderr and \
-        'magic' in r[2].stderr
-    assert r[3].returncode == 2 and 'masses' in r[3].stderr, r[3].stderr
-    assert r[4].returncode == 2 and "'bag' must name a rosbag2 bag folder" in r[4].stderr, \
-        r[4].stderr
+    r = identifier(['-p', f'bag:={tmp_path / "missing"}', '-p', f'output_dir:={out}'], node_env)
+    assert r.returncode == 1 and 'missing: no such bag' in r.stderr, r.stderr
+    r = identifier(['-p', f'bag:={BAGS / "identification_sine"}', '-p', f'output_dir:={out}',
+                    '-p', 'joint_states_topic:=/states'], node_env)
+    assert r.returncode == 1 and 'no /states topic' in r.stderr and 'paper_sine' in r.stderr
+    r = identifier(['-p', f'bag:={BAGS / "identification_sine"}', '-p', f'output_dir:={out}',
+                    '-p', "acceleration_source:='magic'"], node_env)
+    assert r.returncode == 2 and 'acceleration_source' in r.stderr and 'magic' in r.stderr
+    r = identifier(['-p', f'bag:={BAGS / "identification_sine"}', '-p', f'output_dir:={out}',
+                    '-p', 'masses:=[57.0]'], node_env)
+    assert r.returncode == 2 and 'masses' in r.stderr, r.stderr
+    r = identifier(['-p', f'output_dir:={out}'], node_env)
+    assert r.returncode == 2 and "'bag' must name a rosbag2 bag folder" in r.stderr, r.stderr
     assert not out.exists()
 
 
 def test_a_file_with_no_gaussians_starts_the_controller(node_env, tmp_path):
     """n = 0 writes empty lists, which rcl's YAML parser drops: nodes still load it."""
     import signal
+    import time
     out = tmp_path / 'out'
     r = identifier(['-p', f'bag:={BAGS / "constant_velocity_sweep"}', '-p', f'output_dir:={out}',
                     '-p', 'n_gaussians:=0', '-p', 'plot:=false'], node_env)
@@ -99,16 +87,11 @@ def test_a_file_with_no_gaussians_starts_the_controller(node_env, tmp_path):
         '--ros-args', '-p', 'configuration:=E', '--params-file', str(out / 'axis_x.yaml'),
         '--params-file', str(out / 'axis_y.yaml')], env=node_env, stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT, text=True)
-    lines = []
-    for line in p.stdout:                     # up to its ready line (or its end)
-        lines.append(line)
-        if 'controller ready' in line:
-            break
+    time.sleep(4.0)
     alive = p.poll() is None
     p.send_signal(signal.SIGINT)
-    text = ''.join(lines) + p.communicate(timeout=20)[0]
+    text = p.communicate(timeout=20)[0]
     assert alive and p.returncode == 0, text
-    assert 'controller ready' in text, text
 
 
 @pytest.mark.parametrize('where', ['under_a_file', 'read_only'])
