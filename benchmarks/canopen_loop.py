@@ -62,7 +62,7 @@ from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
-from feeddrive_ros.drives.master import BusConfig, Cia402Backend, open_network
+from feeddrive_ros.drives.master import BusConfig, Cia402Backend, Cia402Config, open_network
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
 from feeddrive_ros.experiment import (CANOPEN_DISTURBED_MS, CANOPEN_FINE,
                                       NO_FORCE_NOISE, run_experiment)
@@ -184,9 +184,9 @@ def _rig(reference=None):
     limits = SafetyLimits(period=T, pdo_timeout_cycles=3, heartbeat_timeout=0.1,
                           command_timeout_periods=10,
                           following_error_limit=[s.following_error_limit for s in scalings])
-    master = Cia402Backend(open_network(BusConfig('virtual', channel)), scalings, default_eds(),
-                           limits, [500.0, 500.0], heartbeat_period=0.02,
-                           on_feedback=feedback.append, reference=reference)
+    master = Cia402Backend(open_network(BusConfig('virtual', channel)), Cia402Config(
+        scalings, default_eds(), limits, [500.0, 500.0], heartbeat_period=0.02),
+        on_feedback=feedback.append, reference=reference)
     master.configure()
     master.enable()
     time.sleep(0.1)
@@ -297,11 +297,12 @@ def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
             limits = SafetyLimits(period=T, heartbeat_timeout=2.0, pdo_timeout_cycles=100,
                                   command_timeout_periods=400, stall_timeout=5.0,
                                   following_error_limit=[1.0, 1.0])
-            m = Cia402Backend(open_network(bus), scalings, default_eds(), limits,
-                              [500.0, 500.0], on_feedback=feedback.append, attribution='order',
-                              sync_producer=producer.split('@')[0], bus=bus,
-                              master_heartbeat_timeout=5.0, sync_priority=priority,
-                              sync_thread_priority=priority if '@fifo' in producer else 0)
+            m = Cia402Backend(open_network(bus), Cia402Config(
+                scalings, default_eds(), limits, [500.0, 500.0], attribution='order',
+                sync_producer=producer.split('@')[0], bus=bus, master_heartbeat_timeout=5.0,
+                sync_priority=priority,
+                sync_thread_priority=priority if '@fifo' in producer else 0),
+                on_feedback=feedback.append)
             m.configure()
             m.enable()
             stop = threading.Event()

@@ -44,7 +44,7 @@ import _results  # noqa: F401 - puts the repository on sys.path
 import numpy as np
 
 from feeddrive_ros.core.rtloop import parse_summary
-from feeddrive_ros.nodes._common import domain_env
+from feeddrive_ros.nodes._process import domain_env
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 NODE = [sys.executable, '-m']
@@ -183,7 +183,7 @@ import os, sys, time
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
-from feeddrive_ros.nodes._common import STATE_QOS
+from feeddrive_ros.nodes._qos import STATE_QOS
 role, n = sys.argv[1], int(sys.argv[2])
 rclpy.init()
 node = rclpy.create_node('ping_' + role)

@@ -104,7 +104,7 @@ def loss_synthetic_1khz(seconds: float, work: Path) -> dict:
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
-    from feeddrive_ros.nodes._common import STATE_QOS
+    from feeddrive_ros.nodes._qos import STATE_QOS
     from feeddrive_ros.nodes._msgs import joint_state
     bag = work / 'synthetic_1khz'
     log = tempfile.TemporaryFile('w+')

@@ -144,7 +144,8 @@ class Monitor:
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import JointTrajectory
 
-        from .nodes._common import DIAG_QOS, REFERENCE_QOS, axis_order, stamp_to_sec
+        from .nodes._msgs import axis_order, stamp_to_sec
+        from .nodes._qos import DIAG_QOS, REFERENCE_QOS
         from .nodes._msgs import msg_to_reference
 
         self.rclpy = rclpy
@@ -299,7 +300,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         ``<axis>.limits.*`` of ``params_files``); the metrics then also hold the contour
         error against the programmed path (:func:`~feeddrive_ros.core.batch.evaluate_program`).
     """
-    from .nodes._common import config_dir, domain_env
+    from .nodes._process import domain_env
+    from .io.axis_yaml import config_dir
 
     if configuration and configuration not in ALL_CONFIGURATIONS:
         raise ValueError(f"configuration must be one of A-H or '' (got {configuration!r})")

@@ -64,7 +64,7 @@ def test_ros2_run_resolution_starts_the_installed_node(colcon_install, node_env)
                        env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and 'k_p' in r.stderr, r.stdout + r.stderr
     # and it reads the shipped config from the install's share folder
-    code = ('import feeddrive_ros.nodes._common as c; print(c.config_dir())')
+    code = ('import feeddrive_ros.io.axis_yaml as c; print(c.config_dir())')
     cfg = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True)
     assert cfg.stdout.strip() == str(prefix / 'share' / 'feeddrive_ros' / 'config'), cfg.stderr
 

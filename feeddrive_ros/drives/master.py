@@ -46,8 +46,9 @@ from ..core.cia402 import Command, DriveScaling, State
 from ..core.errors import ConfigError
 from ..core.quantise import NoiseShapingQuantiser
 from ..core.rtloop import configure_realtime_thread, quiet_gc
-from ..core.safety import Fault, SafetyLimits, SafetyMonitor
+from ..core.safety import Fault, SafetyMonitor
 from . import sync_producer as sync_producer_module
+from .cia402_config import Cia402Config
 
 log = logging.getLogger(__name__)
 
@@ -59,10 +60,6 @@ CATCH_UP_WAIT = 40.0
 #: 'order' attribution: SYNCs a drive may lag behind before its oldest unanswered one is
 #: taken as lost
 MAX_PENDING = 8
-#: how TPDOs are attributed to SYNC cycles: by receive time on real buses (a lost frame
-#: costs one cycle), in order on python-can's virtual bus (lossless; simulated drives in
-#: Python threads may answer a SYNC only after the next one went out)
-ATTRIBUTION = ('time', 'order')
 #: cycles a drive may keep reporting FAULT after a reset before it counts as a new fault
 RESET_CYCLES = 20
 #: interfaces that carry CAN frames over IP: only inside a namespace with nothing but lo
@@ -243,175 +240,64 @@ class Cia402Backend:
     network : canopen.Network
         Connected network (see :func:`open_network`); closed by :meth:`cleanup` if
         ``own_network``.
-    scalings : sequence of DriveScaling
-        One per axis, from the per-axis YAML ``drive`` sections.
-    eds : path
-        EDS of the drives.
-    limits : SafetyLimits
-        Period and supervision limits (``following_error_limit`` per axis).
-    max_force : sequence of float
-        Per axis [N]: written as max torque 0x6072.
-    rpdo_transmission : int
-        RPDO transmission type: 255/254 asynchronous (torque applied on reception),
-        1-240 synchronous (applied at the next SYNC, one period later).
-    heartbeat_period : float
-        Producer heartbeat time [s] written to 0x1017.
-    master_node_id : int
-        The master's own node id (1-127, none of the drives'): its heartbeat goes out on
-        0x700 + id.
-    master_heartbeat_period : float
-        [s] between the master's heartbeats (sent from a thread of their own from
-        configure to cleanup); 0: none (only with ``master_supervision`` False).
-    master_heartbeat_timeout : float
-        Consumer heartbeat time [s] written to each drive's 0x1016 for the master's node id
-        (> master_heartbeat_period).
-    abort_connection_option : int
-        0x6007 written to each drive: its reaction when the master's heartbeat stops (0
-        nothing, 1 fault, 2 disable voltage, 3 quick stop, the default).
-    master_supervision : bool
-        False: leave 0x1016 and 0x6007 alone (an EDS without them is accepted; the
-        drives then keep their last torque if the master dies).
-    sync_producer : {'auto', 'thread', 'periodic', 'process'}
-        Who sends SYNC (:mod:`feeddrive_ros.drives.sync_producer`): ``thread`` this
-        object's own thread (the only one that can hold a SYNC for the controller's
-        answer); ``periodic`` python-can's ``send_periodic`` on a bus of its own (socketcan:
-        the kernel); ``process`` a process of its own. With the last two the backend
-        follows the SYNCs it receives (their bus timestamps). ``auto``: ``thread`` when
-        ``sync_wait_for_command`` > 0 or no ``bus`` is given, else ``periodic``.
-    bus : BusConfig, optional
-        The bus ``network`` is connected to: needed by the ``periodic`` and ``process``
-        producers, which open one of their own.
-    sync_priority : int
-        ``SCHED_FIFO`` priority (best effort, 0: the default policy) of the ``process``
-        producer: it holds no lock anyone else needs and sleeps between SYNCs.
-    sync_thread_priority : int
-        The same for the ``thread`` producer's thread (with
-        :func:`~feeddrive_ros.core.rtloop.configure_realtime_thread`, as the sim's
-        wall-clock loop); default 0, because a SCHED_FIFO thread still waits for the GIL
-        held by threads of normal priority.
-    sdo_timeout, boot_timeout, enable_timeout : float
-        [s].
+    config : Cia402Config
+        Drives, EDS, supervision limits, force limits, SYNC and heartbeat settings
+        (:mod:`feeddrive_ros.drives.cia402_config`, validated when it was made).
     on_feedback : callable(Feedback), optional
         Called from the bus thread with every complete cycle.
     reference : callable(stamp_ns) -> array or None, optional
         Reference positions [m] at a stamp, for the following-error check.
     on_fault : callable(Fault), optional
         Called once when a fault latches.
-    attribution : {'time', 'order', None}
-        How TPDOs are matched to SYNC cycles (see ATTRIBUTION); None: ``order`` on the
-        virtual bus, else ``time``.
-    noise_shaping_order : int
-        Target torque quantisation (:class:`~feeddrive_ros.core.quantise.NoiseShapingQuantiser`):
-        0 plain rounding, 1 (default) first-order error feedback, 2 second-order.
-    sync_wait_for_command : float
-        [s] a SYNC may wait past its deadline for the previous cycle's TPDOs and for the
-        command answering that sample. 0 (default, for real drives): SYNC strictly
-        periodic; a late command then acts one period late (counted as
-        ``late_commands``). > 0 suits simulated drives, whose time is the SYNC count: the
-        loop then behaves as the direct simulation.
+    own_network : bool
+        :meth:`cleanup` disconnects ``network``.
+    t0_ns : int, optional
+        The stamp of cycle 0 [ns]; None: the time of the first SYNC.
     """
 
-    def __init__(self, network: canopen.Network, scalings: Sequence[DriveScaling],
-                 eds: str | Path, limits: SafetyLimits, max_force: Sequence[float],
-                 rpdo_transmission: int = 255, heartbeat_period: float = 0.02,
-                 sdo_timeout: float = 0.3, boot_timeout: float = 2.0,
-                 enable_timeout: float = 1.0,
+    def __init__(self, network: canopen.Network, config: Cia402Config, *,
                  on_feedback: Callable[[Feedback], None] | None = None,
                  reference: Callable[[int], np.ndarray | None] | None = None,
                  on_fault: Callable[[Fault], None] | None = None,
-                 own_network: bool = True, t0_ns: int | None = None,
-                 sync_wait_for_command: float = 0.0, attribution: str | None = None,
-                 noise_shaping_order: int = 1, master_node_id: int = 127,
-                 master_heartbeat_period: float = 0.1, master_heartbeat_timeout: float = 0.5,
-                 abort_connection_option: int = 3, master_supervision: bool = True,
-                 sync_producer: str = 'auto', bus: BusConfig | None = None,
-                 sync_priority: int = 50, sync_thread_priority: int = 0) -> None:
-        if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
-            raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
-                              '(asynchronous)', rpdo_transmission)
+                 own_network: bool = True, t0_ns: int | None = None) -> None:
+        self.config = config
+        attribution = config.attribution
         if attribution is None:
             attribution = 'order' if getattr(network.bus, 'channel_info', '').startswith(
                 'Virtual') else 'time'
-        if attribution not in ATTRIBUTION:
-            raise ConfigError('can.tpdo_attribution', 'must be time or order', attribution)
         self.attribution = attribution
-        if not heartbeat_period * 1000 >= 1 or heartbeat_period * 1000 > 65535:
-            raise ConfigError('can.heartbeat_period', 'must be 0.001-65.535 s', heartbeat_period)
-        ids = [s.node_id for s in scalings]
-        if len(set(ids)) != len(ids):
-            raise ConfigError('drive.node_id', 'must differ between axes',
-                              {s.axis: s.node_id for s in scalings})
-        if isinstance(master_node_id, bool) or not isinstance(master_node_id, int) or \
-                not 1 <= master_node_id <= 127 or master_node_id in ids:
-            raise ConfigError('can.master_node_id', 'must be an integer 1-127 that no drive '
-                              f'has (drives: {ids})', master_node_id)
-        if not (0.0 <= master_heartbeat_period <= 65.535) or \
-                master_supervision and master_heartbeat_period * 1000 < 1:
-            raise ConfigError('can.master_heartbeat_period', 'must be 0.001-65.535 s (0 only '
-                              'with can.master_supervision false)', master_heartbeat_period)
-        if master_supervision and not (master_heartbeat_period < master_heartbeat_timeout
-                                       <= 65.535):
-            raise ConfigError('can.master_heartbeat_timeout', 'must be longer than '
-                              f'can.master_heartbeat_period ({master_heartbeat_period:g} s) '
-                              'and at most 65.535 s', master_heartbeat_timeout)
-        if abort_connection_option not in c4.ABORT_OPTIONS:
-            raise ConfigError('can.abort_connection_option', 'must be one of ' + ', '.join(
-                f'{k} ({v})' for k, v in c4.ABORT_OPTIONS.items()), abort_connection_option)
-        if sync_producer not in sync_producer_module.PRODUCERS:
-            raise ConfigError('can.sync_producer', 'must be one of ' +
-                              ', '.join(sync_producer_module.PRODUCERS), sync_producer)
-        if sync_producer == 'auto':
-            sync_producer = 'thread' if sync_wait_for_command > 0 or bus is None \
-                else 'periodic'
-        if sync_producer != 'thread':
-            if sync_wait_for_command > 0:
-                raise ConfigError('can.sync_producer', f'{sync_producer} cannot hold a SYNC '
-                                  'for the command (can.sync_wait_for_command '
-                                  f'{sync_wait_for_command:g} s): use thread, or set the '
-                                  'wait to 0', sync_producer)
-            if bus is None:
-                raise ConfigError('can.sync_producer', f'{sync_producer} needs the bus '
-                                  'configuration (interface, channel)', sync_producer)
-            if sync_producer == 'process' and bus.interface == 'virtual':
-                raise ConfigError('can.sync_producer', "process needs a bus that crosses "
-                                  "processes; python-can's virtual bus does not (use thread "
-                                  'or periodic)', sync_producer)
-        for key, v in (('can.sync_priority', sync_priority),
-                       ('sync_thread_priority', sync_thread_priority)):
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 99:
-                raise ConfigError(key, 'must be an integer 0-99', v)
-        self.sync_thread_priority = sync_thread_priority
-        self.sync_producer = sync_producer
-        self.sync_priority = sync_priority
+        self.sync_thread_priority = config.sync_thread_priority
+        self.sync_producer = config.producer
+        self.sync_priority = config.sync_priority
         self.sync_scheduler = ''
-        self.bus = bus
+        self.bus = config.bus
         self._producer = None
         self._sync_sub = False
         self._sync_base: float | None = None       # min(ts_k - k T) of the received SYNCs
         self._next_sync = 0
         self._last_sync_mono = 0.0
         self.sync_late: deque = deque(maxlen=100_000)   # [s] per SYNC, against its grid
-        self.master_node_id = master_node_id
-        self.master_heartbeat_period = master_heartbeat_period
-        self.master_heartbeat_timeout = master_heartbeat_timeout
-        self.abort_connection_option = abort_connection_option
-        self.master_supervision = master_supervision
+        self.master_node_id = config.master_node_id
+        self.master_heartbeat_period = config.master_heartbeat_period
+        self.master_heartbeat_timeout = config.master_heartbeat_timeout
+        self.abort_connection_option = config.abort_connection_option
+        self.master_supervision = config.master_supervision
         self.master_heartbeats = 0
         self._hb_thread: threading.Thread | None = None
         self._hb_running = threading.Event()
         self.network = network
         self.own_network = own_network
-        self.scalings = list(scalings)
-        self.eds = Path(eds)
-        self.limits = limits
+        scalings = self.scalings = list(config.scalings)
+        self.eds = Path(config.eds)
+        limits = self.limits = config.limits
         self.period = limits.period
         self.period_ns = int(round(limits.period * 1e9))
-        self.max_force = [float(f) for f in max_force]
-        self.rpdo_transmission = rpdo_transmission
-        self.heartbeat_period = heartbeat_period
-        self.sdo_timeout = sdo_timeout
-        self.boot_timeout = boot_timeout
-        self.enable_timeout = enable_timeout
+        self.max_force = list(config.max_force)
+        self.rpdo_transmission = config.rpdo_transmission
+        self.heartbeat_period = config.heartbeat_period
+        self.sdo_timeout = config.sdo_timeout
+        self.boot_timeout = config.boot_timeout
+        self.enable_timeout = config.enable_timeout
         self.on_feedback = on_feedback
         self.reference = reference
         self.on_fault = on_fault
@@ -424,7 +310,7 @@ class Cia402Backend:
         # 0x6071 per axis: quantised once per command (error feedback carries the residual
         # to the next cycle), held and resent until the next one
         self.quantiser = NoiseShapingQuantiser(
-            [s.newtons_per_permille for s in scalings], order=noise_shaping_order,
+            [s.newtons_per_permille for s in scalings], order=config.noise_shaping_order,
             key='can.noise_shaping_order')
         self.command_units = [0] * len(scalings)
         self._quantised_stamp: int | None = None
@@ -442,7 +328,7 @@ class Cia402Backend:
         self.late_commands = 0          # SYNCs sent before the previous sample was answered
         self.round_trip: deque = deque(maxlen=100_000)   # [s] SYNC -> its command
         self._sync_sent = 0.0
-        self.sync_wait_for_command = sync_wait_for_command
+        self.sync_wait_for_command = config.sync_wait_for_command
         self.fault_reported: Fault | None = None
         self._thread: threading.Thread | None = None
         self._running = False

@@ -52,9 +52,9 @@ from canopen.sdo import SdoAbortedError
 
 from ..core import cia402 as c4
 from ..core.cia402 import DriveScaling, State
-from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
+from .cia402_config import check_node_ids
 
 log = logging.getLogger(__name__)
 
@@ -324,10 +324,7 @@ class SimulatedDrives:
                  truth: FrictionMap, config: PlantConfig, initial_position=None,
                  eds: str | Path | None = None, supports_cst: bool | Sequence[bool] = True,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        ids = [s.node_id for s in scalings]
-        if len(set(ids)) != len(ids):
-            raise ConfigError(', '.join(f'{s.axis}.drive.node_id' for s in scalings),
-                              'must differ between axes', ids)
+        check_node_ids(scalings)
         eds = Path(eds) if eds is not None else default_eds()
         cst = [supports_cst] * len(scalings) if isinstance(supports_cst, bool) \
             else list(supports_cst)

@@ -13,7 +13,9 @@ from ..core.adaptation import (ADAPTATION_HELP, AdaptationConfig, AdaptiveFeedFo
                                FrictionHealth, HealthConfig)
 from ..core.batch import adaptive_feedforward
 from ..core.contouring import ContouringController
-from ._common import OK, STATE_QOS, WARN, descriptor, status
+from ._diagnostics import OK, WARN, status
+from ._parameters import descriptor
+from ._qos import STATE_QOS
 
 
 def _keep_adaptation(old: ContouringController, new: ContouringController) -> None:

@@ -1,7 +1,9 @@
-"""Conversions between the contract's messages and the core's arrays."""
+"""Conversions between the contract's messages and the core's arrays, the checks of
+incoming message fields, and stamp conversions."""
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -10,7 +12,36 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..core.trajectory import Reference
-from ._common import axis_order, sec_to_stamp
+
+
+def check_values(topic: str, field: str, values: Sequence[float], n: int) -> list[float]:
+    """Return ``values`` as floats, or raise ValueError naming topic and field."""
+    if len(values) != n:
+        raise ValueError(f'{topic}.{field} has {len(values)} entries, expected {n}')
+    out = [float(v) for v in values]
+    for i, v in enumerate(out):
+        if not math.isfinite(v):
+            raise ValueError(f'{topic}.{field}[{i}] is {v}')
+    return out
+
+
+def axis_order(field: str, names: Sequence[str], axes: Sequence[str]) -> list[int]:
+    """Indices of ``axes`` in a message's ``names``; ValueError naming ``field``
+    (``topic.field``) and the names if they are not exactly the axes."""
+    names = list(names)
+    if sorted(names) != sorted(axes) or len(set(names)) != len(names):
+        raise ValueError(f'{field} is {names}, expected the axes {list(axes)}')
+    return [names.index(a) for a in axes]
+
+
+def stamp_to_sec(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def sec_to_stamp(t: float, msg_type):
+    """A builtin_interfaces Time for ``t`` seconds, exact for integer nanoseconds."""
+    ns = int(round(t * 1e9))
+    return msg_type(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def reference_to_msg(ref: Reference, axes: Sequence[str], frame_id: str = '') -> JointTrajectory:

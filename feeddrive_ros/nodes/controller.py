@@ -56,18 +56,21 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import Polyline
-from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
 from ..core.safety import FeedbackAdmission
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec
-from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
-                      AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
-                      axis_order, check_values, descriptor, run_node, status,
-                      validating)
+from ._base import FeeddriveNode, validating
+from ._diagnostics import ERROR, OK, WARN, status
+from ._msgs import axis_order, check_values
+from ._parameters import AxisParameters, descriptor
+from ._process import run_node
+from ._qos import DIAG_QOS, REFERENCE_SUB_QOS, STATE_QOS
+from ._stats import DropCounter, LoopStats
+from ._wallclock import WallClockRunner
 from ._adaptation import _AdaptationMixin, _keep_adaptation
 from ._datapath import DataPath
 from ._msgs import msg_to_reference
-from ._common import check_publishers
+from ._conflicts import check_publishers
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
 
@@ -75,7 +78,7 @@ COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
 class ControllerNode(_AdaptationMixin, FeeddriveNode):
     """Thin ROS wrapper around :class:`ContouringController`."""
 
-    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    #: per-axis files given to it are its parameters (_parameters.unknown_parameters)
     reads_axis_files = True
 
     def __init__(self, params_files=(), **kwargs) -> None:
@@ -175,17 +178,18 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self.create_subscription(JointTrajectory, 'reference', self._on_reference,
                                  REFERENCE_SUB_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.rt: LoopThread | None = None
-        self.events = LoopEvents('control')   # loop thread -> log
+        self.runner: WallClockRunner | None = None
+        self.rt = self.rt_loop = None
         self._latest = None                   # wallclock: (stamp_ns, q, q_d, rx_ns)
         if self.mode == 'wallclock':
             period = self._p('period')
-            spec = LoopSpec(period=period, spin=min(self._p('loop.spin'), 0.5 * period),
-                            stall=self._p('loop.stall_periods') * period,
-                            max_miss_ratio=self._p('loop.max_miss_ratio'))
-            self.rt_loop = DeadlineLoop(spec)
-            self.rt = LoopThread(self.rt_loop, self._rt_tick, 'controller_loop',
-                                 self._p('thread_priority'))
+            self.runner = WallClockRunner(
+                'control', self._rt_tick, period=period, spin=self._p('loop.spin'),
+                stall=self._p('loop.stall_periods') * period,
+                max_miss_ratio=self._p('loop.max_miss_ratio'),
+                priority=self._p('thread_priority'), thread_name='controller_loop')
+            self.rt, self.rt_loop = self.runner.thread, self.runner.loop
+            self.events = self.runner.events  # loop thread -> log
             self._safe_since_ns = 0
             self.watchdog = self.create_timer(0.1, self._drain_events, clock=steady)
         else:
@@ -194,9 +198,8 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self.create_timer(0.25, self._check_publishers, clock=steady)
         self.get_logger().info(f'controller ready: mode={self.mode} '
                                f'{self._describe(self.ctrl.config)}')
-        if self.rt is not None:
-            quiet_gc()
-            self.rt.start()
+        if self.runner is not None:
+            self.runner.start()
         self.data_path.start()
 
     # --- parameters -> core ---------------------------------------------------------
@@ -479,7 +482,7 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
     def _drain_events(self) -> None:
         """Wallclock: the loop's events and its rate report, logged from the executor."""
         self._log_data_path_failure()
-        self.events.drain(self.get_logger(), self.rt_loop, self.rt)
+        self.runner.drain(self.get_logger())
 
     # --- safety and health ----------------------------------------------------------
     def _now(self) -> float:
@@ -545,8 +548,8 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
             level, text = ERROR, self.data_path.failure_text()
         values.append(('data_path', 'dedicated thread' if self.data_path.dedicated
                        else 'executor'))
-        if self.rt is not None:
-            level, text, loop_values = self.events.status(self.rt, self.rt_loop, level, text)
+        if self.runner is not None:
+            level, text, loop_values = self.runner.status(level, text)
             values += loop_values
         else:
             values += self.loop.values()
@@ -560,10 +563,8 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
 
     def destroy_node(self):
         self.data_path.stop()
-        if self.rt is not None:
-            self.rt.stop()
-            self.get_logger().info(f'control loop: scheduler={self.rt.scheduler}, '
-                                   f'{self.rt_loop.summary()}')
+        if self.runner is not None:
+            self.runner.stop(self.get_logger())
         return super().destroy_node()
 
 

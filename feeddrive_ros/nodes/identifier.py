@@ -24,7 +24,9 @@ from rcl_interfaces.msg import ParameterType
 
 from .. import identify
 from ..core.errors import ConfigError
-from ._common import FeeddriveNode, descriptor, run_node
+from ._base import FeeddriveNode
+from ._parameters import descriptor
+from ._process import run_node
 
 
 class Interrupted(Exception):
@@ -60,7 +62,7 @@ def check_writable(output_dir: str) -> None:
 class IdentifierNode(FeeddriveNode):
     """One identification run, started from a timer once the node is up."""
 
-    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    #: per-axis files given to it are its parameters (_parameters.unknown_parameters)
     reads_axis_files = True
 
     def __init__(self, params_files=(), **kwargs) -> None:

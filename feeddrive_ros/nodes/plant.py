@@ -3,10 +3,16 @@ CANopen (``backend:=cia402``). A managed (lifecycle) node.
 
 Lifecycle
 ---------
-``configure`` builds the simulation, or opens the CAN bus and configures the drives
-(NMT, SDO, PDO mapping, CST mode, SYNC); ``activate`` starts the loop (simulation) or
-enables operation (drives); ``deactivate`` stops it / switches the drives off (torque
-off); ``cleanup`` releases the bus. With ``autostart`` (default) the node configures and
+The node is a thin shell over one backend (:mod:`feeddrive_ros.nodes.plant_backends`:
+simulated lockstep, simulated wall clock, CiA 402), chosen by ``backend`` and ``mode``
+and built from one frozen configuration object. Construction only declares and
+validates the parameters. ``configure`` creates the lifecycle publishers
+(``joint_states``, ``/clock`` in lockstep), the subscriptions and the backend, which
+builds the simulation, or opens the CAN bus and configures the drives (NMT, SDO, PDO
+mapping, CST mode, SYNC); ``activate`` starts the loop (simulation) or enables operation
+(drives); ``deactivate`` stops it / switches the drives off (torque off); ``cleanup``
+releases the bus and the publishers. ``/diagnostics`` and ``~/reset`` exist in every
+state (the diagnostics name a failed configure). With ``autostart`` (default) the node configures and
 activates itself at start-up and exits non-zero if that fails; with ``autostart:=false``
 a lifecycle manager (``ros2 lifecycle set /plant configure``) drives it. The service
 ``~/reset`` (std_srvs/Trigger) acknowledges a latched drive fault and re-enables.
@@ -38,14 +44,9 @@ Modes
     shutdown; a rate it cannot hold is reported once with the measured rate.
 """
 
+
 from __future__ import annotations
 
-import collections
-import dataclasses
-import threading
-import time
-
-import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -58,19 +59,20 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
-from ..core.plant import PlantConfig, SimulatedPlant
-from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
-from ..core.trajectory import ReferenceBuffer
+from ..core.plant import PlantConfig
 from ..io.joint_state_cdr import JointStateCodec
-from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
-                      AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopEvents, LoopStats,
-                      axis_order, check_publishers, check_values, descriptor, run_node,
-                      status, validating)
+from ._base import FeeddriveLifecycleNode, validating
+from ._conflicts import check_publishers
 from ._datapath import DataPath
-from ._msgs import raw_to_reference
+from ._diagnostics import ERROR, OK, status
+from ._msgs import axis_order, check_values
+from ._parameters import AxisParameters, descriptor
+from ._process import run_node
+from ._qos import DIAG_QOS, REFERENCE_SUB_QOS, STATE_QOS
+from ._stats import DropCounter
+from .plant_backends import (BACKEND_CLASSES, Cia402PlantConfig, LockstepConfig, PlantIO,
+                             SimPhysics, StatusContext, WallClockConfig, backend_kind)
 
-MODES = ('lockstep', 'wallclock')
-BACKENDS = ('sim', 'cia402')
 #: can.* parameters of the cia402 backend: (default, description, lo, hi)
 CAN_HELP = {
     'interface': ('virtual', 'python-can interface: socketcan, pcan, kvaser, virtual, '
@@ -146,14 +148,55 @@ SIM_HELP = {
 
 
 class PlantNode(FeeddriveLifecycleNode):
-    """Thin ROS wrapper around :class:`~feeddrive_ros.core.plant.SimulatedPlant` or
-    :class:`~feeddrive_ros.drives.master.Cia402Backend`."""
+    """Lifecycle shell over one :class:`~feeddrive_ros.nodes.plant_backends.PlantBackend`."""
 
-    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    #: per-axis files given to it are its parameters (_parameters.unknown_parameters)
     reads_axis_files = True
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('plant', **kwargs)
+        self._declare()
+        self.axis_params = AxisParameters(self, self.axes, params_files)
+        self.kind = backend_kind(self._p('backend'), self._p('mode'))
+        self.mode = self._p('mode')
+        self.period_ns = int(round(1e9 / self._p('rate')))
+        self.backend = None                     # the PlantBackend, from configure to cleanup
+        self.config = self._build({})           # a bad start-up configuration stops here
+        self.add_on_set_parameters_callback(validating(self._build))
+        self.add_post_set_parameters_callback(self._apply)
+
+        self.drops = DropCounter(self)
+        self.exit_code = 0
+        self.config_error: Exception | None = None
+        self.active = False
+        self.subscribers_ready = False
+        self.conflict: str | None = None        # other publishers on our topics
+        # from configure to cleanup (_create_interfaces)
+        self.pub_state = self.pub_clock = self.sub_command = None
+        self.data_path: DataPath | None = None
+        self.feedback_guard = None
+        self._extra_subs: list = []
+        self.state_codec = JointStateCodec(self.axes)
+        self.command_codec = JointStateCodec(self.axes, ('effort',))
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # in every lifecycle state: health and the fault acknowledgement
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_timer(0.1, self._poll, clock=self.steady)
+        self.create_timer(0.25, self._check_publishers, clock=self.steady)
+        self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=self.steady)
+        self.get_logger().info(f'plant: backend={self._p("backend")} mode={self.mode} '
+                               f'rate={self._p("rate")} Hz')
+        if self._p('autostart'):                # the lifecycle transitions, at once
+            for step, want in ((self.trigger_configure, 'configure'),
+                               (self.trigger_activate, 'activate')):
+                if step() != TransitionCallbackReturn.SUCCESS:
+                    err = self.config_error or ConfigError('backend', f'{want} failed',
+                                                           self._p('backend'))
+                    self._release()
+                    raise err
+
+    def _declare(self) -> None:
         d = descriptor
         self.declare_parameter('axes', ['x', 'y'], d('axis names', read_only=True))
         self.axes = list(self.get_parameter('axes').value)
@@ -208,273 +251,172 @@ class PlantNode(FeeddriveLifecycleNode):
             self.declare_parameter(f'can.{name}', value, d(
                 text, lo, hi, integer=isinstance(value, int) and not isinstance(value, bool),
                 read_only=True))
-        self.axis_params = AxisParameters(self, self.axes, params_files)
 
-        self.backend = self._p('backend')
-        if self.backend not in BACKENDS:
-            raise ConfigError('backend', 'must be sim or cia402', self.backend)
-        self.mode = self._p('mode')
-        if self.mode not in MODES:
-            raise ConfigError('mode', 'must be lockstep or wallclock', self.mode)
-        if self.backend == 'cia402' and self.mode != 'wallclock':
-            raise ConfigError('mode', 'must be wallclock for the cia402 backend (the drives '
-                              'run on real time; SYNC comes at the rate)', self.mode)
-        x0 = list(self._p('initial_position'))
-        if len(x0) != len(self.axes) or not np.all(np.isfinite(x0)):
-            raise ConfigError('initial_position', f'must have {len(self.axes)} finite entries', x0)
-        self.x0 = x0
-        self.period_ns = int(round(1e9 / self._p('rate')))
-        self.plant: SimulatedPlant | None = None
-        self.drive = None                       # Cia402Backend
-        self.drive_sim = None                   # SimulatedDrives (simulate_drives)
-        self.networks: list = []                # CAN buses opened by configure
-        self._build({})                         # a bad start-up configuration stops here
-        self.add_on_set_parameters_callback(validating(self._build))
-        self.add_post_set_parameters_callback(self._apply)
-
-        self.drops = DropCounter(self)
-        self.exit_code = 0
-        self.config_error: Exception | None = None
-        self.active = False
-        self.loop_timers: list = []
-        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.ref_lock = threading.Lock()
-        self.ref_buffer = ReferenceBuffer(len(self.axes))
-        self.published = 0
-        self.commands_received = 0
-        self._reset_loop()
-
-        self.pub_state = self.create_publisher(JointState, 'joint_states', STATE_QOS)
-        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', STATE_QOS)
-                          if self.mode == 'lockstep' else None)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
-        # sim: joint_commands is served by a thread of its own, not by the executor
-        # (_datapath); cia402: by the executor (the bus master has threads of its own)
-        self.data_path = DataPath(self, 'plant_data') if self.backend == 'sim' else None
-        self.state_codec = JointStateCodec(self.axes)
-        self.command_codec = JointStateCodec(self.axes, ('effort',))
-        if self.data_path is not None:
-            self.sub_command = self.data_path.subscribe(JointState, 'joint_commands',
-                                                        self._on_command_raw, STATE_QOS, raw=True)
-        else:
-            self.sub_command = self.create_subscription(JointState, 'joint_commands',
-                                                        self._on_command, STATE_QOS)
-        self.step_lock = threading.Lock()       # lockstep: data path vs re-send timer
-        if self.backend == 'cia402':
-            self.create_subscription(JointTrajectory, 'reference', self._on_reference,
-                                     REFERENCE_SUB_QOS, raw=True)
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.feedback_queue: collections.deque = collections.deque()
-        self.feedback_guard = self.create_guard_condition(self._publish_feedback)
-        self.rt: LoopThread | None = None
-        self.rt_loop: DeadlineLoop | None = None
-        self.events = LoopEvents('plant')     # loop thread -> log
-        self.create_timer(0.1, self._drain_events, clock=self.steady)
-        if self.data_path is not None:
-            self.data_path.start()
-        self.conflict: str | None = None        # other publishers on our topics
-        self.create_timer(0.25, self._check_publishers, clock=self.steady)
-        self.create_timer(self._p('diagnostics_period'), self._diagnostics, clock=self.steady)
-        self.get_logger().info(f'plant: backend={self.backend} mode={self.mode} '
-                               f'rate={self._p("rate")} Hz')
-        if self._p('autostart'):
-            for step, want in ((self.trigger_configure, 'configure'),
-                               (self.trigger_activate, 'activate')):
-                if step() != TransitionCallbackReturn.SUCCESS:
-                    err = self.config_error or ConfigError('backend', f'{want} failed',
-                                                           self.backend)
-                    self._release()
-                    raise err
-
-    def _reset_loop(self) -> None:
-        self.done = False
-        self.first_step_wall: float | None = None
-        self.subscribers_ready = False
-        self.command = (0.0,) * len(self.axes)
-        self.command_rx: float | None = None
-        self.timeouts = 0
-        self.overruns = 0
-        self.in_timeout = False
-        self.loop = LoopStats()
-        self.zero_force = (0.0,) * len(self.axes)
-        self.command_timeout_periods = self._p('command_timeout_periods')
-        self.clock_every = max(1, round(self._p('clock_period') * 1e9 / self.period_ns))
-        self.next_clock_step = 0
-        self.last_publish_step = -1
-        self.dropped_periods = 0
-        self.speed = float('nan')
-        self.t0_ns = 0 if self.mode == 'lockstep' else self.get_clock().now().nanoseconds
-        self.mono_t0 = time.monotonic()
-        self.last_publish = time.monotonic()
-
-    # --- parameters -> core ---------------------------------------------------------
+    # --- parameters -> the backend's configuration object ---------------------------
     def _build(self, changes: dict):
-        model = self._p('truth_model', changes)
+        """The backend's configuration from the parameters with ``changes``; raises
+        ConfigError/ValueError naming the parameter and value (refused, old value kept)."""
+        p = self._p
+        if self.backend is not None:
+            self.backend.refuse(changes)
+        model = p('truth_model', changes)
         if model not in MODELS:
             raise ConfigError('truth_model', f'must be one of {", ".join(MODELS)}', model)
         axes = self.axis_params.build({k: v for k, v in changes.items()
                                        if k.split('.')[0] in self.axes})
-        truth = FrictionMap.for_axes(model, axes)
-        cfg = PlantConfig(period=self.period_ns * 1e-9,
-                          **{k: self._p(f'sim.{k}', changes) for k in SIM_HELP})
-        cfg.validate()
-        if self._p('backend') == 'cia402':
-            from ..core.cia402 import DriveScaling
-            scalings = [DriveScaling.from_axis(a) for a in axes]
-            for key, value in changes.items():
-                if self.drive is not None and '.drive.' in key:
-                    raise ConfigError(key, 'cannot change while the drives are configured '
-                                      '(deactivate and cleanup first)', value)
-        else:
-            scalings = None
-        return [a.mass for a in axes], truth, cfg, scalings
+        physics = SimPhysics(
+            mass=tuple(a.mass for a in axes), truth=FrictionMap.for_axes(model, axes),
+            plant=PlantConfig(period=self.period_ns * 1e-9,
+                              **{k: p(f'sim.{k}', changes) for k in SIM_HELP}),
+            initial_position=tuple(p('initial_position')))
+        duration = p('duration', changes)
+        if self.kind == 'lockstep':
+            return LockstepConfig(
+                physics, self.period_ns, duration,
+                clock_every=max(1, round(p('clock_period', changes) * 1e9 / self.period_ns)),
+                resend=p('lockstep_resend', changes))
+        if self.kind == 'wallclock':
+            return WallClockConfig(
+                physics, self.period_ns, duration,
+                command_timeout_periods=p('command_timeout_periods', changes),
+                spin=p('loop.spin'), max_miss_ratio=p('loop.max_miss_ratio'),
+                thread_priority=p('thread_priority'))
+        return self._build_cia402(axes, physics, duration, changes)
+
+    def _build_cia402(self, axes, physics, duration, changes) -> Cia402PlantConfig:
+        from ..core.cia402 import DriveScaling
+        from ..core.safety import SafetyLimits
+        from ..drives.master import BusConfig, Cia402Config
+        from ..drives.simulated import default_eds
+        p = self._p
+        scalings = [DriveScaling.from_axis(a) for a in axes]
+        bus = BusConfig(p('can.interface'), p('can.channel'), p('can.bitrate'))
+        period = self.period_ns * 1e-9
+        limits = SafetyLimits(
+            period=period, pdo_timeout_cycles=p('can.pdo_timeout_cycles'),
+            heartbeat_timeout=p('can.heartbeat_timeout'),
+            command_timeout_periods=p('command_timeout_periods', changes),
+            following_error_limit=[s.following_error_limit for s in scalings],
+            stall_timeout=p('can.stall_timeout'))
+        simulate = p('can.simulate_drives')
+        wait = p('can.sync_wait_for_command')
+        if wait < 0:                             # automatic
+            wait = period if simulate else 0.0
+        drives = Cia402Config(
+            scalings, p('can.eds') or str(default_eds()), limits,
+            [p('can.max_force')] * len(axes), sync_wait_for_command=wait, bus=bus,
+            **{k: p(f'can.{k}') for k in (
+                'rpdo_transmission', 'heartbeat_period', 'sdo_timeout', 'boot_timeout',
+                'enable_timeout', 'noise_shaping_order', 'master_node_id',
+                'master_heartbeat_period', 'master_heartbeat_timeout',
+                'abort_connection_option', 'master_supervision', 'sync_producer',
+                'sync_priority')})
+        return Cia402PlantConfig(drives, bus, simulate, physics, duration)
 
     def _apply(self, params) -> None:
-        mass, truth, cfg, _ = self._build({})
-        if self.plant is not None:
-            with self.step_lock:
-                self.plant.reconfigure(mass, truth, cfg)
-        self.command_timeout_periods = self._p('command_timeout_periods')
-        self.clock_every = max(1, round(self._p('clock_period') * 1e9 / self.period_ns))
-        if self.drive_sim is not None:
-            with self.drive_sim.lock:
-                self.drive_sim.plant.reconfigure(mass, truth, cfg)
+        self.config = self._build({})
+        if self.backend is not None:
+            self.backend.reconfigure(self.config)
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
     # --- lifecycle ------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
         try:
-            mass, truth, cfg, scalings = self._build({})
-            if self.backend == 'sim':
-                self.plant = SimulatedPlant(mass, truth, cfg, initial_position=self.x0)
-            else:
-                self._configure_drives(mass, truth, cfg, scalings)
+            self.config = self._build({})
+            self.backend = BACKEND_CLASSES[self.kind](self.config, self._io())
+            self._create_interfaces()
+            self.backend.configure()
         except Exception as exc:  # noqa: BLE001 - reported, the node stays unconfigured
             if not isinstance(exc, (ConfigError, ValueError)):
                 exc = ConfigError('backend', f'configure failed: {type(exc).__name__}: {exc}',
-                                  self.backend)
+                                  self._p('backend'))
             self.config_error = exc
             self.get_logger().error(f'configure failed: {exc}')
             self._release()
             return TransitionCallbackReturn.FAILURE
         self.config_error = None
-        self.get_logger().info(f'configured ({self.backend})')
+        self.get_logger().info(f'configured ({self._p("backend")})')
         return TransitionCallbackReturn.SUCCESS
 
-    def _configure_drives(self, mass, truth, cfg, scalings) -> None:
-        from ..core.safety import SafetyLimits
-        from ..drives.master import BusConfig, Cia402Backend, load_eds, open_network
-        from ..drives.simulated import SimulatedDrives, default_eds
-        bus = BusConfig(self._p('can.interface'), self._p('can.channel'), self._p('can.bitrate'))
-        eds = self._p('can.eds') or str(default_eds())
-        # a missing or malformed EDS stops here
-        load_eds(eds, scalings[0].node_id, self._p('can.master_supervision'))
-        rpdo = self._p('can.rpdo_transmission')
-        if not (rpdo in (254, 255) or 1 <= rpdo <= 240):
-            raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or '
-                              '254/255 (asynchronous)', rpdo)
-        ids = [s.node_id for s in scalings]
-        if len(set(ids)) != len(ids):
-            raise ConfigError(', '.join(f'{s.axis}.drive.node_id' for s in scalings),
-                              'must differ between axes', ids)
-        if self._p('can.simulate_drives'):
-            if bus.interface not in ('virtual', 'udp_multicast'):
-                raise ConfigError('can.simulate_drives', 'needs can.interface virtual or '
-                                  'udp_multicast (never simulated drives on a real bus)',
-                                  bus.interface)
-            net = open_network(bus)
-            self.networks.append(net)               # released by _release, whatever happens
-            # the drives' own limit is the max torque 0x6072 the master writes
-            sim_cfg = dataclasses.replace(cfg, max_force=1e9)
-            self.drive_sim = SimulatedDrives(net, scalings, mass, truth, sim_cfg,
-                                             initial_position=self.x0, eds=eds)
-            self.drive_sim.boot()
-            self.drive_sim.start_supervision()     # their heartbeat consumers (0x1016)
-        limits = SafetyLimits(
-            period=self.period_ns * 1e-9, pdo_timeout_cycles=self._p('can.pdo_timeout_cycles'),
-            heartbeat_timeout=self._p('can.heartbeat_timeout'),
-            command_timeout_periods=self._p('command_timeout_periods'),
-            following_error_limit=[s.following_error_limit for s in scalings],
-            stall_timeout=self._p('can.stall_timeout'))
-        wait = self._p('can.sync_wait_for_command')
-        if wait < 0:
-            wait = self.period_ns * 1e-9 if self._p('can.simulate_drives') else 0.0
-        net = open_network(bus)
-        self.networks.append(net)
-        self.drive = Cia402Backend(
-            net, scalings, eds, limits, [self._p('can.max_force')] * len(self.axes),
-            rpdo_transmission=self._p('can.rpdo_transmission'),
-            heartbeat_period=self._p('can.heartbeat_period'),
-            sdo_timeout=self._p('can.sdo_timeout'), boot_timeout=self._p('can.boot_timeout'),
-            enable_timeout=self._p('can.enable_timeout'), on_feedback=self._on_feedback,
-            reference=self._reference_at, on_fault=self._on_fault,
-            sync_wait_for_command=wait, noise_shaping_order=self._p('can.noise_shaping_order'),
-            **{k: self._p(f'can.{k}') for k in (
-                'master_node_id', 'master_heartbeat_period', 'master_heartbeat_timeout',
-                'abort_connection_option', 'master_supervision', 'sync_producer',
-                'sync_priority')}, bus=bus)
-        self.drive.configure()
+    def _io(self) -> PlantIO:
+        return PlantIO(
+            publish_state=self._publish_state,
+            publish_clock=self._publish_clock if BACKEND_CLASSES[self.kind].owns_time
+            else None,
+            subscribers_ready=lambda: self._subscribers_ready(),
+            ros_now_ns=lambda: self.get_clock().now().nanoseconds,
+            logger=self.get_logger(), drops=self.drops, conflict=lambda: self.conflict,
+            create_timer=lambda period, cb: self.create_timer(period, cb, clock=self.steady),
+            destroy_timer=self.destroy_timer, wake=self._wake)
+
+    def _create_interfaces(self) -> None:
+        """The lifecycle publishers (enabled while active) and the subscriptions."""
+        backend = self.backend
+        self.pub_state = self.create_lifecycle_publisher(JointState, 'joint_states', STATE_QOS)
+        if backend.owns_time:
+            self.pub_clock = self.create_lifecycle_publisher(ClockMsg, '/clock', STATE_QOS)
+        if backend.uses_data_path:
+            # joint_commands is served by a thread of its own, not by the executor
+            self.data_path = DataPath(self, 'plant_data')
+            self.sub_command = self.data_path.subscribe(JointState, 'joint_commands',
+                                                        self._on_command_raw, STATE_QOS, raw=True)
+        else:
+            # by the executor (the bus master has threads of its own)
+            self.sub_command = self.create_subscription(JointState, 'joint_commands',
+                                                        self._on_command, STATE_QOS)
+        if backend.needs_reference:
+            self._extra_subs.append(self.create_subscription(
+                JointTrajectory, 'reference', backend.on_reference, REFERENCE_SUB_QOS,
+                raw=True))
+        self.feedback_guard = self.create_guard_condition(self._poll_backend)
+        if self.data_path is not None:
+            self.data_path.start()
+
+    def _release(self) -> None:
+        """Everything configure made: the backend's resources, then the interfaces."""
+        if self.data_path is not None:
+            self.data_path.stop()
+        if self.backend is not None:
+            self.backend.cleanup()
+            self.backend = None
+        self._destroy_interfaces()
+
+    def _destroy_interfaces(self) -> None:
+        if self.data_path is not None:
+            self.data_path = None
+        for sub in [self.sub_command] + self._extra_subs:
+            if sub is not None:
+                self.destroy_subscription(sub)
+        self.sub_command, self._extra_subs = None, []
+        for pub in (self.pub_state, self.pub_clock):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self.pub_state = self.pub_clock = None
+        if self.feedback_guard is not None:
+            self.destroy_guard_condition(self.feedback_guard)
+            self.feedback_guard = None
 
     def on_activate(self, state) -> TransitionCallbackReturn:
-        self._reset_loop()
-        if self.backend == 'cia402':
-            try:
-                self.drive.enable()
-            except ConfigError as exc:
-                self.config_error = exc
-                self.get_logger().error(f'activate failed: {exc}')
-                self.drive.disable()
-                return TransitionCallbackReturn.FAILURE
-            self.t0_ns = self.drive.t0_ns
-            self.enabled_cycle = self.drive.cycle
-        elif self.mode == 'lockstep':
-            self.loop_timers.append(self.create_timer(self._p('lockstep_resend'), self._resend,
-                                                      clock=self.steady))
-        else:
-            period = self.period_ns * 1e-9
-            self.rt_loop = DeadlineLoop(LoopSpec(
-                period=period, spin=min(self._p('loop.spin'), 0.5 * period),
-                stall=self._p('command_timeout_periods') * period + period,
-                max_miss_ratio=self._p('loop.max_miss_ratio')))
-            self.rt = LoopThread(self.rt_loop, self._tick, 'plant_loop',
-                                 self._p('thread_priority'))
-            self.k0 = 0
+        super().on_activate(state)              # enables the lifecycle publishers
+        self.subscribers_ready = False
         self.active = True
+        try:
+            self.backend.activate()
+        except ConfigError as exc:
+            self.active = False
+            self.config_error = exc
+            self.get_logger().error(f'activate failed: {exc}')
+            super().on_deactivate(state)
+            return TransitionCallbackReturn.FAILURE
         self.get_logger().info(f'active: seed={self._p("sim.seed")} '
                                f'truth={self._p("truth_model")}')
-        if self.backend == 'sim' and self.mode == 'lockstep':
-            with self.step_lock:
-                self._publish()
-        if self.rt is not None:
-            quiet_gc()
-            self.rt.start()
         return TransitionCallbackReturn.SUCCESS
-
-    def _stop_loop(self) -> None:
-        if self.rt is not None:
-            if not self.rt.stop():
-                self.get_logger().error('plant loop thread did not stop within 2 s')
-            self.events.log_failure(self.get_logger(), self.rt)
-            self.get_logger().info(f'plant loop: scheduler={self.rt.scheduler}, '
-                                   f'{self.rt_loop.summary()}')
-            self.rt = None
-
-    def _drain_events(self) -> None:
-        """The loop thread's events and its rate report, logged from the executor."""
-        self.events.drain(self.get_logger(), self.rt_loop, self.rt)
-        if self.data_path is not None:
-            self.data_path.log_failure(self.get_logger(), 'no further command is applied')
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
-        self._stop_loop()
-        for t in self.loop_timers:
-            self.destroy_timer(t)
-        self.loop_timers = []
-        if self.drive is not None:
-            self.drive.disable()
-        return TransitionCallbackReturn.SUCCESS
+        self.backend.deactivate()
+        return super().on_deactivate(state)
 
     def on_cleanup(self, state) -> TransitionCallbackReturn:
         self._release()
@@ -486,40 +428,32 @@ class PlantNode(FeeddriveLifecycleNode):
         self._release()
         return TransitionCallbackReturn.SUCCESS
 
-    def _release(self) -> None:
-        with self.step_lock:
-            self.plant = None
-        if self.drive is not None:
-            self.drive.cleanup()
-            self.drive = None
-        if self.drive_sim is not None:
-            self.drive_sim.stop_supervision()
-        self.drive_sim = None
-        for net in self.networks:                   # each bus opened by configure, once
-            if net.bus is not None:
-                net.disconnect()
-        self.networks = []
-
     def destroy_node(self):
+        # the backend stops and releases its bus; the publishers stay until the base class
+        # has waited for the subscribers' acknowledgements of the last samples
         if self.data_path is not None:
             self.data_path.stop()
-        self._stop_loop()
-        if self.active or self.drive is not None:
-            self.active = False
-            if self.drive is not None:
-                self.drive.disable()
-            self._release()
+        if self.backend is not None:
+            if self.active:
+                self.active = False
+                self.backend.deactivate()
+            self.backend.cleanup()
         return super().destroy_node()
 
     def _on_reset(self, request, response):
-        if self.drive is None:
+        answer = None if self.backend is None else self.backend.reset()
+        if answer is None:
             response.success, response.message = True, 'no drive fault latched (backend ' \
-                f'{self.backend})'
+                f'{self._p("backend")})'
             return response
-        response.message = 'reset: ' + self.drive.reset()
-        response.success = True
+        response.success, response.message = True, answer
         self.get_logger().warning(response.message)
         return response
+
+    @property
+    def done(self) -> bool:
+        """``duration`` reached."""
+        return self.backend is not None and self.backend.finished
 
     @property
     def should_exit(self) -> bool:
@@ -527,78 +461,35 @@ class PlantNode(FeeddriveLifecycleNode):
         delivered by ``destroy_node``, which waits for the subscribers' acknowledgements)."""
         return self.done and self._p('exit_when_done')
 
-    # --- cia402 backend -------------------------------------------------------------
-    def _on_reference(self, raw: bytes) -> None:
-        try:
-            ref = raw_to_reference(raw, self.axes)
-            with self.ref_lock:
-                self.ref_buffer.insert(ref)
-        except ValueError as exc:
-            self.drops.drop('bad_reference', str(exc))
+    # the backend's state under the names tools and tests read
+    plant = property(lambda self: getattr(self.backend, 'plant', None),
+                     doc='The SimulatedPlant of a simulated backend, else None.')
+    drive = property(lambda self: getattr(self.backend, 'drive', None),
+                     doc='The Cia402Backend (CANopen master) of the cia402 backend, else None.')
+    drive_sim = property(lambda self: getattr(self.backend, 'drive_sim', None),
+                         doc='The SimulatedDrives (can.simulate_drives), else None.')
+    rt = property(lambda self: getattr(self.backend, 'rt', None),
+                  doc='The wall-clock loop thread while it runs, else None.')
+    rt_loop = property(lambda self: getattr(self.backend, 'rt_loop', None),
+                       doc='The wall-clock DeadlineLoop (kept after a stop), else None.')
+    t0_ns = property(lambda self: getattr(self.backend, 't0_ns', 0),
+                     doc='The stamp of step 0 [ns].')
+    timeouts = property(lambda self: getattr(self.backend, 'timeouts', 0),
+                        doc='Wall-clock ticks that applied zero force for a stale command.')
 
-    def _reference_at(self, stamp_ns: int):
-        """Reference positions at a stamp for the following-error check (None outside the
-        trajectory)."""
-        with self.ref_lock:
-            if self.ref_buffer.empty:
-                return None
-            s = self.ref_buffer.sample(stamp_ns * 1e-9)
-        return s.p if s.active else None
+    # --- messages -------------------------------------------------------------------
+    def _publish_state(self, stamp_ns: int, position, velocity, effort) -> None:
+        self.pub_state.publish(self.state_codec.encode(stamp_ns, position, velocity, effort))
 
-    def _on_feedback(self, fb) -> None:
-        """A complete cycle from the drives (bus thread): hand it to the executor thread,
-        which publishes it (rclpy entities are used from that thread only)."""
-        self.feedback_queue.append(fb)
-        self.feedback_guard.trigger()
-
-    def _publish_feedback(self) -> None:
-        while self.feedback_queue:
-            self._publish_cycle(self.feedback_queue.popleft())
-
-    def _publish_cycle(self, fb) -> None:
-        if not self.active or self.done:
-            return
-        self.pub_state.publish(self.state_codec.encode(fb.stamp_ns, fb.position, fb.velocity,
-                                                       fb.effort))
-        self.published += 1
-        now = time.monotonic()
-        self.loop.sample(now, 0.0)
-        duration = self._p('duration')
-        if duration > 0 and (fb.cycle - self.enabled_cycle) * self.period_ns * 1e-9 >= duration:
-            self.done = True
-            self.get_logger().info(f'duration reached after {fb.cycle - self.enabled_cycle} '
-                                   'cycles')
-
-    def _on_fault(self, fault) -> None:
-        self.get_logger().error(f'drive fault: {fault}; quick stop, zero torque; call '
-                                f'~/reset to re-enable')
-
-    # --- sim backend loop -----------------------------------------------------------
-    def _publish(self) -> None:
-        m = self.plant.measure()
-        # t_k = k T (lockstep) or start time + k T (wall clock): stamps and physics agree
-        ns = self.t0_ns + self.plant.steps * self.period_ns
-        if self.pub_clock is not None:
-            steps = self.plant.steps
-            if steps == 0 or steps >= self.next_clock_step or self.last_publish_step == steps:
-                # every clock_period (and a re-sent sample's time again)
-                self.pub_clock.publish(ClockMsg(clock=Time(sec=ns // 1_000_000_000,
-                                                           nanosec=ns % 1_000_000_000)))
-                self.next_clock_step = steps + self.clock_every
-            self.last_publish_step = steps
-        self.pub_state.publish(self.state_codec.encode(
-            ns, m.position.tolist(), m.velocity.tolist(), m.effort.tolist()))
-        self.last_publish = time.monotonic()
-
-    def _finished(self) -> bool:
-        duration = self._p('duration')
-        return duration > 0 and self.plant.steps * self.period_ns * 1e-9 >= duration - 1e-12
+    def _publish_clock(self, ns: int) -> None:
+        self.pub_clock.publish(ClockMsg(clock=Time(sec=ns // 1_000_000_000,
+                                                   nanosec=ns % 1_000_000_000)))
 
     def _on_command_raw(self, raw: bytes) -> None:
-        """joint_commands as serialized (sim backend, data path): the controller's own
-        layout is decoded in a few us (JointStateCodec); anything else, and any
-        non-finite value, goes through the message class and :meth:`_on_command`, which
-        names what is wrong."""
+        """joint_commands as serialized (data path): the controller's own layout is
+        decoded in a few us (JointStateCodec); anything else, and any non-finite value,
+        goes through the message class and :meth:`_on_command`, which names what is
+        wrong."""
         got = self.command_codec.decode_finite(raw)
         if got is not None:
             self._command(got[0], got[1]['effort'])
@@ -617,169 +508,58 @@ class PlantNode(FeeddriveLifecycleNode):
 
     def _command(self, stamp_ns: int, force: tuple) -> None:
         """A valid command (axes in order) for the sample stamped ``stamp_ns``."""
-        if not self.active:
-            return
-        if self.drive is not None:
-            self.commands_received += 1
-            self.drive.command(np.array(force), stamp_ns)
-            return
-        if self.mode == 'wallclock':
-            self.command, self.command_rx = force, time.monotonic()
-            return
-        with self.step_lock:
-            plant = self.plant
-            if plant is None:
-                return
-            if stamp_ns != self.t0_ns + plant.steps * self.period_ns:
-                return                          # an answer to another sample: not ours
-            if self.conflict:                   # two tables on our topics: no step
-                self.drops.drop('several_publishers', self.conflict)
-                return
-            if self.done:
-                return
-            if not self._subscribers_ready():
-                return                          # the sample is re-sent until they are there
-            if self.first_step_wall is None:
-                self.first_step_wall = time.monotonic()
-            (plant.step_scalar if plant.scalar_capable else plant.step)(force)
-            self._publish()
-            if self._finished():
-                self._finish()
-
-    def _finish(self) -> None:
-        self.done = True
-        wall = time.monotonic() - (self.first_step_wall or time.monotonic())
-        self.speed = self.plant.t / wall if wall > 0 else float('nan')
-        speed = f', {self.speed:.1f}x real time' if wall > 0 else ''
-        text = (f'duration reached at t = {self.plant.t:.3f} s '
-                f'({self.plant.steps} steps in {wall:.2f} s wall{speed})')
-        if self.rt is not None:
-            self.events.post(20, text)          # from the loop thread: logged later
-        else:
-            self.get_logger().info(text)
-
-    def _check_publishers(self) -> None:
-        """ERROR (and, in lockstep, no step) while another node publishes joint_states
-        or joint_commands: two tables meeting on one network."""
-        check_publishers(self, [(self.pub_state.topic_name, True),
-                                (self.sub_command.topic_name, False)], self.mode == 'lockstep')
+        if self.active:
+            self.backend.command(stamp_ns, force)
 
     def _subscribers_ready(self) -> bool:
-        """``wait_for_subscribers`` is met (latched once it is)."""
+        """``wait_for_subscribers`` is met (latched once it is, per activation)."""
         if not self.subscribers_ready:
             need = self._p('wait_for_subscribers')
             self.subscribers_ready = self.pub_state.get_subscription_count() >= need
         return self.subscribers_ready
 
-    def _resend(self) -> None:
-        with self.step_lock:
-            if self.plant is not None and not self.done and \
-                    time.monotonic() - self.last_publish > self._p("lockstep_resend"):
-                self._publish()
+    def _wake(self) -> None:
+        guard = self.feedback_guard
+        if guard is not None:
+            guard.trigger()
 
-    def _tick(self) -> None:
-        """Wall clock, loop thread: advance the physics to deadline k (one period per tick;
-        after missed deadlines, every period that passed, with the held command), then
-        publish. No logging here: events go to the executor's log."""
-        loop = self.rt_loop
-        plant = self.plant
-        if self.done or plant is None:
-            loop.done()
+    def _poll_backend(self) -> None:
+        if self.backend is not None:
+            self.backend.poll()
+
+    def _poll(self) -> None:
+        """Executor: the backend's queued work (loop events, bus feedback) and a failed
+        data path, logged."""
+        if self.data_path is not None:
+            self.data_path.log_failure(self.get_logger(), 'no further command is applied')
+        self._poll_backend()
+
+    def _check_publishers(self) -> None:
+        """ERROR (and, in lockstep, no step) while another node publishes joint_states
+        or joint_commands: two tables meeting on one network."""
+        if self.pub_state is None:
             return
-        if not self.subscribers_ready:
-            if self._subscribers_ready():
-                # time starts at this tick's deadline, continuing the steps of an earlier
-                # activation. The stamp base is the ROS time of the deadline, not of this
-                # line: a pause since the wake-up (the subscriber count above) would
-                # otherwise stamp every later sample ahead of real time
-                self.k0 = loop.index - plant.steps
-                self.mono_t0 = loop.wake_ns * 1e-9
-                ros_now = self.get_clock().now().nanoseconds
-                since = time.monotonic_ns() - loop.deadline_ns
-                self.t0_ns = ros_now - since - plant.steps * self.period_ns
-                self._publish()
-            loop.done()
-            return
-        n = loop.index - self.k0 - plant.steps
-        if n <= 0:
-            loop.done()
-            return
-        if n > 1000:                                # a long stall: 1000 periods at most,
-            dropped = n - 1000                      # the time grid moves on by the rest
-            self.k0 += dropped
-            self.t0_ns += dropped * self.period_ns
-            self.dropped_periods += dropped
-            n = 1000
-        self.overruns += n - 1
-        now = loop.wake_ns * 1e-9
-        timeout = self.command_timeout_periods * self.period_ns * 1e-9
-        rx = self.command_rx
-        fresh = rx is not None and now - rx <= timeout
-        if not fresh and rx is not None:
-            if not self.in_timeout:
-                self.events.post(40, 'joint_commands stale: applying zero force')
-            self.in_timeout = True
-            self.timeouts += 1
-        else:
-            self.in_timeout = False
-        force = self.command if fresh else self.zero_force
-        step = plant.step_scalar if plant.scalar_capable else plant.step
-        for _ in range(n):
-            step(force)
-        self._publish()
-        loop.done()
-        if self._finished():
-            self._finish()
+        check_publishers(self, [(self.pub_state.topic_name, True),
+                                (self.sub_command.topic_name, False)], self.kind == 'lockstep')
 
     def _diagnostics(self) -> None:
         state = self._state_machine.current_state[1]
-        values = [('backend', self.backend), ('lifecycle', state), ('mode', self.mode),
-                  ('joint_commands_publishers', self.sub_command.get_publisher_count())]
-        if self.drive is not None:
-            fault = self.drive.fault
-            if fault is not None:
-                level, text = ERROR, f'drive fault latched: {fault}; call ~/reset'
-            elif self.conflict:                  # another plant or controller on our topics
-                level, text = ERROR, self.conflict
-            elif self.active and any(s.name != 'OPERATION_ENABLED' for s in self.drive.states):
-                level, text = WARN, 'drives not all in operation enabled'
-            elif self.drops.total:
-                level, text = WARN, f'{self.drops.total} messages dropped'
-            else:
-                level, text = OK, 'operation enabled' if self.active else state
-            values += [('published', self.published),
-                       ('commands_received', self.commands_received)] + self.drive.values()
-            values += self.loop.values() + self.drops.values()
-            self.pub_diag.publish(status(self, 'cia402', level, text, values))
-            return
-        if self.config_error is not None:
-            level, text = ERROR, f'configure failed: {self.config_error}'
-        elif self.data_path is not None and self.data_path.error is not None:
-            level, text = ERROR, self.data_path.failure_text()
-        elif self.plant is None:
-            level, text = OK, state
-        elif self.conflict:
-            level, text = ERROR, self.conflict + (': not stepping (lockstep)'
-                                                  if self.mode == 'lockstep' else '')
-        elif self.in_timeout:
-            level, text = ERROR, 'joint_commands stale: zero force applied'
-        elif self.drops.total:
-            level, text = WARN, f'{self.drops.total} messages dropped'
-        elif self.done:
-            level, text = OK, 'duration reached'
+        commands = self.sub_command.get_publisher_count() if self.sub_command is not None \
+            else self.count_publishers(self.resolve_topic_name('joint_commands'))
+        values = [('backend', self._p('backend')), ('lifecycle', state), ('mode', self.mode),
+                  ('joint_commands_publishers', commands)]
+        backend = self.backend
+        if backend is None:
+            level, text = (ERROR, f'configure failed: {self.config_error}') \
+                if self.config_error is not None else (OK, state)
         else:
-            level, text = OK, 'running' if self.active else state
-        if self.plant is not None:
-            values += [('t', f'{self.plant.t:.6f}'), ('steps', self.plant.steps),
-                       ('command_timeouts', self.timeouts), ('overruns', self.overruns),
-                       ('dropped_periods', self.dropped_periods)]
-        if self.rt is not None:
-            level, text, loop_values = self.events.status(self.rt, self.rt_loop, level, text)
-            values += loop_values
-        else:
-            values += self.loop.values()
+            error = None if self.data_path is None else self.data_path.failure_text()
+            level, text, more = backend.diagnostics(StatusContext(
+                state, self.active, self.conflict, self.drops.total, error))
+            values += more
         values += self.drops.values()
-        self.pub_diag.publish(status(self, 'simulation', level, text, values))
+        self.pub_diag.publish(status(self, BACKEND_CLASSES[self.kind].status_name, level, text,
+                                     values))
 
 
 def main(args=None) -> int:

@@ -21,7 +21,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ..core.errors import ConfigError
 from ..io.bags import BagError, bag_time_range, bag_topics, read_messages, replay_settings
-from ._common import FeeddriveNode, descriptor, run_node
+from ._base import FeeddriveNode
+from ._parameters import descriptor
+from ._process import run_node
 from .recorder import message_class
 
 

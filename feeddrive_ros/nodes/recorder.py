@@ -28,8 +28,11 @@ from ..core.errors import ConfigError
 from rosbags.rosbag2.metadata import dump_qos_v9
 
 from ..io.bags import STORAGES, BagError, BagWriter, qos_from_ros, replay_settings
-from ._common import (DIAG_QOS, OK, REFERENCE_QOS, STATE_QOS, WARN, FeeddriveNode, descriptor,
-                      run_node, status)
+from ._base import FeeddriveNode
+from ._diagnostics import OK, WARN, status
+from ._parameters import descriptor
+from ._process import run_node
+from ._qos import DIAG_QOS, REFERENCE_QOS, STATE_QOS
 
 DEFAULT_TOPICS = ['joint_states', 'joint_commands', 'reference', 'contour_error', '/diagnostics']
 

@@ -43,8 +43,11 @@ from ..core.errors import ConfigError
 from ..core.trajectory import (MAX_POINTS, PRESETS, AxisLimits,
                                Reference, TrajectorySpec, check_limits, check_sampling,
                                generate, spec_with)
-from ._common import (DIAG_QOS, OK, REFERENCE_QOS, FeeddriveNode, descriptor, interruptible,
-                      run_node, status, validating)
+from ._base import FeeddriveNode, validating
+from ._diagnostics import OK, status
+from ._parameters import descriptor
+from ._process import interruptible, run_node
+from ._qos import DIAG_QOS, REFERENCE_QOS
 from ._msgs import reference_to_msg
 
 #: override parameters: name -> (unset value, help)
@@ -76,7 +79,7 @@ def _is_unset(value) -> bool:
 class TrajectoryNode(FeeddriveNode):
     """Thin ROS wrapper around :func:`feeddrive_ros.core.trajectory.generate`."""
 
-    #: per-axis files given to it are its parameters (_common.unknown_parameters)
+    #: per-axis files given to it are its parameters (_parameters.unknown_parameters)
     reads_axis_files = True
     #: it takes in no messages worth handing on after a signal (run_node)
     drain_on_stop = 0.05

@@ -184,7 +184,7 @@ def test_feed_override_scale_offset_and_start_time():
 
 
 def test_limits_in_the_per_axis_file_are_validated(tmp_path):
-    from feeddrive_ros.nodes._common import config_dir
+    from feeddrive_ros.io.axis_yaml import config_dir
     text = (config_dir() / 'axis_x.yaml').read_text()
     good = text.replace('      drive:', '      limits: {velocity: 0.02, jerk: 8}\n      drive:')
     f = tmp_path / 'axis_x.yaml'

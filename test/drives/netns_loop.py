@@ -11,7 +11,7 @@ import time
 
 from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.safety import SafetyLimits
-from feeddrive_ros.drives.master import BusConfig, Cia402Backend, open_network
+from feeddrive_ros.drives.master import BusConfig, Cia402Backend, Cia402Config, open_network
 from feeddrive_ros.drives.simulated import default_eds
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 
@@ -27,10 +27,10 @@ try:
     feedback = []
     limits = SafetyLimits(period=T, heartbeat_timeout=0.5, pdo_timeout_cycles=10,
                           following_error_limit=[1e-3, 1e-3])
-    master = Cia402Backend(open_network(BusConfig('udp_multicast', '239.74.163.2')), scalings,
-                           default_eds(), limits, [500.0, 500.0], heartbeat_period=0.1,
-                           on_feedback=feedback.append, sync_wait_for_command=T,
-                           noise_shaping_order=0)   # plain rounding: the torque checked exactly
+    master = Cia402Backend(open_network(BusConfig('udp_multicast', '239.74.163.2')), Cia402Config(
+        scalings, default_eds(), limits, [500.0, 500.0], heartbeat_period=0.1,
+        sync_wait_for_command=T, noise_shaping_order=0),   # plain rounding: the torque exact
+        on_feedback=feedback.append)
     master.configure()
     master.enable()
     out['enabled'] = [s.name for s in master.states]

@@ -24,8 +24,8 @@ import can
 
 from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.safety import SafetyLimits
-from feeddrive_ros.drives.master import (BusConfig, Cia402Backend, enlarge_receive_buffer,
-                                         open_network)
+from feeddrive_ros.drives.master import (BusConfig, Cia402Backend, Cia402Config,
+                                         enlarge_receive_buffer, open_network)
 from feeddrive_ros.drives.simulated import default_eds
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 
@@ -63,10 +63,10 @@ try:
         limits = SafetyLimits(period=T, heartbeat_timeout=2.0, pdo_timeout_cycles=50,
                               command_timeout_periods=1000, stall_timeout=2.0,
                               following_error_limit=[1e-3, 1e-3])
-        master = Cia402Backend(open_network(bus), scalings, default_eds(), limits,
-                               [500.0, 500.0], on_feedback=feedback.append,
-                               attribution='order', sync_producer=producer, bus=bus,
-                               master_heartbeat_period=0.1, master_heartbeat_timeout=2.0)
+        master = Cia402Backend(open_network(bus), Cia402Config(
+            scalings, default_eds(), limits, [500.0, 500.0], attribution='order',
+            sync_producer=producer, bus=bus, master_heartbeat_period=0.1,
+            master_heartbeat_timeout=2.0), on_feedback=feedback.append)
         master.configure()
         master.enable()
         time.sleep(0.3)

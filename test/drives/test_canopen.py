@@ -17,7 +17,8 @@ from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
-from feeddrive_ros.drives.master import BusConfig, Cia402Backend, check_ip_transport, open_network
+from feeddrive_ros.drives.master import (BusConfig, Cia402Backend, Cia402Config, check_ip_transport,
+                                         open_network)
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 
@@ -46,11 +47,11 @@ class Rig:
             period=T, pdo_timeout_cycles=3, heartbeat_timeout=0.1, command_timeout_periods=10,
             following_error_limit=[s.following_error_limit for s in SCALINGS])
         self.master = Cia402Backend(
-            open_network(BusConfig('virtual', channel)), master_scalings or scalings,
-            eds or default_eds(), self.limits, [500.0, 500.0], heartbeat_period=0.02,
-            boot_timeout=0.5, on_feedback=self.feedback.append, on_fault=self.faults.append,
-            reference=reference, bus=BusConfig('virtual', channel),
-            **{'sync_producer': 'thread', **backend})
+            open_network(BusConfig('virtual', channel)), Cia402Config(
+                master_scalings or scalings, eds or default_eds(), self.limits, [500.0, 500.0],
+                heartbeat_period=0.02, boot_timeout=0.5, bus=BusConfig('virtual', channel),
+                **{'sync_producer': 'thread', **backend}),
+            on_feedback=self.feedback.append, on_fault=self.faults.append, reference=reference)
 
     def late(self) -> tuple[int, int]:
         """SYNCs so far sent over T/2 late by the master and handled over T/2 late by the
@@ -615,9 +616,9 @@ def test_a_new_master_recovers_a_stopped_drive_only_through_reset(enabled_rig):
         rig.master.links = []
         # the restarted master: configured and enabled, the drives stay off
         faults = []
-        new = Cia402Backend(open_network(BusConfig('virtual', rig.channel)), SCALINGS,
-                            default_eds(), rig.limits, [500.0, 500.0], heartbeat_period=0.02,
-                            boot_timeout=0.5, on_fault=faults.append)
+        new = Cia402Backend(open_network(BusConfig('virtual', rig.channel)), Cia402Config(
+            SCALINGS, default_eds(), rig.limits, [500.0, 500.0], heartbeat_period=0.02,
+            boot_timeout=0.5), on_fault=faults.append)
         rig.master = new
         new.configure()
         assert new.fault is not None and new.fault.kind == 'drive_fault'

@@ -4,7 +4,8 @@ executor, each failure once (the controller and the plant share it)."""
 from __future__ import annotations
 
 from feeddrive_ros.core.rtloop import DeadlineLoop, LoopSpec
-from feeddrive_ros.nodes._common import ERROR, OK, WARN, LoopEvents
+from feeddrive_ros.nodes._diagnostics import ERROR, OK, WARN
+from feeddrive_ros.nodes._wallclock import LoopEvents
 
 
 class Logger:

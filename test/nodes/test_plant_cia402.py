@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 
 from feeddrive_ros.core.cia402 import State
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.nodes._common import STATE_QOS
+from feeddrive_ros.nodes._qos import STATE_QOS
 from feeddrive_ros.nodes.plant import PlantNode
 
 _CHANNELS = (f'plantnode{k}' for k in itertools.count())

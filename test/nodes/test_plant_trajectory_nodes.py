@@ -17,7 +17,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from feeddrive_ros.core.metrics import circle_contour_error
 from feeddrive_ros.core.trajectory import PRESETS, generate
-from feeddrive_ros.nodes._common import REFERENCE_SUB_QOS, STATE_QOS, stamp_to_sec
+from feeddrive_ros.nodes._msgs import stamp_to_sec
+from feeddrive_ros.nodes._qos import REFERENCE_SUB_QOS, STATE_QOS
 from feeddrive_ros.nodes._msgs import joint_state, msg_to_reference
 from feeddrive_ros.nodes.controller import ControllerNode
 from feeddrive_ros.nodes.plant import PlantNode
@@ -267,7 +268,7 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, first_undisturbed)
 def test_plant_diagnostics_report_drops_timing_and_timeouts(ros_context):
     from diagnostic_msgs.msg import DiagnosticArray
     from helpers import diag_values
-    from feeddrive_ros.nodes._common import DIAG_QOS
+    from feeddrive_ros.nodes._qos import DIAG_QOS
     plant = PlantNode(context=ros_context, parameter_overrides=[
         Parameter('mode', value='wallclock'), Parameter('diagnostics_period', value=0.1),
         Parameter('command_timeout_periods', value=4)])
@@ -316,7 +317,7 @@ def test_stream_mode_is_refused_under_sim_time(ros_context):
 
 
 def test_axis_without_a_shipped_file_comes_from_its_params_file(ros_context, tmp_path):
-    from feeddrive_ros.nodes._common import config_dir
+    from feeddrive_ros.io.axis_yaml import config_dir
     text = (config_dir() / 'axis_x.yaml').read_text().replace('    x:\n', '    u:\n')
     path = tmp_path / 'axis_u.yaml'
     path.write_text(text.replace('mass: 57.65', 'mass: 61.0'))

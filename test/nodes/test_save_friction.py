@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 from feeddrive_ros.core.adaptation import AdaptiveFeedForward
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
-from feeddrive_ros.nodes._common import DIAG_QOS, STATE_QOS
+from feeddrive_ros.nodes._qos import DIAG_QOS, STATE_QOS
 from feeddrive_ros.nodes.controller import ControllerNode
 
 SHIPPED = [a for n in ('x', 'y') for a in load_axis_file(config_dir() / f'axis_{n}.yaml')]
@@ -147,7 +147,7 @@ def test_friction_residual_topic_and_health_status(ros_context, tmp_path, drift)
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
-    from feeddrive_ros.nodes._common import REFERENCE_QOS
+    from feeddrive_ros.nodes._qos import REFERENCE_QOS
     ctrl = _controller(ros_context, tmp_path, extra=[Parameter('adaptation.freeze', value=True),
                                                      Parameter('diagnostics_period',
                                                                value=0.05)])

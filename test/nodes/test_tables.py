@@ -12,7 +12,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from feeddrive_ros.nodes._common import DIAG_QOS, STATE_QOS
+from feeddrive_ros.nodes._qos import DIAG_QOS, STATE_QOS
 from feeddrive_ros.nodes.controller import ControllerNode
 from feeddrive_ros.nodes.plant import PlantNode
 from feeddrive_ros.nodes.trajectory import TrajectoryNode

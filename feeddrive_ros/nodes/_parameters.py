@@ -1,0 +1,197 @@
+"""Parameter helpers: descriptors, the per-axis parameters, and the check for overrides a
+node did not declare (``unknown_parameters``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+
+from ..core.axis import AxisParams
+from ..core.errors import ConfigError
+from ..io.axis_yaml import config_dir
+
+
+def params_files_from_args(args: Sequence[str] | None) -> list[str]:
+    """The ``--params-file`` paths among the ROS arguments (``sys.argv`` when None)."""
+    args = list(sys.argv if args is None else args)
+    files, in_ros = [], False
+    for i, a in enumerate(args):
+        if a == '--ros-args':
+            in_ros = True
+        elif a == '--':
+            in_ros = False
+        elif in_ros and a == '--params-file' and i + 1 < len(args):
+            files.append(args[i + 1])
+    return files
+
+
+#: ``unknown_parameters``: what a node does with an override it did not declare.
+UNKNOWN_PARAMETER_POLICIES = ('error', 'warn', 'ignore')
+
+
+class UnknownParameterError(ValueError):
+    """Overrides a node did not declare (a start-up error: exit 2)."""
+
+
+def axis_file_keys(files: Sequence[str]) -> set[str]:
+    """Dotted keys of every axis section (a mapping with ``mass`` or ``friction``, the
+    rule of :func:`~feeddrive_ros.io.axis_yaml.load_axis_file`, which has validated them)
+    in the node sections of ``files``: what a per-axis file gives a node under ``/**``."""
+    import yaml
+    keys: set[str] = set()
+    for path in files:
+        try:
+            doc = yaml.safe_load(Path(path).read_text())
+        except (OSError, yaml.YAMLError):
+            continue                    # load_axis_file has already named the problem
+        for body in (doc.values() if isinstance(doc, dict) else ()):
+            params = body.get('ros__parameters') if isinstance(body, dict) else None
+            for name, section in (params.items() if isinstance(params, dict) else ()):
+                if isinstance(section, dict) and ('mass' in section or 'friction' in section):
+                    keys.update(flatten(section, str(name)))
+    return keys
+
+
+def unknown_parameters(node: Node, files: Sequence[str] = ()) -> list[str]:
+    """The overrides (``-p``, ``--params-file`` sections ``/**`` and the node's name) that
+    ``node`` did not declare, sorted. A node that reads axes (``reads_axis_files``) also
+    knows every key of the per-axis files among ``files``: the whole axis schema, for
+    any axis, since one file serves every node (``fit.*``, another table's axis)."""
+    known = set(node._parameters)
+    if getattr(node, 'reads_axis_files', False):
+        known |= axis_file_keys(files)
+    return sorted(set(node._parameter_overrides) - known)
+
+
+def unknown_parameters_text(node: Node, unknown: Sequence[str]) -> str:
+    """'unknown parameter 'confguration' (did you mean 'configuration'?), ...'."""
+    import difflib
+    known = sorted(node._parameters)
+    parts = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+        parts.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ''))
+    what = 'parameter' if len(parts) == 1 else 'parameters'
+    return (f"unknown {what} {', '.join(parts)}: not declared by {node.get_fully_qualified_name()}"
+            " (from -p or a --params-file section /** or of this node); set "
+            "unknown_parameters:=warn to accept parameters meant for other nodes")
+
+
+def check_unknown_parameters(node: Node, files: Sequence[str] = ()) -> None:
+    """Apply the ``unknown_parameters`` policy (declared by every node): ``error`` raises
+    ConfigError naming every unknown override and the closest known name; ``warn`` logs
+    the same text; ``ignore`` says nothing (the leniency of rclpy itself)."""
+    policy = node.get_parameter('unknown_parameters').value
+    if policy not in UNKNOWN_PARAMETER_POLICIES:
+        raise ConfigError('unknown_parameters',
+                          f'must be one of {", ".join(UNKNOWN_PARAMETER_POLICIES)}', policy)
+    unknown = unknown_parameters(node, files)
+    if not unknown or policy == 'ignore':
+        return
+    text = unknown_parameters_text(node, unknown)
+    if policy == 'error':
+        raise UnknownParameterError(text)
+    node.get_logger().warning(text)
+
+
+def flatten(mapping: dict[str, Any], prefix: str) -> dict[str, Any]:
+    out = {}
+    for k, v in mapping.items():
+        key = f'{prefix}.{k}'
+        if isinstance(v, dict):
+            out.update(flatten(v, key))
+        else:
+            out[key] = v
+    return out
+
+
+def nest(flat: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """Inverse of :func:`flatten` for the keys under ``prefix.``."""
+    root: dict[str, Any] = {}
+    for key, v in flat.items():
+        if not key.startswith(prefix + '.'):
+            continue
+        parts = key[len(prefix) + 1:].split('.')
+        d = root
+        for p in parts[:-1]:
+            d = d.setdefault(p, {})
+        d[parts[-1]] = v
+    return root
+
+
+def descriptor(text: str, lo: float | None = None, hi: float | None = None, integer: bool = False,
+               dynamic: bool = False, read_only: bool = False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, dynamic_typing=dynamic, read_only=read_only)
+    if lo is not None and hi is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                         to_value=float(hi), step=0.0)]
+    return d
+
+
+class AxisParameters:
+    """Declares ``<axis>.mass``, ``<axis>.force_offset`` and ``<axis>.friction.*`` for each
+    axis and validates them.
+
+    Each ``--params-file`` is read with :func:`~feeddrive_ros.io.axis_yaml.load_axis_file`
+    first, so an axis section with a missing key, a typo or a bad value stops the node
+    with a message naming the file and the key. The declared defaults of an axis come
+    from the last file that defines it, else from the shipped ``config/axis_<axis>.yaml``
+    (the paper's Table 1). Values are dynamically typed (a YAML ``2`` and ``2.0`` are both
+    accepted); the core checks types and ranges of every update.
+    """
+
+    def __init__(self, node: Node, axes: Sequence[str], params_files: Sequence[str] = ()) -> None:
+        from ..io.axis_yaml import load_axis_file
+        self.node = node
+        self.axes = list(axes)
+        self.names: list[str] = []
+        found: dict[str, tuple[AxisParams, str]] = {}
+        for path in params_files:
+            for axis in load_axis_file(path, require=False):
+                found[axis.name] = (axis, str(path))
+        self.sources: dict[str, str] = {}
+        for axis in self.axes:
+            if axis in found:
+                params, self.sources[axis] = found[axis]
+            else:
+                shipped = config_dir() / f'axis_{axis}.yaml'
+                if not shipped.is_file():
+                    raise ConfigError(f'{axis}.mass', f'is not set: no --params-file defines '
+                                      f"axis '{axis}' and no {shipped} is shipped")
+                params = next(a for a in load_axis_file(shipped) if a.name == axis)
+                self.sources[axis] = str(shipped)
+            mapping = params.to_mapping()
+            mapping.setdefault('force_offset', params.offset)     # optional key, default 0
+            for key, value in flatten(mapping, axis).items():
+                if key.startswith((f'{axis}.mass', f'{axis}.force_offset', f'{axis}.friction.',
+                                   f'{axis}.lugre.', f'{axis}.drive.')):
+                    node.declare_parameter(key, value, descriptor(
+                        f'per-axis parameter (from {self.sources[axis]})', dynamic=True))
+                    self.names.append(key)
+
+    def current(self) -> dict[str, Any]:
+        return {n: self.node.get_parameter(n).value for n in self.names}
+
+    def build(self, overrides: dict[str, Any] | None = None) -> list[AxisParams]:
+        """Validate current values (with ``overrides`` applied) into AxisParams."""
+        flat = self.current()
+        if overrides:
+            flat.update(overrides)
+        out = []
+        for axis in self.axes:
+            m = nest(flat, axis)
+            if 'friction' in m and isinstance(m['friction'], dict):
+                g = m['friction'].get('gaussian', {})
+                for side in ('positive', 'negative'):
+                    for k in ('height', 'center', 'width'):
+                        if k in g.get(side, {}) and g[side][k] is not None:
+                            g[side][k] = list(g[side][k])
+            out.append(AxisParams.from_mapping(axis, m))
+        return out

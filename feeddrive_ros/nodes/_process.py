@@ -1,0 +1,117 @@
+"""A node's process: the ``main()`` body of every node (:func:`run_node`) and the
+environment of node processes (:func:`domain_env`)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+from typing import Callable
+
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+from rclpy.node import Node
+
+from ..core.errors import ConfigError
+from ._parameters import check_unknown_parameters, params_files_from_args
+
+#: The exceptions a bad start-up configuration raises.
+STARTUP_ERRORS = (ConfigError, ParameterException, InvalidParameterTypeException,
+                  InvalidParameterValueException, ValueError)
+
+
+_INTERRUPTIBLE = [0]
+
+
+class interruptible:
+    """``with interruptible():`` SIGINT/SIGTERM raise KeyboardInterrupt in the block (main
+    thread) instead of only asking the spin loop of :func:`run_node` to stop: for work
+    that can run longer than the 1 s a node has to honour a signal (node construction,
+    building a large reference)."""
+
+    def __enter__(self):
+        _INTERRUPTIBLE[0] += 1
+        return self
+
+    def __exit__(self, *exc) -> None:
+        _INTERRUPTIBLE[0] -= 1
+
+
+def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
+    """The ``main()`` body of every node (demo_nodes_py pattern).
+
+    Returns the process exit code: 0 after a clean shutdown, 2 when the start-up
+    configuration is invalid (the message names the parameter and value).
+    """
+    import signal
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        files = params_files_from_args(args)
+        from ..io.axis_yaml import load_axis_file
+        for path in files:                  # before rcl parses them: errors name file and key
+            load_axis_file(path, require=False)
+        # SIGINT/SIGTERM end the loop below instead of shutting the context down at once,
+        # so destroy_node still can flush a bag and wait for the last acknowledgements
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        stop = []
+
+        def on_signal(*_):
+            stop.append(True)
+            if _INTERRUPTIBLE[0]:
+                raise KeyboardInterrupt
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, on_signal)
+        # a node whose construction may take long (a large reference) is ended by a
+        # signal at once; the others finish it first (a recorder closes its bag)
+        with interruptible() if getattr(factory, 'interruptible_start', False) else \
+                contextlib.nullcontext():
+            node = factory(params_files=files)
+        try:
+            check_unknown_parameters(node, files)
+        except BaseException:
+            node.destroy_node()
+            raise
+    except STARTUP_ERRORS as exc:
+        print(f'[{name}] invalid configuration: {exc}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rclpy.try_shutdown()
+        return 0
+    except Exception as exc:  # noqa: BLE001 - e.g. malformed --ros-args: one clear line
+        print(f'[{name}] cannot start: {type(exc).__name__}: {exc}', file=sys.stderr,
+              flush=True)
+        rclpy.try_shutdown()
+        return 2
+    code = 0
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not stop and not getattr(node, 'should_exit', False):
+            executor.spin_once(timeout_sec=0.1)
+        if stop and rclpy.ok():
+            # messages DDS already took in are still handed to their callbacks (a
+            # recorder stopped by a signal keeps everything received before the stop)
+            drain_until = time.monotonic() + getattr(node, 'drain_on_stop', 0.3)
+            while time.monotonic() < drain_until:
+                executor.spin_once(timeout_sec=0.02)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        code = getattr(node, 'exit_code', 0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def domain_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment that keeps DDS discovery on this machine, in ``domain_id``."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    return env
