@@ -111,15 +111,16 @@ class WallClockRunner:
         quiet_gc()
         self.thread.start()
 
-    def stop(self, logger) -> bool:
-        """Stop the thread (once); log an error if it did not end, its failure if it
-        failed, and the loop's summary. True once the thread has ended."""
+    def stop(self, logger, timeout: float = 2.0) -> bool:
+        """Stop the thread (once), waiting at most ``timeout`` [s]; log an error if it did
+        not end, its failure if it failed, and the loop's summary. True once the thread
+        has ended."""
         if self.stopped:
             return not self.thread.running
         self.stopped = True
-        ended = self.thread.stop()
+        ended = self.thread.stop(timeout)
         if not ended:
-            logger.error(f'{self.who} loop thread did not stop within 2 s')
+            logger.error(f'{self.who} loop thread did not stop within {timeout:g} s')
         self.events.log_failure(logger, self.thread)
         logger.info(f'{self.who} loop: scheduler={self.thread.scheduler}, '
                     f'{self.loop.summary()}')
