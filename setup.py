@@ -30,7 +30,7 @@ setup(
             f'player = {PACKAGE}.nodes.player:main',
             f'plant = {PACKAGE}.nodes.plant:main',
             f'identifier = {PACKAGE}.nodes.identifier:main',
-            f'drive_sim = {PACKAGE}.drive_sim:main',
+            f'drive_sim = {PACKAGE}.drives.drive_sim:main',
         ],
     },
 )

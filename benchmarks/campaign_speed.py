@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/campaign_speed.py                  # ~2 minutes
     .venv/bin/python benchmarks/campaign_speed.py --baseline-trials 10   # the whole loop, ~9 min
 
-* campaign: :func:`feeddrive_ros.campaign.run_campaign`, the batch engine, one process
+* campaign: :func:`feeddrive_ros.applications.campaign.run_campaign`, the batch engine, one process
   per speed on the 2 cores (best of ``--repeat``);
 * baseline: a straightforward loop, one trial at a time: for every cell and seed a
   one-trial plant and controller and :func:`~feeddrive_ros.core.simulation.run_closed_loop`,
@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / 'benchmarks'))
 
 from _results import save  # noqa: E402
 
-from feeddrive_ros.campaign import SPEEDS, run_campaign, shipped_axes  # noqa: E402
+from feeddrive_ros.applications.campaign import SPEEDS, run_campaign, shipped_axes  # noqa: E402
 from feeddrive_ros.core.batch import START_TIME, TAIL, evaluate  # noqa: E402
 from feeddrive_ros.core.contouring import (CONFIGURATIONS, ContouringController,  # noqa: E402
                                            ControllerConfig)

@@ -64,7 +64,7 @@ from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
 from feeddrive_ros.drives.master import BusConfig, Cia402Backend, open_network
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
-from feeddrive_ros.experiment import (CANOPEN_DISTURBED_MS, CANOPEN_FINE,
+from feeddrive_ros.applications.experiment import (CANOPEN_DISTURBED_MS, CANOPEN_FINE,
                                       NO_FORCE_NOISE, run_experiment)
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 from pathlib import Path
@@ -275,7 +275,7 @@ def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
                 stamps.append(msg.timestamp)
 
     lines: list[str] = []
-    drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drive_sim', '--interface',
+    drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
                               'udp_multicast', '--channel', CHANNEL], stderr=subprocess.PIPE,
                              text=True)
     threading.Thread(target=lambda: lines.extend(ln.rstrip() for ln in drive.stderr),

@@ -30,7 +30,7 @@ from pathlib import Path
 import _results
 import numpy as np
 
-from feeddrive_ros.campaign import shipped_axes
+from feeddrive_ros.applications.campaign import shipped_axes
 from feeddrive_ros.core.batch import START_TIME, evaluate, evaluate_program
 from feeddrive_ros.core.contouring import ContouringController, ControllerConfig
 from feeddrive_ros.core.feed import plan, program_reference, sample

@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'benchmarks'))
 
 from _results import save  # noqa: E402
-from feeddrive_ros import identify, simbag  # noqa: E402
+from feeddrive_ros.applications import identify, bags_from_batch  # noqa: E402
 from feeddrive_ros.core.plant import PlantConfig  # noqa: E402
 from feeddrive_ros.core.trajectory import PRESETS, spec_with  # noqa: E402
 from feeddrive_ros.io.axis_yaml import load_axis_file  # noqa: E402
@@ -55,8 +55,8 @@ def bags(folder: Path) -> dict[str, Path]:
     out = {}
     for name, spec in specs.items():
         t0 = time.perf_counter()
-        log = simbag.simulate(spec, truth, plant, kernels='scalar')
-        simbag.write_bag(folder / name, log, ['x', 'y'])
+        log = bags_from_batch.simulate(spec, truth, plant, kernels='scalar')
+        bags_from_batch.write_bag(folder / name, log, ['x', 'y'])
         print(f'{name}: {log.t.size} samples simulated in {time.perf_counter() - t0:.1f} s',
               flush=True)
         out[name] = folder / name

@@ -14,7 +14,7 @@ Figures, same run, best of ``--repeat``:
 
 * baseline: read every ``/joint_states`` and ``/reference`` message with ``rosbags``
   (``AnyReader``) and deserialize it with the rosbags typestore;
-* identifier: :func:`feeddrive_ros.identify.run` on the bag, all of it (reading,
+* identifier: :func:`feeddrive_ros.applications.identify.run` on the bag, all of it (reading,
   decoding, eq. (7), fits of both models with cross-validation, YAML and PNG output);
 * ratio identifier / baseline (target: at most 2).
 
@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT / 'test'))
 sys.path.insert(0, str(ROOT / 'benchmarks'))
 
 from _results import RESULTS, save  # noqa: E402
-from feeddrive_ros import identify, simbag  # noqa: E402
+from feeddrive_ros.applications import identify, bags_from_batch  # noqa: E402
 from feeddrive_ros.core.simulation import RunLog  # noqa: E402
 from feeddrive_ros.io.bags import typestore  # noqa: E402
 
@@ -50,7 +50,7 @@ def truth():
 
 def make_bag(path: Path, hours: float) -> dict:
     t0 = time.perf_counter()
-    log = simbag.simulate('paper_sine', truth())
+    log = bags_from_batch.simulate('paper_sine', truth())
     period = float(log.t[1] - log.t[0])
     tile = log.t.size - 1                          # the last sample is the next tile's first
     tiles = int(np.ceil(hours * 3600.0 / (tile * period)))
@@ -61,7 +61,7 @@ def make_bag(path: Path, hours: float) -> dict:
     tmp = path.with_name(path.name + '.partial')
     if tmp.exists():
         shutil.rmtree(tmp)
-    simbag.write_bag(tmp, long, ['x', 'y'], reference='stream',
+    bags_from_batch.write_bag(tmp, long, ['x', 'y'], reference='stream',
                      progress=lambda k, m: print(f'  writing bag: {k} of {m} samples',
                                                  flush=True))
     tmp.rename(path)

@@ -37,7 +37,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 from _results import save  # noqa: E402
-from feeddrive_ros.experiment import node_command  # noqa: E402
+from feeddrive_ros.applications.experiment import node_command  # noqa: E402
 from feeddrive_ros.io.bags import bag_topics  # noqa: E402
 
 TOPICS = ['/joint_states', '/joint_commands', '/contour_error']

@@ -8,7 +8,7 @@
 circle (eq. 13), ``--draws`` plant draws (friction x U(0.9, 1.1), mass error U(-10, +10) %,
 one noise seed each), ``--chunk`` draws per batch:
 
-* baseline: :func:`feeddrive_ros.study.run_monte_carlo` with ``client=None``: the batch
+* baseline: :func:`feeddrive_ros.applications.study.run_monte_carlo` with ``client=None``: the batch
   engine in this process, one chunk after the other;
 * Dask: the same chunks as tasks on an embedded ``LocalCluster`` of 1 and of 2 worker
   processes (1 thread each), in the same run; the cluster's start (and the workers'
@@ -60,14 +60,14 @@ def _cpu_seconds() -> float:
 
 
 def _warm_up() -> None:
-    import feeddrive_ros.campaign  # noqa: F401
-    import feeddrive_ros.study  # noqa: F401
+    import feeddrive_ros.applications.campaign  # noqa: F401
+    import feeddrive_ros.applications.study  # noqa: F401
 
 
 def monte_carlo(draws: int, chunk: int) -> dict:
     from dask.distributed import Client
 
-    from feeddrive_ros import study
+    from feeddrive_ros.applications import study
     from feeddrive_ros.core.tuning import PAPER_GAINS, PlantSample
     sample = PlantSample.random(draws, seed=1)
     out = {'draws': draws, 'chunk': chunk, 'circle': 'paper_circle_high',
@@ -116,7 +116,7 @@ def monte_carlo(draws: int, chunk: int) -> dict:
 
 def tuning(output: Path, trials: int, domain_id: int | None, resume: bool,
            box_draws: int = 200) -> dict:
-    from feeddrive_ros import study
+    from feeddrive_ros.applications import study
     args = ['--output', str(output), '--trials', str(trials), '--configuration', 'F',
             '--circles', 'paper_circle_high', '--metric', 'max_error', '--aggregate', 'worst',
             '--friction-drift', '0.9:1.1', '--mass-error=-10:10', '--grid', '3',

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from feeddrive_ros import campaign, simbag
+from feeddrive_ros.applications import campaign, bags_from_batch
 from feeddrive_ros.core import identification as idf
 from feeddrive_ros.core.batch import evaluate, run_batch
 from feeddrive_ros.core.contouring import ContouringController, ControllerConfig
@@ -82,7 +82,7 @@ def test_bristle_fit_recovers_the_plant_bristles():
     recovers the stiffness within 10 % and the damping, which the encoder sees only
     through the shape of the transition, within 25 %."""
     plant = PlantConfig(bristle_stiffness=3e6, bristle_damping=8e3)
-    log = simbag.simulate('paper_sine', AXES, plant)
+    log = bags_from_batch.simulate('paper_sine', AXES, plant)
     ax = 0
     est = idf.estimate(log.t, log.position[:, ax], log.effort[:, ax], AXES[ax].mass,
                        ref_p=log.ref_p[:, ax], ref_v=log.ref_v[:, ax], ref_a=log.ref_a[:, ax])
@@ -119,7 +119,7 @@ def test_campaign_bad_requests_stop_before_work(tmp_path, capsys):
     bad = tmp_path / 'params'
     bad.mkdir()
     (bad / 'axis_x.yaml').write_text(
-        (campaign.Path(campaign.__file__).resolve().parents[1] / 'config' / 'axis_x.yaml')
+        (campaign.Path(__file__).resolve().parents[1] / 'config' / 'axis_x.yaml')
         .read_text().replace('mass: 57.65', 'mass: -1.0'))
     assert campaign.main(['--output', str(tmp_path / 'r'), '--params-dir', str(bad)]) == 2
     assert 'x.mass' in capsys.readouterr().err

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from feeddrive_ros import campaign
+from feeddrive_ros.applications import campaign
 from test_campaign import AXES, with_lugre
 
 

@@ -1,7 +1,7 @@
 """The experiment's progress line: simulated seconds in lockstep, seconds of the motion in a
 wall-clock run (whose stamps are epoch seconds)."""
 
-from feeddrive_ros.experiment import progress_line
+from feeddrive_ros.applications.experiment import progress_line
 
 
 def test_lockstep_progress_is_simulated_time():

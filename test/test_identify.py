@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from feeddrive_ros import identify, simbag
+from feeddrive_ros.applications import identify, bags_from_batch
 from feeddrive_ros.core.axis import AxisParams
 from feeddrive_ros.core.friction import (AxisFriction, ConventionalParams, FrictionMap,
                                          GaussianBranch, GaussianParams)
@@ -88,8 +88,8 @@ def run(tmp_path, bags, **kw):
 @pytest.fixture(scope='module')
 def two_on_one_bags(tmp_path_factory):
     d = tmp_path_factory.mktemp('bags')
-    simbag.record(d / 'sine', 'paper_sine', TRUTH_TWO_ON_ONE, storage='mcap')
-    simbag.record(d / 'sweep', 'paper_sweep', TRUTH_TWO_ON_ONE, storage='sqlite3')
+    bags_from_batch.record(d / 'sine', 'paper_sine', TRUTH_TWO_ON_ONE, storage='mcap')
+    bags_from_batch.record(d / 'sweep', 'paper_sweep', TRUTH_TWO_ON_ONE, storage='sqlite3')
     return d
 
 
@@ -120,7 +120,7 @@ def test_sweep_alone_fits_both_models(tmp_path, two_on_one_bags):
 @pytest.mark.parametrize('seed', [11, 12])
 def test_random_truths_from_the_sine_experiment(tmp_path, seed):
     truth = random_truth(seed)
-    simbag.record(tmp_path / 'sine', 'paper_sine', truth)
+    bags_from_batch.record(tmp_path / 'sine', 'paper_sine', truth)
     _, fitted, _ = run(tmp_path, [tmp_path / 'sine'])
     errors = relative_errors(fitted, truth)
     print(seed, {k: f'{100 * e:.3f} %' for k, e in errors.items()})
@@ -131,7 +131,7 @@ def test_without_reference_positions_are_differentiated(tmp_path):
     truth = [axis('x', GaussianBranch(0.9, 120.0, (0.7,), (0.003,), (0.0018,)),
                   GaussianBranch(-0.7, 95.0, (-0.5, -0.9), (-0.002, -0.0065), (0.0012, 0.002))),
              TRUTH_TWO_ON_ONE[1]]
-    simbag.record(tmp_path / 'sine', 'paper_sine', truth, reference='none')
+    bags_from_batch.record(tmp_path / 'sine', 'paper_sine', truth, reference='none')
     _, fitted, _ = run(tmp_path, [tmp_path / 'sine'])
     assert fitted['x'].extra['fit']['acceleration_source'] == 'position'
     errors = relative_errors(fitted, truth)
@@ -146,8 +146,8 @@ def test_conventional_truth_selects_eq1_with_its_stribeck_term(tmp_path):
                               stribeck_velocity=0.0015, stribeck_exponent=2.0)
     dummy = GaussianParams(GaussianBranch(1.0, 100.0), GaussianBranch(-1.0, 100.0))
     truth = [AxisParams(n, MASS[n], AxisFriction('conventional', conv, dummy)) for n in MASS]
-    log = simbag.simulate('paper_sweep', truth, truth_model='conventional')
-    simbag.write_bag(tmp_path / 'sweep', log, list(MASS))
+    log = bags_from_batch.simulate('paper_sweep', truth, truth_model='conventional')
+    bags_from_batch.write_bag(tmp_path / 'sweep', log, list(MASS))
     _, fitted, _ = run(tmp_path, [tmp_path / 'sweep'])
     for f in fitted.values():
         c = f.friction.conventional
@@ -162,8 +162,8 @@ def test_conventional_truth_selects_eq1_with_its_stribeck_term(tmp_path):
 
 def _short(tmp_path, name='short', **spec):
     truth = TRUTH_TWO_ON_ONE
-    log = simbag.simulate(spec_with(PRESETS['paper_sine'], **spec), truth)
-    simbag.write_bag(tmp_path / name, log, ['x', 'y'])
+    log = bags_from_batch.simulate(spec_with(PRESETS['paper_sine'], **spec), truth)
+    bags_from_batch.write_bag(tmp_path / name, log, ['x', 'y'])
     return tmp_path / name
 
 
@@ -412,7 +412,7 @@ def excitation_bag(path, period, mass_scale, offset, seed=1, names=('x', 'y'),
     of one entry keeps the first axis only, under that joint name; ``reference_delay``
     [s] stamps the reference that much late against the samples."""
     spec = spec_with(EXCITATION, sample_period=period, seed=seed)
-    log = simbag.simulate(spec, TRUTH_INVERSE, PlantConfig(
+    log = bags_from_batch.simulate(spec, TRUTH_INVERSE, PlantConfig(
         period=period, mass_scale=mass_scale, force_offset=offset), kernels='scalar')
     if reference_delay:
         k = int(round(reference_delay / period))
@@ -427,7 +427,7 @@ def excitation_bag(path, period, mass_scale, offset, seed=1, names=('x', 'y'),
     if len(names) == 1:
         log = RunLog(**{k: (np.asarray(v)[:, :1] if np.ndim(v) == 2 else np.asarray(v))
                         for k, v in vars(log).items()})
-    simbag.write_bag(path, log, list(names))
+    bags_from_batch.write_bag(path, log, list(names))
     return path
 
 
@@ -545,10 +545,10 @@ def test_plateaus_alone_cannot_give_the_mass(tmp_path):
     """Constant-velocity plateaus only (a sweep with its blends cut out): no mass is
     given, so it must be estimated, and the bag has no acceleration to do it with."""
     spec = spec_with(PRESETS['paper_sweep'], speeds=(0.002, 0.005, 0.008), plateau_time=4.0)
-    log = simbag.simulate(spec, TRUTH_INVERSE, kernels='scalar')
+    log = bags_from_batch.simulate(spec, TRUTH_INVERSE, kernels='scalar')
     flat = (np.abs(log.ref_a).max(axis=1) == 0) & (np.abs(log.ref_v).max(axis=1) > 0)
     log = RunLog(**{k: np.asarray(v)[flat] for k, v in vars(log).items()})
-    simbag.write_bag(tmp_path / 'plateaus', log, ['x', 'y'])
+    bags_from_batch.write_bag(tmp_path / 'plateaus', log, ['x', 'y'])
     out = tmp_path / 'out'
     with pytest.raises(identify.IdentificationError,
                        match=r'axis x: the mass cannot be separated from friction.*'

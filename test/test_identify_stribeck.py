@@ -1,6 +1,6 @@
 """Issue 19: a Stribeck dip on a sparse constant-speed sweep (16 speeds per direction,
 500-sample runs at sample periods from 6.4 to 128 ms, in one series with gaps between
-runs), identified through :func:`feeddrive_ros.identify.identify_axis`.
+runs), identified through :func:`feeddrive_ros.applications.identify.identify_axis`.
 
 The series are synthesised directly (no DDS, no plant loop), so each test takes seconds:
 each run holds the reference speed from its start, the closed loop settles from an
@@ -12,7 +12,7 @@ force is m x'' + F(x') of the truth plus white noise.
 import numpy as np
 import pytest
 
-from feeddrive_ros import identify
+from feeddrive_ros.applications import identify
 from feeddrive_ros.core import identification as idf
 from feeddrive_ros.core.friction import FrictionMap, GaussianBranch, GaussianParams
 

@@ -132,3 +132,30 @@ def test_core_never_imports_rclpy():
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, cwd=REPO)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == '[]'
+
+
+#: the rooms of the package; the top holds only them and the contract's ``python -m`` names
+ROOMS = {'core', 'io', 'drives', 'nodes', 'applications'}
+CONTRACT_MODULES = {'experiment', 'campaign', 'study'}
+
+
+def test_the_package_top_holds_only_its_rooms_and_the_contract_names():
+    top = REPO / 'feeddrive_ros'
+    packages = {p.name for p in top.iterdir() if (p / '__init__.py').is_file()}
+    modules = {p.stem for p in top.glob('*.py')} - {'__init__'}
+    assert packages == ROOMS
+    assert modules == CONTRACT_MODULES
+
+
+def test_contract_module_names_are_the_applications():
+    """``import feeddrive_ros.study`` is ``feeddrive_ros.applications.study`` (one module
+    object, so pickled functions and module state are the same), and ``python -m`` runs it."""
+    import importlib
+    for name in sorted(CONTRACT_MODULES):
+        old = importlib.import_module(f'feeddrive_ros.{name}')
+        assert old is importlib.import_module(f'feeddrive_ros.applications.{name}'), name
+    for name in sorted(CONTRACT_MODULES):
+        r = subprocess.run([sys.executable, '-m', f'feeddrive_ros.{name}', '--help'],
+                           capture_output=True, text=True, cwd=REPO, timeout=120)
+        assert r.returncode == 0, (name, r.stderr)
+        assert r.stdout.startswith('usage:'), (name, r.stdout[:200])

@@ -5,7 +5,7 @@ The same objects as the nodes, with a leading batch shape: one
 ``seeds[i]`` (exactly the noise of a one-trial plant with that seed, as the ``plant``
 node's ``sim.seed``), one :class:`~feeddrive_ros.core.contouring.ContouringController`
 whose :class:`~feeddrive_ros.core.contouring.Variants` give each row its
-configuration, and the timeline of :func:`feeddrive_ros.experiment.run_experiment`
+configuration, and the timeline of :func:`feeddrive_ros.applications.experiment.run_experiment`
 (the table rests at the reference's start until ``start_time``). The metrics are
 :func:`evaluate` of each trial, the function the node experiment uses too.
 """
@@ -26,7 +26,7 @@ from .metrics import ContourMetrics, ProgramMetrics, contour_error, summarize
 from .plant import PlantConfig, SimulatedPlant
 from .trajectory import PRESETS, Reference, ReferenceBuffer, generate, spec_with
 
-#: the node experiment's defaults (feeddrive_ros.experiment.run_experiment)
+#: the node experiment's defaults (feeddrive_ros.applications.experiment.run_experiment)
 START_TIME = 0.5
 TAIL = 0.2
 

@@ -1,6 +1,6 @@
 """Tuning and robustness studies on the batch engine: gains and plant draws per trial.
 
-The pieces :mod:`feeddrive_ros.study` builds on, without Optuna, Dask or ROS:
+The pieces :mod:`feeddrive_ros.applications.study` builds on, without Optuna, Dask or ROS:
 
 * the **search space** (:func:`parse_space`): controller parameters by the names the
   ``controller`` node declares (``k_v.tangential``, ``observer.k_ev``...), each with

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from feeddrive_ros import campaign
+from feeddrive_ros.applications import campaign
 from feeddrive_ros.core.adaptation import (AdaptationConfig, AdaptiveFriction, FrictionHealth,
                                            HealthConfig)
 from feeddrive_ros.core.batch import run_batch
@@ -27,7 +27,7 @@ LUGRE = [replace(a, extra={'lugre': {'bristle_stiffness': 2e6, 'bristle_damping'
 T = 0.005
 #: the identification the committed campaign report made (the table's truth is AXES)
 IDENTIFIED = [a for n in ('x', 'y') for a in load_axis_file(
-    Path(campaign.__file__).resolve().parents[1] / 'reports' / 'paper' / 'identified'
+    Path(__file__).resolve().parents[2] / 'reports' / 'paper' / 'identified'
     / f'axis_{n}.yaml')]
 
 

@@ -213,7 +213,7 @@ def test_a_long_polyline_blends_every_corner_within_p():
 
 
 def test_evaluate_program_against_the_programmed_path_without_the_rapids():
-    from feeddrive_ros.campaign import shipped_axes
+    from feeddrive_ros.applications.campaign import shipped_axes
     from feeddrive_ros.core.batch import evaluate_program
     from feeddrive_ros.core.contouring import ContouringController, ControllerConfig
     from feeddrive_ros.core.friction import FrictionMap

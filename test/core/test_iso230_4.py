@@ -82,7 +82,7 @@ def test_preset_runs_both_directions_on_the_circle_with_run_in_and_run_out(cycle
 
 
 def test_closed_loop_circular_test_in_the_batch_engine():
-    from feeddrive_ros.campaign import shipped_axes
+    from feeddrive_ros.applications.campaign import shipped_axes
     from feeddrive_ros.core.batch import START_TIME, run_batch
     axes = shipped_axes()
     res = run_batch('iso230_4_circle', ['A', 'F'], [1], axes, axes, cycles=0.25)

@@ -94,7 +94,7 @@ def read_stderr(proc):
 
 
 out: dict = {}
-drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drive_sim', '--interface',
+drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
                           'udp_multicast', '--channel', CHANNEL, '--initial-position',
                           '0.01,-0.02'], stderr=subprocess.PIPE, text=True)
 threading.Thread(target=read_stderr, args=(drive,), daemon=True).start()

@@ -18,7 +18,7 @@ from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 T = 0.005
 axes = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
 scalings = [DriveScaling.from_axis(a) for a in axes]
-drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drive_sim', '--interface',
+drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
                           'udp_multicast', '--initial-position', '0.01,-0.02'],
                          stderr=subprocess.PIPE, text=True)
 out = {}

@@ -44,7 +44,7 @@ class Collect(can.Listener):
 
 
 lines: list[str] = []
-drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drive_sim', '--interface',
+drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
                           'udp_multicast', '--channel', CHANNEL], stderr=subprocess.PIPE,
                          text=True)
 threading.Thread(target=lambda: lines.extend(ln.rstrip() for ln in drive.stderr),

@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.experiment import node_command, run_experiment
+from feeddrive_ros.applications.experiment import node_command, run_experiment
 from feeddrive_ros.io.bags import BagWriter, bag_topics, qos_profile, read_messages
 from feeddrive_ros.nodes._common import STATE_QOS
 from feeddrive_ros.nodes._msgs import joint_state

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import pytest
 
-from feeddrive_ros.experiment import CANOPEN_DISTURBED_MS as DISTURBED_MS
-from feeddrive_ros.experiment import CANOPEN_FINE as FINE
-from feeddrive_ros.experiment import NO_FORCE_NOISE as QUIET
-from feeddrive_ros.experiment import run_experiment
+from feeddrive_ros.applications.experiment import CANOPEN_DISTURBED_MS as DISTURBED_MS
+from feeddrive_ros.applications.experiment import CANOPEN_FINE as FINE
+from feeddrive_ros.applications.experiment import NO_FORCE_NOISE as QUIET
+from feeddrive_ros.applications.experiment import run_experiment
 
 
 

@@ -15,7 +15,7 @@ import time
 import pytest
 
 from feeddrive_ros.core.rtloop import parse_summary
-from feeddrive_ros.experiment import node_command
+from feeddrive_ros.applications.experiment import node_command
 
 
 def start(name, args, env):

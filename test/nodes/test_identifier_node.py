@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from feeddrive_ros.experiment import node_command, run_experiment
+from feeddrive_ros.applications.experiment import node_command, run_experiment
 from feeddrive_ros.io.axis_yaml import load_axis_file
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import yaml
 
-from feeddrive_ros.experiment import node_command
+from feeddrive_ros.applications.experiment import node_command
 from feeddrive_ros.io.axis_yaml import load_axis_file
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from feeddrive_ros.experiment import node_command, run_experiment
+from feeddrive_ros.applications.experiment import node_command, run_experiment
 
 REPO_CONFIG = __import__('pathlib').Path(__file__).resolve().parents[2] / 'config'
 

@@ -140,7 +140,7 @@ def test_friction_residual_topic_and_health_status(ros_context, tmp_path, drift)
     """Steps of H fed with the plant's samples: friction_residual carries axis x direction x
     bin x quantity; with the table's friction 20 % above the model the friction_health
     status goes WARN naming the axis, direction and speeds; at the identified friction OK."""
-    from feeddrive_ros import campaign
+    from feeddrive_ros.applications import campaign
     from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
     from feeddrive_ros.core.trajectory import PRESETS, generate, spec_with
     from feeddrive_ros.nodes._msgs import joint_state, reference_to_msg
@@ -193,7 +193,7 @@ def test_experiment_draws_friction_residual(tmp_path):
     """The experiment's plot of recorded friction_residual messages (the controller's
     message builder, a health signal fed 10 % residuals)."""
     from feeddrive_ros.core.adaptation import FrictionHealth, HealthConfig
-    from feeddrive_ros.experiment import plot_friction_residual
+    from feeddrive_ros.applications.experiment import plot_friction_residual
     from feeddrive_ros.nodes._adaptation import residual_message
     h = FrictionHealth(HealthConfig(), 0.005, 2)
     samples = []

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from rclpy.parameter import Parameter
 
-from feeddrive_ros.experiment import node_command
+from feeddrive_ros.applications.experiment import node_command
 from feeddrive_ros.nodes._common import (UnknownParameterError, check_unknown_parameters,
                                          unknown_parameters, unknown_parameters_text)
 from feeddrive_ros.nodes.controller import ControllerNode

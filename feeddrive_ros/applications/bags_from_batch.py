@@ -19,13 +19,13 @@ from typing import Sequence
 
 import numpy as np
 
-from .core.axis import AxisParams
-from .core.contouring import ContouringController, ControllerConfig
-from .core.friction import FrictionMap
-from .core.plant import PlantConfig, SimulatedPlant
-from .core.simulation import RunLog, run_closed_loop
-from .core.trajectory import PRESETS, TrajectorySpec, generate
-from .io.bags import BagWriter, typestore
+from ..core.axis import AxisParams
+from ..core.contouring import ContouringController, ControllerConfig
+from ..core.friction import FrictionMap
+from ..core.plant import PlantConfig, SimulatedPlant
+from ..core.simulation import RunLog, run_closed_loop
+from ..core.trajectory import PRESETS, TrajectorySpec, generate
+from ..io.bags import BagWriter, typestore
 
 #: Sec. 3.4 identification controller: eq. (4) per axis, 1600 s^-2 / 80 s^-1, observer on
 IDENTIFICATION_GAINS = {'k_v': (80.0, 80.0), 'k_p': (1600.0, 1600.0)}

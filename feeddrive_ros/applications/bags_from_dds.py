@@ -1,6 +1,6 @@
 """Record the sample bags of ``bags/`` from this package's own simulation.
 
-    python -m feeddrive_ros.sample_bags --output bags
+    python -m feeddrive_ros.applications.bags_from_dds --output bags
 
 * ``identification_sine``: the identification experiment of Sec. 3.4: eq. (6) on both
   axes (``paper_sine``, three repetitions), PD control eq. (4) with 1600 s^-2 / 80 s^-1
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     try:
         make(Path(a.output), tuple(a.only or BAGS), a.overwrite)
     except (FileExistsError, RuntimeError, TimeoutError) as exc:
-        print(f'sample_bags: {exc}', file=sys.stderr)
+        print(f'bags_from_dds: {exc}', file=sys.stderr)
         return 1
     return 0
 

@@ -40,11 +40,11 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .core import identification as idf
-from .core.axis import AxisParams
-from .core.errors import ConfigError
-from .core.friction import AxisFriction, FrictionMap, GaussianParams
-from .io.axis_yaml import axis_document
+from ..core import identification as idf
+from ..core.axis import AxisParams
+from ..core.errors import ConfigError
+from ..core.friction import AxisFriction, FrictionMap, GaussianParams
+from ..io.axis_yaml import axis_document
 
 #: what to record when a bag lacks something
 SWEEP_HINT = ('the constant-velocity sweep of Sec. 3.3 (trajectory preset paper_sweep, '
@@ -207,7 +207,7 @@ def _reference_points(raws, axes: Sequence[str]):
     As :meth:`~feeddrive_ros.core.trajectory.ReferenceBuffer.insert` does, a message
     replaces every point of earlier messages at or after its own first point.
     """
-    from .io.cdr_batch import decode_joint_trajectories
+    from ..io.cdr_batch import decode_joint_trajectories
     pts = decode_joint_trajectories(raws, list(axes))
     if len(pts) == 0:
         return None
@@ -243,8 +243,8 @@ def read_bag(path: str | os.PathLike, axes: Sequence[str] | None = None,
     IdentificationError
         No ``joint_states`` topic, or no message with the requested axes.
     """
-    from .io.bags import BagError, bag_topics, read_messages
-    from .io.cdr_batch import TYPENAME, decode_joint_states
+    from ..io.bags import BagError, bag_topics, read_messages
+    from ..io.cdr_batch import TYPENAME, decode_joint_states
     bag = str(path)
     js_topic, ref_topic = _topic_name(joint_states_topic), _topic_name(reference_topic)
     try:

@@ -1,15 +1,15 @@
 """Simulated identification bags: the nodes' one-trial kernels against the vectorised steps.
 
-    .venv/bin/python benchmarks/simbag_speed.py [--repeat 2]      # ~1 minute
+    .venv/bin/python benchmarks/bags_from_batch_speed.py [--repeat 2]      # ~1 minute
 
-:func:`feeddrive_ros.simbag.simulate` runs the identification closed loop (PD + observer,
+:func:`feeddrive_ros.applications.bags_from_batch.simulate` runs the identification closed loop (PD + observer,
 Sec. 3.4) on the simulated plant, by default on the ``step_scalar`` kernels the nodes run
 (``kernels='scalar'``). The baseline, in the same run, is the same loop on the vectorised
-``step`` methods (``kernels='array'``), what ``simbag`` used before. For the 80 s sine
+``step`` methods (``kernels='array'``), what ``bags_from_batch`` used before. For the 80 s sine
 (``paper_sine``) and the sweep (``paper_sweep``), plant truth the shipped Table 1 files:
 best wall time of ``--repeat`` for each, their ratio, and how far the two logs are apart
 (positions in 25 nm encoder counts, commands in N). Results are printed and written to
-``benchmarks/results/simbag_speed_<time>.json``.
+``benchmarks/results/bags_from_batch_speed_<time>.json``.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import time
 import _results  # noqa: F401 - puts the repository on sys.path
 import numpy as np
 
-from feeddrive_ros import simbag
-from feeddrive_ros.campaign import shipped_axes
+from feeddrive_ros.applications import bags_from_batch
+from feeddrive_ros.applications.campaign import shipped_axes
 
 COUNT = 25e-9          # the plant's encoder resolution [m]
 
@@ -39,7 +39,7 @@ def main(argv=None) -> int:
             best = float('inf')
             for _ in range(a.repeat):
                 t0 = time.perf_counter()
-                logs[kernels] = simbag.simulate(preset, truth, kernels=kernels)
+                logs[kernels] = bags_from_batch.simulate(preset, truth, kernels=kernels)
                 best = min(best, time.perf_counter() - t0)
             walls[kernels] = best
             print(f'{preset}, {kernels}: {best:.2f} s ({logs[kernels].t.size} samples)',
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
                'max_command_diff_n': float(np.abs(sc.command - arr.command).max())}
         print(f'{preset}: {row}', flush=True)
         out[preset] = row
-    _results.save('simbag_speed', out)
+    _results.save('bags_from_batch_speed', out)
     return 0
 
 

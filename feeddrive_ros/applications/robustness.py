@@ -1,6 +1,6 @@
 """The campaign's robustness part (issue 17): scenarios of friction drift (constant or
 ramped during the run) and mass error, H restarted from its saved model, the observer
-bandwidth study, and the health signal drawn. :mod:`feeddrive_ros.campaign` runs it; no
+bandwidth study, and the health signal drawn. :mod:`feeddrive_ros.applications.campaign` runs it; no
 rclpy here.
 
 A scenario is the simulated table as it is during the campaign against what the
@@ -25,13 +25,13 @@ from typing import Sequence
 
 import numpy as np
 
-from .core.adaptation import HealthConfig
-from .core.batch import START_TIME, BatchResult, run_batch
-from .core.contouring import ControllerConfig
-from .core.observer import error_poles
-from .core.plant import PlantConfig
-from .core.trajectory import PRESETS, spec_with
-from .io.figures import save_figure
+from ..core.adaptation import HealthConfig
+from ..core.batch import START_TIME, BatchResult, run_batch
+from ..core.contouring import ControllerConfig
+from ..core.observer import error_poles
+from ..core.plant import PlantConfig
+from ..core.trajectory import PRESETS, spec_with
+from ..io.figures import save_figure
 
 #: the goal of issue 17: H's max contour error this far below the best of A-G at every
 #: drift (and within GOAL_NOMINAL of G at drift 1)
@@ -145,7 +145,7 @@ START_TRANSIENT = 0.5
 
 def _max_after_start(res: BatchResult, c: str) -> float:
     """Mean over the trials of the max contour error after the start transient [um]."""
-    from .core.batch import contour_samples
+    from ..core.batch import contour_samples
     i = res.configurations.index(c)
     vals = []
     for k in range(res.position.shape[2]):

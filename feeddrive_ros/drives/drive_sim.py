@@ -27,10 +27,10 @@ import signal
 import sys
 import threading
 
-from .core.cia402 import DriveScaling
-from .core.errors import ConfigError
-from .core.friction import MODELS, FrictionMap
-from .core.plant import PlantConfig
+from ..core.cia402 import DriveScaling
+from ..core.errors import ConfigError
+from ..core.friction import MODELS, FrictionMap
+from ..core.plant import PlantConfig
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,9 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     a = build_parser().parse_args(argv)
-    from .drives.master import BusConfig, open_network
-    from .drives.simulated import SimulatedDrives, default_eds
-    from .io.axis_yaml import config_dir, load_axis_file
+    from .master import BusConfig, open_network
+    from .simulated import SimulatedDrives, default_eds
+    from ..io.axis_yaml import config_dir, load_axis_file
     try:
         axes = [n for n in a.axes.split(',') if n]
         found = {}

@@ -1,0 +1,723 @@
+"""One closed-loop experiment over DDS: plant, controller and trajectory as processes.
+
+This is the README's main job::
+
+    python -m feeddrive_ros.experiment --configuration F --preset paper_circle_high
+
+It starts the three nodes as separate processes (the ``plant`` in lockstep mode,
+owning ``/clock``), listens in this process to the messages that cross DDS
+(``joint_states``, ``reference``, ``contour_error``), and computes the paper's
+four metrics from them with :mod:`feeddrive_ros.core.metrics`. Results go to a
+new folder under ``runs/`` (never an existing one): ``metrics.json`` and a PNG of
+the contour error around the path.
+
+Every process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the run's own
+``ROS_DOMAIN_ID`` so no traffic leaves the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core.contouring import ALL_CONFIGURATIONS
+from ..core.batch import contour_samples
+from ..core.metrics import ContourMetrics, ProgramMetrics, summarize
+from ..core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
+from ..io.axis_yaml import write_text_atomic
+from ..io.figures import save_figure
+
+NODES = ('plant', 'controller', 'trajectory')
+
+# --- the CANopen-vs-direct comparison (test/nodes/test_canopen_loop.py and
+# benchmarks/canopen_loop.py): plant arguments and the judgement of a run ----------
+
+#: a drive whose torque set-point resolution (0x6071 in per mille of rated torque) is fine
+#: enough not to limit the sub-micron contour: the comparison isolates CANopen transport
+#: and timing. With the shipped 400 W ball-screw drive (0.8 N per unit) the quantisation
+#: dominates (README, "CiA 402 drives").
+CANOPEN_FINE = ['-p', 'x.drive.newtons_per_permille:=0.01',
+                '-p', 'y.drive.newtons_per_permille:=0.01', '-p', 'can.max_force:=300.0']
+
+#: no force noise in either run. The noise is one seeded draw per step from the plant's
+#: start, and the wall-clock run's lead before the motion (discovery, enable) is never the
+#: same length, so each run would see another realisation: the direct simulation's own
+#: maximum over this 4 s path spreads 0.389-0.439 um with the start time alone
+#: (benchmarks/canopen_loop.py --only match),
+#: wider than the comparison. Without it both runs are deterministic and what is left of a
+#: difference is CANopen transport and timing.
+NO_FORCE_NOISE = ['-p', 'sim.force_noise_std:=0.0']
+
+#: a cia402 run whose SYNC master was held up this long [ms] at some cycle was disturbed by
+#: the machine, not by CANopen: this VM's vCPUs are paused by the host now and then (the
+#: empty loop of benchmarks/control_loop.py misses 6-7 % of its deadlines). A good run shows up to
+#: ~160 ms; disturbed runs 340-700 ms (then the table drifts with a held torque, and the
+#: safety checks rightly trip: following_error, sync_lost)
+CANOPEN_DISTURBED_MS = 250.0
+
+
+def node_command(name: str) -> list[str]:
+    """The console script next to this interpreter, else ``python -m`` of the node module."""
+    script = Path(sys.executable).with_name(name)
+    if script.is_file() and os.access(script, os.X_OK):
+        return [str(script)]
+    return [sys.executable, '-m', f'feeddrive_ros.nodes.{name}']
+
+
+def pick_domain_id() -> int:
+    """``ROS_DOMAIN_ID`` from the environment, else one derived from the process id (1-100)."""
+    env = os.environ.get('ROS_DOMAIN_ID', '')
+    return int(env) if env.isdigit() else 1 + os.getpid() % 100
+
+
+def progress_line(t: float, end_time: float, motion_start: float | None = None) -> str:
+    """The run's progress: simulated seconds in lockstep; in a wall-clock run (stamps in
+    wall-clock time) the seconds since the motion's start, negative before it."""
+    if motion_start is None:
+        return f'  t = {t:7.2f} / {end_time:.2f} s simulated'
+    return (f'  t = {t - motion_start:7.2f} / {end_time - motion_start:.2f} s of the motion '
+            '(wall clock)')
+
+class _SetupError(Exception):
+    """The run could not start (reported with the nodes' output)."""
+
+
+@dataclass
+class Recording:
+    """Messages received by the monitor, as arrays."""
+
+    t: list = field(default_factory=list)
+    position: list = field(default_factory=list)
+    velocity: list = field(default_factory=list)
+    effort: list = field(default_factory=list)
+    err_t: list = field(default_factory=list)
+    err: list = field(default_factory=list)
+    reference: ReferenceBuffer | None = None
+    recorder: dict = field(default_factory=dict)      # the recorder's latest status values
+    plant: dict = field(default_factory=dict)         # the plant's latest status values
+    controller: dict = field(default_factory=dict)    # the controller's latest status
+    #: friction_residual (configuration G/H): (sim time of the last joint_states, message)
+    residual: list = field(default_factory=list)
+
+
+@dataclass
+class ExperimentResult:
+    """Metrics of a run, the evaluated samples and every joint_states sample received."""
+
+    metrics: ContourMetrics
+    t: np.ndarray
+    position: np.ndarray
+    contour: np.ndarray
+    topic_contour_max_diff: float
+    wall_time: float
+    exit_codes: dict
+    output_dir: Path | None
+    joint_states: dict = field(default_factory=dict)   # every sample: t, position, velocity, effort
+    plant_status: dict = field(default_factory=dict)   # the plant's last diagnostics values
+    controller_status: dict = field(default_factory=dict)
+    outputs: dict = field(default_factory=dict)        # each node's console output
+    program: ProgramMetrics | None = None              # a part program's figures
+
+
+class Monitor:
+    """A listener node in this process: records what crosses DDS during the run."""
+
+    def __init__(self, axes, rec: Recording, domain_id: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Vector3Stamped
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import JointTrajectory
+
+        from ..nodes._common import DIAG_QOS, REFERENCE_QOS, axis_order, stamp_to_sec
+        from ..nodes._msgs import msg_to_reference
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain_id)
+        self.node = Node('experiment_monitor', context=self.context)
+        # one executor: rclpy.spin_once(node) would rebuild its wait set on every call
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self.rec = rec
+        buf = ReferenceBuffer(len(axes))
+        rec.reference = buf
+
+        def on_state(msg):
+            order = axis_order('joint_states.name', msg.name, axes)
+            rec.t.append(stamp_to_sec(msg.header.stamp))
+            rec.position.append([msg.position[i] for i in order])
+            rec.velocity.append([msg.velocity[i] for i in order])
+            rec.effort.append([msg.effort[i] for i in order])
+
+        def on_err(msg):
+            rec.err_t.append(stamp_to_sec(msg.header.stamp))
+            rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
+
+        self.subs = {
+            'joint_states': self.node.create_subscription(JointState, 'joint_states', on_state,
+                                                          keep_all),
+            'contour_error': self.node.create_subscription(Vector3Stamped, 'contour_error',
+                                                           on_err, keep_all),
+            'reference': self.node.create_subscription(
+                JointTrajectory, 'reference', lambda m: buf.insert(msg_to_reference(m, axes)),
+                REFERENCE_QOS),
+        }
+
+        def on_diag(m):
+            for s in m.status:
+                name = s.name.lstrip('/')          # '/plant: simulation' (fully qualified)
+                if name.startswith('recorder'):
+                    rec.recorder = {kv.key: kv.value for kv in s.values}
+                elif name.startswith('plant'):
+                    rec.plant = {kv.key: kv.value for kv in s.values}
+                elif name.startswith('controller'):
+                    rec.controller = {'message': s.message,
+                                      **{kv.key: kv.value for kv in s.values}}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAG_QOS)
+        from std_msgs.msg import Float64MultiArray
+        self.node.create_subscription(
+            Float64MultiArray, 'friction_residual',
+            lambda m: rec.residual.append((rec.t[-1] if rec.t else 0.0, m)), keep_all)
+
+    def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
+        """Spin until every topic in ``topics`` has a matched publisher."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(self.subs[t].get_publisher_count() > 0 for t in topics):
+                settle = time.monotonic() + 0.3           # let the writers see us too
+                while time.monotonic() < settle:
+                    self.executor.spin_once(timeout_sec=0.05)
+                return
+            if any(p.poll() is not None for p in procs.values()):
+                return                                    # reported by the caller
+            self.executor.spin_once(timeout_sec=0.05)
+        raise TimeoutError(f'no publisher on {", ".join(topics)} after {timeout:.0f} s')
+
+    def run(self, end_time: float, procs: dict, timeout: float, log,
+            motion_start: float | None = None) -> None:
+        """Spin until the plant reaches ``end_time`` or a node process exits.
+
+        ``motion_start``: the stamp [s] the motion starts at in a wall-clock run (stamps
+        are then wall-clock time, which the progress line counts from it); None in
+        lockstep, where stamps are simulated seconds from 0."""
+        rec, spin = self.rec, self.executor.spin_once
+        deadline = time.monotonic() + timeout
+        last_report = time.monotonic()
+        while time.monotonic() < deadline:
+            spin(timeout_sec=0.05)
+            if rec.t and rec.t[-1] >= end_time - 1e-9:
+                break
+            if any(p.poll() is not None for p in procs.values()):
+                for _ in range(20):                 # drain what is still in flight
+                    spin(timeout_sec=0.05)
+                break
+            if time.monotonic() - last_report > 2.0 and rec.t:
+                last_report = time.monotonic()
+                log(progress_line(rec.t[-1], end_time, motion_start))
+        else:
+            raise TimeoutError(f'no end of run after {timeout:.0f} s (last joint_states t = '
+                               f'{rec.t[-1] if rec.t else None})')
+        for _ in range(10):
+            spin(timeout_sec=0.02)
+        # the reference is latched: on a busy machine discovery of the trajectory node may
+        # complete only now, and the sample then still arrives
+        late = time.monotonic() + 15.0
+        while (rec.reference is None or rec.reference.empty) and time.monotonic() < late:
+            spin(timeout_sec=0.05)
+
+    def wait_for_recorder(self, topic: str, timeout: float = 15.0) -> None:
+        """Spin until the recorder reports a message on ``topic`` (the latched reference
+        may reach it only after discovery, which on a busy machine can outlast a run)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            status = self.rec.recorder
+            if status and int(status.get(f'count {topic}', '1')) > 0:
+                return                          # recorded, or not among its topics
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', seed: int = 1,
+                   start_time: float = 0.5, tail: float = 0.2, domain_id: int | None = None,
+                   params_files: tuple[str, ...] | None = None, extra: dict | None = None,
+                   output_root: Path | None = Path('runs'), timeout: float | None = None,
+                   quiet: bool = False, glitch_window: float = 0.5,
+                   cycles: float | None = None, record: str | None = None,
+                   record_args: tuple[str, ...] = (), backend: str = 'sim',
+                   program: str | None = None) -> ExperimentResult:
+    """Run one experiment over DDS and return its metrics.
+
+    Parameters
+    ----------
+    configuration : str
+        Controller configuration A-H.
+    preset : str
+        Trajectory preset (CONTRACT.md).
+    seed : int
+        Plant noise seed (``sim.seed``).
+    start_time : float
+        Simulated time [s] at which the reference starts (the table rests before).
+    extra : dict, optional
+        ``{'plant': [...], 'controller': [...], 'trajectory': [...]}`` extra ``--ros-args``.
+    output_root : Path or None
+        Parent of the run folder; None writes nothing.
+    cycles : float, optional
+        Override the preset's length (in periods 2 pi / omega; the paper's runs are 2).
+    record : str, optional
+        Also run the ``recorder`` node into this bag directory (sim-time stamps); the
+        plant then waits for it too, so the bag holds the run from its first sample.
+    backend : str
+        ``sim``: the plant simulates in lockstep (it owns ``/clock``). ``cia402``: the plant
+        drives simulated CiA 402 drives over CANopen frames (python-can virtual bus, in the
+        plant's process) at the rate in wall-clock time: SYNC, PDOs, the drive state
+        machine and the safety checks all run; ``start_time`` is then the lead [s] from
+        when the nodes are up to the start of the reference.
+    program : str, optional
+        Run this RS274/NGC part program instead of ``preset`` (planned under the
+        ``<axis>.limits.*`` of ``params_files``); the metrics then also hold the contour
+        error against the programmed path (:func:`~feeddrive_ros.core.batch.evaluate_program`).
+    """
+    from ..nodes._common import config_dir, domain_env
+
+    if configuration and configuration not in ALL_CONFIGURATIONS:
+        raise ValueError(f"configuration must be one of A-H or '' (got {configuration!r})")
+    if not program and preset not in PRESETS:
+        raise ValueError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
+    if backend not in ('sim', 'cia402'):
+        raise ValueError(f"backend must be sim or cia402 (got {backend!r})")
+    if backend == 'cia402' and record:
+        raise ValueError('record is for the lockstep (sim) backend')
+    wall_clock = backend == 'cia402'
+    log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
+    cfg = config_dir()
+    files = params_files or (str(cfg / 'axis_x.yaml'), str(cfg / 'axis_y.yaml'))
+    pf = [a for f in files for a in ('--params-file', f)]
+    planned = None
+    if program:
+        # the trajectory node plans the same program with the same files: same reference
+        from ..core.feed import program_reference
+        from ..core.gcode import read
+        from ..io.axis_yaml import limits_from_files
+        program = str(Path(program).resolve())
+        planned = program_reference(read(program), limits_from_files(files), 0.005,
+                                    start_time)
+        ref = planned.reference
+        duration = planned.plan.duration
+        preset = Path(program).stem
+        source = ['-p', f'program:={program}', *pf]
+    else:
+        spec = PRESETS[preset] if cycles is None else spec_with(PRESETS[preset], cycles=cycles)
+        ref = generate(spec, start_time)
+        duration = spec.duration
+        source = ['-p', f'preset:={preset}'] + (['-p', f'cycles:={float(cycles)!r}']
+                                                if cycles is not None else [])
+    iso_spec = spec if not program and spec.shape == 'iso230_4' else None
+    end_time = start_time + duration + tail
+    domain_id = pick_domain_id() if domain_id is None else domain_id
+    env = domain_env(domain_id)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # read by this process's rmw
+    extra = extra or {}
+    x0 = ','.join(repr(float(v)) for v in ref.p[0])
+    args = {
+        'recorder': ['-p', f'bag:={record}', '-p', 'use_sim_time:=true', *record_args],
+        'plant': ['-p', 'mode:=lockstep', '-p',                  # controller + monitor (+ bag)
+                  f'wait_for_subscribers:={3 if record else 2}',
+                  '-p', f'initial_position:=[{x0}]', '-p',
+                  f'duration:={end_time!r}', '-p', 'exit_when_done:=true', '-p',
+                  f'sim.seed:={seed}', *pf],
+        'controller': ['-p', f"configuration:='{configuration}'", '-p', 'use_sim_time:=true',
+                       *pf],
+        'trajectory': [*source, '-p', f'start_time:={start_time!r}', '-p',
+                       'use_sim_time:=true'],
+    }
+    if wall_clock:
+        args['plant'] = ['-p', 'backend:=cia402', '-p', 'mode:=wallclock', '-p',
+                         'can.simulate_drives:=true', '-p', f'can.channel:=feeddrive{domain_id}',
+                         '-p', 'diagnostics_period:=0.2',
+                         # the controller is a Python process on a shared 2-core VM that
+                         # pauses for up to ~150 ms, and a fresh install compiles its
+                         # modules while starting (answers 200 ms late were seen): 10
+                         # periods (50 ms) is too tight here, 100 (0.5 s) is used
+                         '-p', 'command_timeout_periods:=100',
+                         '-p', f'initial_position:=[{x0}]', '-p', f'sim.seed:={seed}', *pf]
+        # wall-clock feedback age: this VM pauses for up to ~150 ms now and then (README)
+        args['controller'] = ['-p', f"configuration:='{configuration}'", '-p',
+                              'feedback_timeout_periods:=60', '-p', 'diagnostics_period:=0.2',
+                              *pf]
+        args['trajectory'] = list(source)
+    timeout = timeout or 120.0 + 5.0 * end_time
+    log(f'experiment: configuration {configuration}, {preset}, seed {seed}, '
+        f'ROS_DOMAIN_ID={domain_id}; ' + (f'{end_time:.2f} s simulated in lockstep' if not
+                                          wall_clock else f'{duration + start_time:.2f} s '
+                                          'in wall-clock time over CANopen (cia402 backend, '
+                                          'simulated drives)'))
+    procs: dict[str, subprocess.Popen] = {}
+    setup_error = ''
+    rec = Recording()
+    t_wall = time.monotonic()
+    names = (('recorder',) if record else ()) + NODES
+    outs = {name: tempfile.TemporaryFile('w+') for name in names}  # a pipe could fill and block
+    monitor = None
+
+    def launch(name):
+        procs[name] = subprocess.Popen(
+            node_command(name) + ['--ros-args', *args[name], *extra.get(name, [])],
+            env=env, stdout=outs[name], stderr=subprocess.STDOUT, text=True)
+
+    try:
+        monitor = Monitor(['x', 'y'], rec, domain_id)
+        if record:
+            launch('recorder')
+        launch('plant')
+        launch('controller')
+        if wall_clock:
+            # real time runs from the start. The reference begins on the plant's sample grid
+            # (as in the lockstep run: samples fall on reference points), start_time but at
+            # least 8 s from now (DDS discovery of a latched topic can take seconds here);
+            # the loop must be closed before that
+            deadline = time.monotonic() + 60.0
+            while not rec.t:
+                if time.monotonic() > deadline or any(p.poll() is not None
+                                                      for p in procs.values()):
+                    break
+                monitor.executor.spin_once(timeout_sec=0.05)
+            if not rec.t:
+                raise _SetupError('the plant published no joint_states within 60 s')
+            period = float(ref.t[1] - ref.t[0])         # = the plant's period (200 Hz)
+            t_start = rec.t[0] + period * math.ceil(
+                (time.time() + max(start_time, 8.0) - rec.t[0]) / period)
+            args['trajectory'] += ['-p', f'start_time:={t_start!r}']
+            end_time = t_start + duration + tail
+            launch('trajectory')
+        # the reference (and so the motion) starts only once this monitor is matched
+        monitor.wait_for_publishers(('joint_states', 'contour_error'), procs, 60.0)
+        if wall_clock:
+            # the plant has matched the controller's joint_commands and the controller has
+            # the reference, or the run stops here with a clear error
+            def closed():
+                return int(rec.plant.get('joint_commands_publishers', '0')) >= 1 and \
+                    not rec.controller.get('message', 'waiting').startswith('waiting')
+            while not closed():
+                if time.time() > t_start - 0.2 or any(p.poll() is not None
+                                                      for p in procs.values()):
+                    raise _SetupError(
+                        'the loop was not closed before the motion started (plant: '
+                        f'joint_commands publishers {rec.plant.get("joint_commands_publishers")}'
+                        f', controller: {rec.controller.get("message")}); give a longer '
+                        'start_time lead')
+                monitor.executor.spin_once(timeout_sec=0.05)
+        else:
+            launch('trajectory')
+        monitor.run(end_time, procs, timeout, log, t_start if wall_clock else None)
+        if record:
+            monitor.wait_for_recorder(monitor.node.resolve_topic_name('reference'))
+    except _SetupError as exc:
+        setup_error = str(exc)
+    finally:
+        if monitor is not None:
+            monitor.close()
+        outputs = {}
+        for name, p in procs.items():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for name, p in procs.items():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            outs[name].seek(0)
+            outputs[name] = outs[name].read()
+            outs[name].close()
+    wall = time.monotonic() - t_wall
+    codes = {n: p.returncode for n, p in procs.items()}
+    failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    if setup_error:
+        detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in procs)
+        raise RuntimeError(f'experiment failed: {setup_error}\n{detail}')
+    if failed or not rec.t:
+        detail = '\n'.join(f'--- {n} (exit {codes[n]}) ---\n{outputs.get(n, "")}' for n in names)
+        raise RuntimeError(f'experiment failed: exit codes {codes}, '
+                           f'{len(rec.t)} joint_states received\n{detail}')
+    result = _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
+                       glitch_window, planned, iso_spec)
+    result.plant_status = dict(rec.plant)
+    result.controller_status = dict(rec.controller)
+    result.outputs = outputs
+    return result
+
+
+def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
+              glitch_window, planned=None, iso_spec=None) -> ExperimentResult:
+    # a lockstep plant re-sends a sample nobody answered yet: keep the first of each stamp
+    t_all = np.asarray(rec.t)
+    _, first = np.unique(np.round(t_all * 1e9).astype(np.int64), return_index=True)
+    first = np.sort(first)
+    t = t_all[first]
+    q = np.asarray(rec.position)[first]
+    buf = rec.reference
+    if buf is None or buf.empty:
+        raise RuntimeError('no reference message was received over DDS')
+    ref = buf.ref
+    t0, t1 = float(ref.t[0]), float(ref.t[-1])
+    sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    # the sample period from the whole reference: one difference of two absolute times
+    # (~1.8e9 s, float ulp 0.24 us) is off by up to 0.5 us, which adds up to half a step
+    # after some 7 000 steps (a false 'not consecutive' at step 7085 of a 60 s run)
+    steps = np.round((t - t[0]) / ((ref.t[-1] - ref.t[0]) / (len(ref.t) - 1))).astype(int)
+    if np.any(np.diff(steps) != 1):
+        bad = np.flatnonzero(np.diff(steps) != 1)
+        raise RuntimeError(f'joint_states lost over DDS: {int(np.sum(np.diff(steps) - 1))} '
+                           f'samples missing; steps {int(bad.size)} times not consecutive, '
+                           f'first after step {int(steps[bad[0]])}: '
+                           f'{steps[bad[0]:bad[0] + 3].tolist()}')
+    qs = q[sel]
+    ts, e_c, idx = contour_samples(t, q, ref)                 # the batch engine's metric
+    metrics = summarize(ts, e_c, ref.v[idx], glitch_window=glitch_window)
+    # the controller's own contour_error topic, for the same samples
+    err_t = np.asarray(rec.err_t)
+    err = np.asarray(rec.err) if rec.err else np.zeros((0, 3))
+    common, ia, ib = np.intersect1d(np.round(ts * 1e9), np.round(err_t * 1e9),
+                                    return_indices=True)
+    if common.size == 0:
+        raise RuntimeError('no contour_error message of the controller matched a joint_states '
+                           'sample (the topic did not cross DDS)')
+    diff = float(np.max(np.abs(e_c[ia] - err[ib, 2])))
+    out_dir = None
+    um = metrics.as_um()
+    log(f'configuration {configuration}, {preset}, seed {seed}: {metrics.samples} samples '
+        f'received over DDS in {wall:.1f} s wall')
+    log(f'  max contour error    {um["max_contour_error_um"]:8.3f} um')
+    log(f'  max quadrant glitch  {um["max_quadrant_glitch_um"]:8.3f} um')
+    log(f'  RMS contour error    {um["rms_um"]:8.3f} um')
+    log(f'  standard deviation   {um["std_um"]:8.3f} um')
+    prog_metrics, prog_um = None, {}
+    if planned is not None:
+        from dataclasses import replace
+
+        from ..core.batch import evaluate_program
+        if len(planned.reference) != len(ref) or not np.array_equal(planned.reference.p, ref.p):
+            raise RuntimeError('the reference received over DDS is not the planned program '
+                               f'({len(ref)} points received, {len(planned.reference)} planned)')
+        planned = replace(planned, reference=ref)       # the received times (wall clock)
+        prog_metrics = evaluate_program(t, q, planned, glitch_window)
+        prog_um = prog_metrics.as_um()
+        log(f'  against the program  {prog_um["program_max_contour_error_um"]:8.3f} um max, '
+            f'{prog_um["program_rms_um"]:.3f} um RMS; at blends '
+            f'{prog_um["blend_max_contour_error_um"]:.3f} um (reference '
+            f'{prog_um["reference_blend_deviation_um"]:.3f} um); time taken '
+            f'{prog_metrics.time_taken:.3f} s ({prog_metrics.segments} segments, '
+            f'{prog_metrics.blends} blends, {prog_metrics.stops} stops)')
+    iso_um = {}
+    if iso_spec is not None:
+        from ..core.metrics import circular_test
+        from ..core.trajectory import iso230_4_passes
+        spec = iso_spec
+        passes = iso230_4_passes(spec, float(ref.t[0]))
+        iso_um = circular_test(t, q, spec.center, spec.radius, passes).as_um()
+        log('  ISO 230-4             ' + ', '.join(f'{k[:-3]} {v:.3f}' for k, v in
+                                                    iso_um.items()) + ' um')
+    if output_root is not None:
+        out_dir = _new_dir(Path(output_root), f'{configuration}_{preset}_seed{seed}')
+        write_text_atomic(out_dir / 'metrics.json', json.dumps({
+            'configuration': configuration, 'preset': preset, 'seed': seed,
+            'samples': metrics.samples, 'wall_time_s': wall, **um,
+            'glitches': [{'axis': 'xy'[a], 'time_s': tr, 'glitch_um': g * 1e6}
+                         for a, tr, g in metrics.glitches],
+            'controller_topic_max_difference_um': diff * 1e6,
+            **({'program': {'path': planned.plan.program.source, **prog_um}}
+               if planned is not None else {}),
+            **({'iso230_4': iso_um} if iso_um else {})}, indent=2) + '\n')
+        if planned is None:
+            _plot(out_dir / 'contour_error.png', ts, qs, ref, e_c, configuration, preset,
+                  metrics)
+        else:
+            _plot_program(out_dir / 'contour_error.png', ts, qs, planned, e_c, configuration,
+                          prog_metrics)
+        log(f'  written: {out_dir}/metrics.json, contour_error.png')
+        if rec.residual:
+            plot_friction_residual(out_dir / 'friction_residual.png', rec.residual,
+                                   f'configuration {configuration}, {preset}, seed {seed}')
+            log(f'  written: {out_dir}/friction_residual.png')
+    raw = {'t': t, 'position': q, 'velocity': np.asarray(rec.velocity)[first],
+           'effort': np.asarray(rec.effort)[first]}
+    return ExperimentResult(metrics, ts, qs, e_c, diff, wall, codes, out_dir, raw,
+                            program=prog_metrics)
+
+
+def _plot_program(path: Path, t, q, planned, e_c, configuration, pm) -> None:
+    """A program run: the path (programmed, measured) and the contour errors over time."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from ..core.feed import distance_to_program
+    ref = planned.reference
+    idx = np.clip(np.round((t - ref.t[0]) / (ref.t[1] - ref.t[0])).astype(int), 0, len(ref) - 1)
+    e_p = distance_to_program(q, planned.plan.program, planned.segment[idx])
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    pts = planned.plan.program.points()
+    ax1.plot(pts[:, 0] * 1e3, pts[:, 1] * 1e3, 'k-', lw=0.6, label='programmed')
+    sc = ax1.scatter(q[:, 0] * 1e3, q[:, 1] * 1e3, c=e_p * 1e6, s=2, cmap='viridis')
+    fig.colorbar(sc, ax=ax1, label='contour error to the program [um]')
+    ax1.set_aspect('equal')
+    ax1.set_xlabel('x [mm]')
+    ax1.set_ylabel('y [mm]')
+    ax1.legend(fontsize=8)
+    ax2.plot(t - ref.t[0], e_p * 1e6, lw=0.8, label='to the programmed path')
+    ax2.plot(t - ref.t[0], e_c * 1e6, lw=0.8, alpha=0.7, label='to the reference')
+    blend = planned.on_blend[idx]
+    ax2.plot((t - ref.t[0])[blend], e_p[blend] * 1e6, '.', ms=2, label='on a blend')
+    ax2.set_xlabel('time from the program start [s]')
+    ax2.set_ylabel('contour error [um]')
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8)
+    um = pm.as_um()
+    fig.suptitle(f'{Path(planned.plan.program.source).name}, configuration {configuration}: '
+                 f'max {um["program_max_contour_error_um"]:.2f} um to the program, '
+                 f'{um["reference_max_contour_error_um"]:.2f} um to the reference, '
+                 f'{pm.time_taken:.2f} s')
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+
+
+def plot_friction_residual(path: Path, samples, title: str) -> Path:
+    """The friction_residual messages of a run (std_msgs/Float64MultiArray, axis x
+    direction x bin x quantity): the signed relative residual of every bin over time."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    t = np.array([s[0] for s in samples])
+    dims = samples[-1][1].layout.dim
+    shape = tuple(d.size for d in dims)
+    data = np.array([np.asarray(m.data).reshape(shape) for _, m in samples])
+    axes = dims[0].label.split(':', 1)[1].split(',')
+    edges = [float(x) for x in dims[2].label.split(':', 1)[1].split(',')]
+    fig, axs = plt.subplots(1, 2 * len(axes), figsize=(4 * 2 * len(axes), 3.8), sharey=True,
+                            squeeze=False)
+    for i, a in enumerate(axes):
+        for d, name in enumerate(('positive', 'negative')):
+            ax = axs[0, 2 * i + d]
+            for k, lo in enumerate(edges):
+                hi = f'{edges[k + 1] * 1e3:.1f}' if k + 1 < len(edges) else 'inf'
+                ax.plot(t, 100 * data[:, i, d, k, 2], lw=0.9, label=f'{lo * 1e3:.1f}-{hi} mm/s')
+            ax.set_title(f'{a} {name}', fontsize=9)
+            ax.set_xlabel('time [s]')
+            ax.grid(alpha=0.3)
+    axs[0, 0].set_ylabel('residual / local friction [%]')
+    axs[0, 0].legend(fontsize=6)
+    fig.suptitle(f'friction_residual: {title}', fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=100)
+    return path
+
+
+def _new_dir(root: Path, name: str) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    for i in range(1000):
+        d = root / (f'{stamp}_{name}' + (f'_{i}' if i else ''))
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            continue
+    raise FileExistsError(f'{root}: no free run folder name for {name}')
+
+
+def _plot(path: Path, t, q, ref, e_c, configuration, preset, metrics) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    center = 0.5 * (ref.p.max(axis=0) + ref.p.min(axis=0))      # of the circle (not a mean)
+    ang = np.degrees(np.unwrap(np.arctan2(q[:, 1] - center[1], q[:, 0] - center[0])))
+    ax1.plot(ang - ang[0], e_c * 1e6, lw=0.8)
+    for _, tr, g in metrics.glitches:
+        k = int(np.argmin(np.abs(t - tr)))
+        ax1.plot(ang[k] - ang[0], g * 1e6, 'rv', ms=5)
+    ax1.set_xlabel('angle along the path [deg]')
+    ax1.set_ylabel('contour error [um]')
+    ax1.set_title(f'configuration {configuration}, {preset}')
+    ax1.grid(alpha=0.3)
+    r = np.hypot(*(ref.p - center).T).mean()
+    phi = np.arctan2(q[:, 1] - center[1], q[:, 0] - center[0])
+    e_r = np.hypot(*(q - center).T) - r                 # signed radial error [m]
+    peak = max(float(np.max(np.abs(e_r))), 1e-12)
+    ring = 1.0 + 0.25 * e_r / peak                      # +-25 % of the radius = +-peak
+    ax2.plot(np.cos(phi), np.sin(phi), 'k--', lw=0.6, label='reference')
+    ax2.plot(ring * np.cos(phi), ring * np.sin(phi), lw=0.8,
+             label=f'radial error, 25 % radius = {peak * 1e6:.2f} um')
+    ax2.set_aspect('equal')
+    ax2.set_axis_off()
+    ax2.legend(loc='lower center', fontsize=8, bbox_to_anchor=(0.5, -0.12))
+    um = metrics.as_um()
+    fig.suptitle(f'max {um["max_contour_error_um"]:.2f} um, glitch '
+                 f'{um["max_quadrant_glitch_um"]:.2f} um, RMS {um["rms_um"]:.2f} um, '
+                 f'std {um["std_um"]:.2f} um')
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--configuration', default='F', choices=sorted(ALL_CONFIGURATIONS))
+    ap.add_argument('--preset', default='paper_circle_high', choices=sorted(PRESETS))
+    ap.add_argument('--program', default=None, metavar='PART.ngc',
+                    help='run this RS274/NGC part program instead of the preset')
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--cycles', type=float, default=None,
+                    help="length in turns of the path (the paper's runs: 2)")
+    ap.add_argument('--domain-id', type=int, default=None)
+    ap.add_argument('--output', default='runs', help="parent folder of the run folder; '' = none")
+    ap.add_argument('--params-file', action='append', default=None,
+                    help='per-axis parameter file (repeat; default: the shipped config)')
+    ap.add_argument('--backend', default='sim', choices=('sim', 'cia402'),
+                    help='sim: lockstep simulation; cia402: simulated CiA 402 drives over '
+                    'CANopen frames (virtual bus), wall-clock time')
+    ap.add_argument('--plant-arg', action='append', default=[],
+                    help='extra plant --ros-args item (repeat), e.g. '
+                    '--plant-arg=-p --plant-arg=can.rpdo_transmission:=1')
+    a = ap.parse_args(argv)
+    try:
+        r = run_experiment(a.configuration, a.preset, a.seed, domain_id=a.domain_id,
+                           params_files=tuple(a.params_file) if a.params_file else None,
+                           output_root=Path(a.output) if a.output else None, cycles=a.cycles,
+                           backend=a.backend, extra={'plant': a.plant_arg},
+                           program=a.program)
+        if a.backend == 'cia402':
+            st = r.plant_status
+            print(f'  CANopen: {st.get("syncs")} SYNC cycles, {st.get("cycles_complete")} '
+                  f'complete, {st.get("late_syncs")} sent over T/2 late (worst '
+                  f'{st.get("worst_late_ms")} ms), fault: {st.get("fault")}')
+    except (RuntimeError, TimeoutError, ValueError) as exc:
+        print(f'experiment: {exc}', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
