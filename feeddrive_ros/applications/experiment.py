@@ -60,11 +60,10 @@ CANOPEN_FINE = ['-p', 'x.drive.newtons_per_permille:=0.01',
 #: difference is CANopen transport and timing.
 NO_FORCE_NOISE = ['-p', 'sim.force_noise_std:=0.0']
 
-#: a cia402 run whose SYNC master was held up this long [ms] at some cycle was disturbed by
-#: the machine, not by CANopen: this VM's vCPUs are paused by the host now and then (the
-#: empty loop of benchmarks/control_loop.py misses 6-7 % of its deadlines). A good run shows up to
-#: ~160 ms; disturbed runs 340-700 ms (then the table drifts with a held torque, and the
-#: safety checks rightly trip: following_error, sync_lost)
+#: a cia402 run whose SYNC master was held up this long [ms] at some cycle is reported as
+#: disturbed: the table then drifts with a held torque and the safety checks rightly trip
+#: (following_error, sync_lost); how long good and disturbed runs hold it up on this machine
+#: is in benchmarks/README.md (canopen_loop)
 CANOPEN_DISTURBED_MS = 250.0
 
 
@@ -356,13 +355,11 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         args['plant'] = ['-p', 'backend:=cia402', '-p', 'mode:=wallclock', '-p',
                          'can.simulate_drives:=true', '-p', f'can.channel:=feeddrive{domain_id}',
                          '-p', 'diagnostics_period:=0.2',
-                         # the controller is a Python process on a shared 2-core VM that
-                         # pauses for up to ~150 ms, and a fresh install compiles its
-                         # modules while starting (answers 200 ms late were seen): 10
-                         # periods (50 ms) is too tight here, 100 (0.5 s) is used
+                         # 0.5 s: the controller process may be paused or still compiling
+                         # its modules when it starts (figures in benchmarks/README.md)
                          '-p', 'command_timeout_periods:=100',
                          '-p', f'initial_position:=[{x0}]', '-p', f'sim.seed:={seed}', *pf]
-        # wall-clock feedback age: this VM pauses for up to ~150 ms now and then (README)
+        # wall-clock feedback age: 60 periods, room for a paused process (README)
         args['controller'] = ['-p', f"configuration:='{configuration}'", '-p',
                               'feedback_timeout_periods:=60', '-p', 'diagnostics_period:=0.2',
                               *pf]
@@ -485,7 +482,7 @@ def _evaluate(rec, configuration, preset, seed, wall, codes, output_root, log,
     sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     # the sample period from the whole reference: one difference of two absolute times
     # (~1.8e9 s, float ulp 0.24 us) is off by up to 0.5 us, which adds up to half a step
-    # after some 7 000 steps (a false 'not consecutive' at step 7085 of a 60 s run)
+    # after some 7 000 steps and would report a consecutive sample as lost
     steps = np.round((t - t[0]) / ((ref.t[-1] - ref.t[0]) / (len(ref.t) - 1))).astype(int)
     if np.any(np.diff(steps) != 1):
         bad = np.flatnonzero(np.diff(steps) != 1)

@@ -33,8 +33,7 @@ TAIL = 0.2
 
 #: reference segments searched on each side of a sample's own for the contour error:
 #: 10 samples = 50 ms of path (0.15 mm at 3 mm/s), far more tangential lag than any
-#: configuration here shows. It costs: the A-F campaign took 6.56 / 7.32 / 9.00 s with
-#: 5 / 10 / 20 (benchmarks/campaign_speed.py, 2026-12-12)
+#: configuration here shows; the window's cost in campaign time is in benchmarks/README.md
 EVAL_WINDOW = 10
 
 

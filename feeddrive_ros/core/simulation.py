@@ -45,8 +45,8 @@ def run_closed_loop(reference: Reference, controller: ContouringController,
         ``'array'``: the vectorised :meth:`ContouringController.step` and
         :meth:`SimulatedPlant.step` (any batch shape; what the batch engine runs, so a
         batch row equals the one-trial run bit for bit). ``'scalar'``: their one-trial
-        kernels ``step_scalar``, which the nodes run (about 10x faster, the same numbers
-        to round-off); both must be ``scalar_capable``.
+        kernels ``step_scalar``, which the nodes run (faster, the same numbers to
+        round-off); both must be ``scalar_capable``.
 
     Raises
     ------
