@@ -5,6 +5,18 @@ from __future__ import annotations
 from rclpy.node import Node
 
 
+#: what rmw reports for an endpoint whose node's name has not been discovered yet
+UNKNOWN_NAME, UNKNOWN_NAMESPACE = '_NODE_NAME_UNKNOWN_', '_NODE_NAMESPACE_UNKNOWN_'
+
+
+def _node_label(info) -> str:
+    """``/ns/name`` of an endpoint's node, or a plain phrase while discovery has matched
+    the endpoint but not yet the name of its node (another process's node, just started)."""
+    if info.node_name == UNKNOWN_NAME or info.node_namespace == UNKNOWN_NAMESPACE:
+        return 'a node whose name is not discovered yet'
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+
+
 def publisher_conflict(node: Node, topic: str, own: bool) -> str | None:
     """A text naming the nodes that publish ``topic`` (fully qualified, after remapping)
     beside the one expected: ``own`` true if ``node`` itself is that publisher, else
@@ -15,8 +27,7 @@ def publisher_conflict(node: Node, topic: str, own: bool) -> str | None:
     n = node.count_publishers(topic)
     if n <= 1:
         return None
-    names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                   for i in node.get_publishers_info_by_topic(topic))
+    names = sorted(_node_label(i) for i in node.get_publishers_info_by_topic(topic))
     if own and node.get_fully_qualified_name() in names:
         names.remove(node.get_fully_qualified_name())
         who = 'besides this node'
