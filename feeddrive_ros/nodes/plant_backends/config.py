@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING
 from ...core.errors import ConfigError
 from ...core.friction import FrictionMap
 from ...core.plant import PlantConfig
-from ...drives.cia402_config import Cia402Config
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:       # python-can and canopen are imported by the cia402 backend only
+    from ...drives.cia402_config import Cia402Config
     from ...drives.master import BusConfig
 
 MODES = ('lockstep', 'wallclock')
@@ -101,7 +101,7 @@ class Cia402PlantConfig:
     """CiA 402 drives over CANopen (``backend:=cia402``): the master's configuration, the
     bus, and, with ``simulate_drives``, the physics of drives simulated on the same bus."""
 
-    drives: Cia402Config
+    drives: 'Cia402Config'
     bus: 'BusConfig'
     simulate_drives: bool
     physics: SimPhysics
