@@ -277,3 +277,19 @@ def test_controller_and_plant_share_the_runner(ros_context):
         ctrl.destroy_node()
         plant.destroy_node()
     assert ctrl.runner.stopped and plant.backend.runner.stopped and plant.rt is None
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'wallclock'])
+def test_shutdown_from_active_releases_the_backend_and_its_publishers(ros_context, mode):
+    plant = PlantNode(context=ros_context, parameter_overrides=[Parameter('mode', value=mode)])
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(plant)
+    try:
+        assert plant.active and plant.plant is not None
+        assert plant.trigger_shutdown() == TransitionCallbackReturn.SUCCESS
+        assert not plant.active and plant.backend is None and plant.rt is None
+        assert spin_until(ex, lambda: plant.count_publishers('/joint_states') == 0)
+        assert plant._state_machine.current_state[1] == 'finalized'
+    finally:
+        ex.shutdown()
+        plant.destroy_node()
