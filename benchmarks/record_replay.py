@@ -37,7 +37,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 from _results import save  # noqa: E402
-from feeddrive_ros.experiment import node_command  # noqa: E402
+from feeddrive_ros.applications.experiment import node_command  # noqa: E402
 from feeddrive_ros.io.bags import bag_topics  # noqa: E402
 
 TOPICS = ['/joint_states', '/joint_commands', '/contour_error']
@@ -104,7 +104,7 @@ def loss_synthetic_1khz(seconds: float, work: Path) -> dict:
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
-    from feeddrive_ros.nodes._common import STATE_QOS
+    from feeddrive_ros.nodes._qos import STATE_QOS
     from feeddrive_ros.nodes._msgs import joint_state
     bag = work / 'synthetic_1khz'
     log = tempfile.TemporaryFile('w+')

@@ -98,14 +98,16 @@ class SteppedClock:
 
 
 def stepped_plant_loop(monkeypatch, clock: SteppedClock) -> None:
-    """Make the plant node's wall-clock loop and its command time-out run on ``clock``
-    (patches the names the plant module looks up: ``DeadlineLoop`` and ``time``)."""
+    """Make the wall-clock plant's loop and its command time-out run on ``clock``: patches
+    the names the modules look up (``DeadlineLoop`` in nodes/_wallclock.py, which the
+    plant's loop runner builds, and ``time`` in the plant's wall-clock backend)."""
     import types
 
-    import feeddrive_ros.nodes.plant as plant_module
+    import feeddrive_ros.nodes._wallclock as runner_module
+    import feeddrive_ros.nodes.plant_backends.wallclock as backend_module
     from feeddrive_ros.core.rtloop import DeadlineLoop
 
-    monkeypatch.setattr(plant_module, 'DeadlineLoop', lambda spec: DeadlineLoop(
+    monkeypatch.setattr(runner_module, 'DeadlineLoop', lambda spec: DeadlineLoop(
         spec, clock=clock.monotonic_ns, sleep=clock.sleep))
-    monkeypatch.setattr(plant_module, 'time', types.SimpleNamespace(
+    monkeypatch.setattr(backend_module, 'time', types.SimpleNamespace(
         monotonic=clock.monotonic, monotonic_ns=clock.monotonic_ns, sleep=clock.sleep))

@@ -21,8 +21,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from feeddrive_ros.core.rtloop import parse_summary
-from feeddrive_ros.experiment import node_command
-from feeddrive_ros.nodes._common import STATE_QOS
+from feeddrive_ros.applications.experiment import node_command
+from feeddrive_ros.nodes._qos import STATE_QOS
 
 
 class Proc:
@@ -115,7 +115,7 @@ def test_a_rate_the_loop_cannot_hold_is_reported_once_with_the_measured_rate(nod
     try:
         # The rate is judged 2 s into the loop. Not waited for on an outcome: at 100 kHz
         # the loop thread queues events faster than the executor's drain logs them, and
-        # the drain (nodes/_common.py LoopEvents.drain) does not return, so neither the
+        # the drain (nodes/_wallclock.py LoopEvents.drain) does not return, so neither the
         # report nor the diagnostics come out before the shutdown.
         time.sleep(6.0)
     finally:

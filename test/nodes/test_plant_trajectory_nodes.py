@@ -17,7 +17,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from feeddrive_ros.core.metrics import circle_contour_error
 from feeddrive_ros.core.trajectory import PRESETS, generate
-from feeddrive_ros.nodes._common import REFERENCE_SUB_QOS, STATE_QOS, stamp_to_sec
+from feeddrive_ros.nodes._msgs import stamp_to_sec
+from feeddrive_ros.nodes._qos import REFERENCE_SUB_QOS, STATE_QOS
 from feeddrive_ros.nodes._msgs import joint_state, msg_to_reference
 from feeddrive_ros.nodes.controller import ControllerNode
 from feeddrive_ros.nodes.plant import PlantNode
@@ -119,33 +120,33 @@ def test_wallclock_plant_holds_a_command_for_its_time_out_then_applies_zero_forc
         clock.run_to(first + 4 * T + T // 2)        # between deadlines 4 and 5: no tick
         assert len(peer.states) == 5
         peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[20.0, 0.0]))
-        assert spin_until(peer.ex, lambda: plant.command == (20.0, 0.0))
-        assert plant.command_rx == clock.monotonic()          # received at 4.5 T
+        assert spin_until(peer.ex, lambda: plant.backend.force == (20.0, 0.0))
+        assert plant.backend.command_rx == clock.monotonic()          # received at 4.5 T
         for k in range(5, 9):                       # 5..8: 0.5-3.5 periods old: held
             s = tick(k)
             assert list(s.effort) == [20.0, 0.0], k
-        assert plant.timeouts == 0 and not plant.in_timeout
+        assert plant.timeouts == 0 and not plant.backend.in_timeout
         moved = s.position[0]
         assert moved > 0
         s = tick(9)                                 # 4.5 periods old > 4: stale from here
-        assert list(s.effort) == [0.0, 0.0] and plant.timeouts == 1 and plant.in_timeout
+        assert list(s.effort) == [0.0, 0.0] and plant.timeouts == 1 and plant.backend.in_timeout
         s = tick(10)
         assert plant.timeouts == 2                  # every stale tick is counted
         # three deadlines at once: one tick, three steps of the held (zero) force, one
         # sample on the time grid; two deadlines missed, two overruns
         steps = plant.plant.steps
         s = tick(13)
-        assert plant.plant.steps == steps + 3 and loop.missed == 2 and plant.overruns == 2
+        assert plant.plant.steps == steps + 3 and loop.missed == 2 and plant.backend.overruns == 2
         assert plant.t0_ns == t0 and s.position[0] > moved     # it coasts on
         # a fresh command ends the time-out at the next tick
         peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[-5.0, 1.0]))
-        assert spin_until(peer.ex, lambda: plant.command == (-5.0, 1.0))
+        assert spin_until(peer.ex, lambda: plant.backend.force == (-5.0, 1.0))
         s = tick(14)
-        assert list(s.effort) == [-5.0, 1.0] and not plant.in_timeout and plant.timeouts == 3
+        assert list(s.effort) == [-5.0, 1.0] and not plant.backend.in_timeout and plant.timeouts == 3
         # more than 1000 periods at once (a stall): 1000 steps, the grid moves on by the rest
         steps = plant.plant.steps
         s = tick(14 + 1500)
-        assert plant.plant.steps == steps + 1000 and plant.dropped_periods == 500
+        assert plant.plant.steps == steps + 1000 and plant.backend.dropped_periods == 500
         assert plant.t0_ns == t0 + 500 * T
         assert s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec == t0 + 1514 * T
         assert loop.missed == 2 + 1499 and loop.ticks == 14 and loop.stalls == 1
@@ -298,7 +299,7 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, monkeypatch):
     well the loop holds 200 Hz in real time is measured in benchmarks/control_loop.py)."""
     box = []
     clock = PacedClock(lambda: not box or box[0].rt_loop.ticks == 0
-                       or box[0].command_rx == box[0].rt_loop.wake_ns * 1e-9)
+                       or box[0].backend.command_rx == box[0].rt_loop.wake_ns * 1e-9)
     stepped_plant_loop(monkeypatch, clock)
     # a far watchdog: a stall of this process is not what this test is about
     ctrl = ControllerNode(context=ros_context, parameter_overrides=[
@@ -326,7 +327,7 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, monkeypatch):
         assert clock.unanswered == 0
         # one tick per deadline, one step per tick, each with a fresh command
         assert loop.missed == 0 and loop.late == 0 and loop.stalls == 0
-        assert plant.overruns == 0 and plant.timeouts == 0 and ctrl.safe_entries == 0
+        assert plant.backend.overruns == 0 and plant.timeouts == 0 and ctrl.safe_entries == 0
         t = np.array([stamp_to_sec(s.header.stamp) for s in peer.states])
         steps = np.round((t - t[0]) / 0.005).astype(int)
         assert np.array_equal(steps, np.arange(len(t)))          # 200 Hz, nothing lost
@@ -349,7 +350,7 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, monkeypatch):
 def test_plant_diagnostics_report_drops_timing_and_timeouts(ros_context):
     from diagnostic_msgs.msg import DiagnosticArray
     from helpers import diag_values
-    from feeddrive_ros.nodes._common import DIAG_QOS
+    from feeddrive_ros.nodes._qos import DIAG_QOS
     plant = PlantNode(context=ros_context, parameter_overrides=[
         Parameter('mode', value='wallclock'), Parameter('diagnostics_period', value=0.1),
         Parameter('command_timeout_periods', value=4)])
@@ -398,7 +399,7 @@ def test_stream_mode_is_refused_under_sim_time(ros_context):
 
 
 def test_axis_without_a_shipped_file_comes_from_its_params_file(ros_context, tmp_path):
-    from feeddrive_ros.nodes._common import config_dir
+    from feeddrive_ros.io.axis_yaml import config_dir
     text = (config_dir() / 'axis_x.yaml').read_text().replace('    x:\n', '    u:\n')
     path = tmp_path / 'axis_u.yaml'
     path.write_text(text.replace('mass: 57.65', 'mass: 61.0'))
