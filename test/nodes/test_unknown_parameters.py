@@ -97,21 +97,27 @@ def test_per_axis_files_are_parameters_of_the_nodes_that_read_axes(ros_context, 
         node.destroy_node()
 
 
-def run(args, env, timeout=30):
-    return subprocess.run(node_command('controller') + ['--ros-args', *args], env=env,
-                          capture_output=True, text=True, timeout=timeout)
+def runs(arg_lists, env, timeout=60):
+    """Several controller processes at once (independent runs); their results in order."""
+    procs = [subprocess.Popen(node_command('controller') + ['--ros-args', *args], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for args in arg_lists]
+    out = []
+    for p, args in zip(procs, arg_lists):
+        stdout, stderr = p.communicate(timeout=timeout)
+        out.append(subprocess.CompletedProcess(args, p.returncode, stdout, stderr))
+    return out
 
 
 def test_the_process_exits_2_naming_them_and_warn_keeps_the_old_leniency(node_env, tmp_path):
-    r = run(['-p', 'confguration:=A'], node_env)
+    shared = params_file(tmp_path, '/**', {'confguration': 'A'})
+    r, r2, r3 = runs([['-p', 'confguration:=A'], ['--params-file', shared],
+                      ['--params-file', shared, '-p', 'unknown_parameters:=maybe']], node_env)
     assert r.returncode == 2, r.stderr
     assert ("[controller] invalid configuration: unknown parameter 'confguration' (did you "
             "mean 'configuration'?)") in r.stderr, r.stderr
-    shared = params_file(tmp_path, '/**', {'confguration': 'A'})
-    r = run(['--params-file', shared], node_env)
-    assert r.returncode == 2 and "'confguration'" in r.stderr, r.stderr
-    r = run(['--params-file', shared, '-p', 'unknown_parameters:=maybe'], node_env)
-    assert r.returncode == 2 and "'unknown_parameters'" in r.stderr and 'maybe' in r.stderr
+    assert r2.returncode == 2 and "'confguration'" in r2.stderr, r2.stderr
+    assert r3.returncode == 2 and "'unknown_parameters'" in r3.stderr and 'maybe' in r3.stderr
     # warn: the node runs, saying what it does not know
     p = subprocess.Popen(node_command('controller') + [
         '--ros-args', '--params-file', shared, '-p', 'unknown_parameters:=warn',
