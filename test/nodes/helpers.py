@@ -19,9 +19,10 @@ def spin_until(executor: SingleThreadedExecutor, predicate, timeout: float = 10.
 
 
 def spin_for(executor: SingleThreadedExecutor, seconds: float) -> None:
+    """Spin ``executor`` for ``seconds`` (each wait no longer than what is left)."""
     deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
+    while (left := deadline - time.monotonic()) > 0:
+        executor.spin_once(timeout_sec=min(0.01, left))
 
 
 def diag_values(msg, prefix: str) -> dict | None:
