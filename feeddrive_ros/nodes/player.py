@@ -148,8 +148,7 @@ class PlayerNode(FeeddriveNode):
             while need and time.monotonic() < deadline and not self._stop.is_set() and any(
                     p.get_subscription_count() < need for p in self.pubs.values()):
                 time.sleep(0.02)
-            if self.clock.sleep_until(self.clock.now() + self._p('start_delay'), self._stop):
-                return
+            self.clock.sleep_until(self.clock.now() + self._p('start_delay'), self._stop)
             while not self._stop.is_set():
                 self._play_once()
                 self.loops += 1
