@@ -228,6 +228,8 @@ def test_player_publishes_through_rclpys_c_publisher(ros_context, tmp_path):
         assert send.__name__ == 'publish_raw' and 'rclpy' in type(send.__self__).__module__
     finally:
         player.destroy_node()
+    # stopped in its start delay: it ends at once, done, nothing sent
+    assert not player.thread.is_alive() and player.done and player.loops == 0
 
 
 def test_player_replays_bytes_with_timing_rate_and_topic_selection(ros_context, tmp_path):
