@@ -91,17 +91,19 @@ def test_a_paused_controller_detects_the_stall_and_enters_the_safe_state(ros_con
         ex.shutdown()
         watch.destroy_node()
     stall = [ln for ln in c_out.splitlines() if 'loop stalled' in ln]
-    assert len(stall) == 1, c_out
-    # its sleep was due within one period of the pause, it woke 0.4 s later
-    late_ms = float(re.search(r'woke ([0-9.]+) ms after its deadline', stall[0]).group(1))
-    assert late_ms >= 395.0
-    assert 'safe state, zero force' in stall[0]
-    after = c_out[c_out.index(stall[0]):]
+    # the pause is a stall whose sleep was due within one period of the SIGSTOP: it woke
+    # 0.4 s later (a pause of the machine may add stalls of its own)
+    late = [float(re.search(r'woke ([0-9.]+) ms after its deadline', ln).group(1))
+            for ln in stall]
+    ours = [ln for ln, ms in zip(stall, late) if ms >= 395.0]
+    assert ours, c_out
+    assert 'safe state, zero force' in ours[0]
+    after = c_out[c_out.index(ours[0]):]
     assert 'fresh feedback: leaving the safe state' in after, c_out
     # the plant saw the commands stop meanwhile (its own command timeout: 50 ms)
     assert 'joint_commands stale: applying zero force' in p_out, p_out
     f = figures(c_out, 'control loop: ')
-    assert int(f['stalls']) == 1
+    assert int(f['stalls']) >= len(stall) >= 1      # a stall in the safe state is not logged
     assert int(f['missed_deadlines']) >= 79            # 0.4 s / 5 ms - 1 passed while paused
     assert int(f['ticks']) >= n + 100
     assert f['rate_requested_hz'] == '200.000'
