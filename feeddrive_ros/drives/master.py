@@ -48,6 +48,7 @@ from ..core.quantise import NoiseShapingQuantiser
 from ..core.rtloop import configure_realtime_thread, quiet_gc
 from ..core.safety import Fault, SafetyLimits, SafetyMonitor
 from . import sync_producer as sync_producer_module
+from .stepped import WALL, Clock
 
 log = logging.getLogger(__name__)
 
@@ -309,6 +310,11 @@ class Cia402Backend:
         periodic; a late command then acts one period late (counted as
         ``late_commands``). > 0 suits simulated drives, whose time is the SYNC count: the
         loop then behaves as the direct simulation.
+    clock : Clock, optional
+        The time of the SYNC cycle, heartbeats, supervision and waits
+        (:mod:`feeddrive_ros.drives.stepped`; default the wall clock). A stepped clock
+        makes SYNC a job of that clock (producer ``stepped``): nothing runs between the
+        caller's steps, and configure/enable/disable advance the clock while they wait.
     """
 
     def __init__(self, network: canopen.Network, scalings: Sequence[DriveScaling],
@@ -325,7 +331,9 @@ class Cia402Backend:
                  master_heartbeat_period: float = 0.1, master_heartbeat_timeout: float = 0.5,
                  abort_connection_option: int = 3, master_supervision: bool = True,
                  sync_producer: str = 'auto', bus: BusConfig | None = None,
-                 sync_priority: int = 50, sync_thread_priority: int = 0) -> None:
+                 sync_priority: int = 50, sync_thread_priority: int = 0,
+                 clock: Clock | None = None) -> None:
+        self.clock = WALL if clock is None else clock
         if not (rpdo_transmission in (254, 255) or 1 <= rpdo_transmission <= 240):
             raise ConfigError('can.rpdo_transmission', 'must be 1-240 (synchronous) or 254/255 '
                               '(asynchronous)', rpdo_transmission)
@@ -360,10 +368,16 @@ class Cia402Backend:
         if sync_producer not in sync_producer_module.PRODUCERS:
             raise ConfigError('can.sync_producer', 'must be one of ' +
                               ', '.join(sync_producer_module.PRODUCERS), sync_producer)
+        if self.clock.stepped:
+            if sync_producer not in ('auto', 'thread'):
+                raise ConfigError('can.sync_producer', f'{sync_producer} sends SYNC in real '
+                                  'time; on a stepped clock SYNC is a job of the clock (auto)',
+                                  sync_producer)
+            sync_producer = sync_producer_module.STEPPED
         if sync_producer == 'auto':
             sync_producer = 'thread' if sync_wait_for_command > 0 or bus is None \
                 else 'periodic'
-        if sync_producer != 'thread':
+        if sync_producer not in ('thread', sync_producer_module.STEPPED):
             if sync_wait_for_command > 0:
                 raise ConfigError('can.sync_producer', f'{sync_producer} cannot hold a SYNC '
                                   'for the command (can.sync_wait_for_command '
@@ -398,6 +412,7 @@ class Cia402Backend:
         self.master_supervision = master_supervision
         self.master_heartbeats = 0
         self._hb_thread: threading.Thread | None = None
+        self._hb_job = None                          # the heartbeat on a stepped clock
         self._hb_running = threading.Event()
         self.network = network
         self.own_network = own_network
@@ -452,7 +467,7 @@ class Cia402Backend:
         self._partial: dict[int, dict] = {}
         self._sync_times: deque = deque(maxlen=64)     # (cycle, time.time() when sent)
         self._closed = False
-        self._start_mono = time.monotonic()
+        self._start_mono = self.clock.now()
 
     # --- configuration --------------------------------------------------------------
     def _where(self, link_or_scaling) -> str:
@@ -502,9 +517,10 @@ class Cia402Backend:
             link.node.emcy.add_callback(lambda err, link=link: self._on_emcy(link, err))
             link.booted.clear()
             link.node.nmt.send_command(0x82)             # reset communication
-        end = time.monotonic() + self.boot_timeout
+        self._until(lambda: all(lk.booted.is_set() for lk in self.links), self.boot_timeout,
+                    1e-3)
         for link in self.links:
-            if not link.booted.wait(max(0.0, end - time.monotonic())):
+            if not link.booted.is_set():
                 raise ConfigError(f'{link.scaling.axis}.drive.node_id', f'{link.label} sent '
                                   f'no boot-up message within {self.boot_timeout:g} s after NMT '
                                   'reset communication: check the node id, wiring, bitrate and '
@@ -519,11 +535,9 @@ class Cia402Backend:
         for link in self.links:
             link.node.nmt.send_command(0x01)             # start remote node
         self._start_thread()
-        end = time.monotonic() + self.boot_timeout
-        while time.monotonic() < end:
-            if all(min(link.tpdo_cycle) >= 0 for link in self.links):
-                return
-            time.sleep(self.period)
+        if self._until(lambda: all(min(link.tpdo_cycle) >= 0 for link in self.links),
+                       self.boot_timeout, self.period):
+            return
         silent = [link.label for link in self.links if min(link.tpdo_cycle) < 0]
         raise ConfigError('drives', f'{", ".join(silent)} sent no TPDO within '
                           f'{self.boot_timeout:g} s of NMT start and SYNC: check the PDO '
@@ -575,7 +589,7 @@ class Cia402Backend:
             link.inherited = (f'found at configure in {state.value}, error code 0x603F = '
                               f'0x{err:04X}{why}; call ~/reset to re-enable')
         self._sdo(link, 0x1017, value=int(round(self.heartbeat_period * 1000)))
-        link.last_heartbeat = time.monotonic()       # the first one is due a period later
+        link.last_heartbeat = self.clock.now()       # the first one is due a period later
 
     def _configure_supervision(self, link: _Link) -> None:
         """0x1016:01 = the master's node id and consumer time, 0x6007 = the reaction; both
@@ -602,6 +616,20 @@ class Cia402Backend:
         self._hb_running.set()
         cob, period = 0x700 + self.master_node_id, self.master_heartbeat_period
 
+        def send(_deadline=None):
+            try:
+                self.network.send_message(cob, b'\x05')
+                self.master_heartbeats += 1
+            except Exception as exc:  # noqa: BLE001 - the SYNC path reports bus errors
+                log.debug('master heartbeat not sent: %s', exc)
+        if self.clock.stepped:
+            # a job of the clock: the first now, then every period (deadlines skipped
+            # when overdue, as the thread does)
+            send()
+            self._hb_job = self.clock.every(period, send, catch_up=False,
+                                            name='master heartbeat')
+            return
+
         def run():
             start, k = time.monotonic(), 0
             while self._hb_running.is_set():
@@ -621,6 +649,9 @@ class Cia402Backend:
 
     def _stop_heartbeat(self) -> None:
         self._hb_running.clear()
+        if self._hb_job is not None:
+            self._hb_job.cancel()
+            self._hb_job = None
         if self._hb_thread is not None:
             self._hb_thread.join(timeout=2.0)
             self._hb_thread = None
@@ -661,17 +692,27 @@ class Cia402Backend:
         node.tpdo[2].add_callback(lambda m, link=link: self._on_tpdo(link, 1, m))
 
     # --- lifecycle ------------------------------------------------------------------
+    def _until(self, predicate: Callable[[], bool], timeout: float, poll: float) -> bool:
+        """Wait on the clock (stepped: advance it) in steps of ``poll`` [s] until
+        ``predicate()`` or ``timeout`` [s] passed; returns ``predicate()``."""
+        end = self.clock.now() + timeout
+        while not predicate():
+            if self.clock.now() >= end:
+                return predicate()
+            self.clock.sleep(poll)
+        return True
+
     def _wait_states(self, want: State, timeout: float) -> None:
         off = (want, State.FAULT) if want is State.SWITCH_ON_DISABLED else (want,)
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
+        end = self.clock.now() + timeout
+        while self.clock.now() < end:
             with self.lock:
                 if self.monitor.fault is not None and want is State.OPERATION_ENABLED:
                     raise ConfigError('drives', f'cannot reach {want.value}: fault latched: '
                                       f'{self.monitor.fault}; call the reset service')
                 if all(link.state in off for link in self.links):
                     return
-            time.sleep(self.period / 2)
+            self.clock.sleep(self.period / 2)
         states = ', '.join(f'{link.label} {link.state.value}' for link in self.links)
         raise ConfigError('drives', f'did not reach {want.value} within {timeout:g} s '
                           f'({states})')
@@ -798,7 +839,7 @@ class Cia402Backend:
             if stamp_ns == self.t0_ns + self.cycle * self.period_ns:
                 self._cmd_event.set()
                 # SYNC to the command answering it: drives, feedback, DDS, controller
-                self.round_trip.append(time.monotonic() - self._sync_sent)
+                self.round_trip.append(self.clock.now() - self._sync_sent)
 
     def _safe_units(self) -> None:
         """Zero target torque and no carried quantisation error (the safe state)."""
@@ -871,10 +912,17 @@ class Cia402Backend:
 
     # --- the cycle ------------------------------------------------------------------
     def _start_thread(self) -> None:
+        self._running = True
+        if self.sync_producer == sync_producer_module.STEPPED:
+            self._start_mono = self.clock.now()
+            if self.t0_ns is None:
+                self.t0_ns = self.clock.time_ns()
+            self._producer = sync_producer_module.SteppedSync(self.clock, self.period,
+                                                              self._on_stepped_sync)
+            return
         # what was allocated so far: out of the collector's sight, without a full
         # collection (the heartbeat threads already run; it would hold them)
         quiet_gc(collect=False)
-        self._running = True
         if self.sync_producer == 'thread':
             self._thread = threading.Thread(target=self._loop, name='cia402-sync',
                                             daemon=True)
@@ -944,6 +992,29 @@ class Cia402Backend:
         try:
             self._cycle(k, now, late, sent_at=ts)
         except Exception:  # noqa: BLE001 - the next SYNC comes anyway; logged
+            log.exception('cia402 cycle %d failed', k)
+
+    def _on_stepped_sync(self, deadline: float) -> None:
+        """SYNC k at its deadline on a stepped clock: one iteration of :meth:`_loop`
+        without the waits (the stepped bus delivers the TPDOs, and whatever the feedback
+        callback commands, before the SYNC's transmit returns)."""
+        k = self._next_sync
+        self._next_sync += 1
+        late = self.clock.now() - deadline
+        self.sync_late.append(late)
+        if late > 0.5 * self.period:
+            self.late_syncs += 1
+        self.worst_late = max(self.worst_late, late)
+        if not self._running:
+            return
+        if k > 0 and self.command_stamp_ns is not None and \
+                self.target is State.OPERATION_ENABLED and not self._cmd_event.is_set():
+            self.late_commands += 1          # the previous sample is still unanswered
+        self._fb_event.clear()
+        self._cmd_event.clear()
+        try:
+            self._cycle(k, deadline, late)
+        except Exception:  # noqa: BLE001 - as the thread: keep producing SYNC; logged
             log.exception('cia402 cycle %d failed', k)
 
     def _loop(self) -> None:
@@ -1033,7 +1104,8 @@ class Cia402Backend:
             try:
                 if sent_at is None:
                     self._send_rpdos()
-                self._sync_times.append((k, time.time() if sent_at is None else sent_at))
+                self._sync_times.append((k, self.clock.bus_time() if sent_at is None
+                                         else sent_at))
                 for link in self.links:
                     for armed, queue in zip(link.armed, link.pending):
                         if armed:
@@ -1048,7 +1120,7 @@ class Cia402Backend:
                 self._report(self.monitor.trip('bus_error', -1,
                                                f'{type(exc).__name__}: {exc}', k))
                 return
-            self._sync_sent = time.monotonic()
+            self._sync_sent = self.clock.now()
             self.syncs += 1
 
     def _on_heartbeat(self, link: _Link, state: int) -> None:
@@ -1057,7 +1129,7 @@ class Cia402Backend:
             if self._running and all(link.armed):
                 link.nmt_fault = 'the drive rebooted (boot-up message)'
         else:
-            link.last_heartbeat = time.monotonic()
+            link.last_heartbeat = self.clock.now()
             # the cycle whose deadline it came in at (not the one the loop is at)
             link.heartbeat_cycle = int((link.last_heartbeat - self._start_mono) / self.period)
             if state != 5 and self._running and all(link.armed):
@@ -1227,7 +1299,7 @@ class Cia402Backend:
                 out += [(f'{a}.state', link.state.value),
                         (f'{a}.statusword', f'0x{link.statusword:04X}'),
                         (f'{a}.heartbeat_age_ms',
-                         f'{(time.monotonic() - link.last_heartbeat) * 1e3:.1f}'),
+                         f'{(self.clock.now() - link.last_heartbeat) * 1e3:.1f}'),
                         (f'{a}.last_emcy', link.emcy or 'none')]
         # percentiles outside the SYNC lock
         return out + self._round_trip_values() + self._sync_late_values() + [

@@ -55,6 +55,7 @@ from ..core.cia402 import DriveScaling, State
 from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
+from .stepped import WALL, Clock
 
 log = logging.getLogger(__name__)
 
@@ -316,14 +317,16 @@ class SimulatedDrives:
         Object dictionary (default ``config/feeddrive_cia402.eds``).
     supports_cst : bool or sequence of bool
         False makes a drive refuse mode 10 (for the bad-input tests).
-    clock : callable() -> float
-        The heartbeat consumer's clock [s] (a test may advance its own).
+    clock : Clock, optional
+        The time of the heartbeat consumers and of the SYNC lateness figure
+        (:mod:`feeddrive_ros.drives.stepped`; default the wall clock). On a stepped clock
+        :meth:`start_supervision` makes the consumer check a job of the clock.
     """
 
     def __init__(self, network: canopen.Network, scalings: Sequence[DriveScaling], mass,
                  truth: FrictionMap, config: PlantConfig, initial_position=None,
                  eds: str | Path | None = None, supports_cst: bool | Sequence[bool] = True,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Clock = WALL) -> None:
         ids = [s.node_id for s in scalings]
         if len(set(ids)) != len(ids):
             raise ConfigError(', '.join(f'{s.axis}.drive.node_id' for s in scalings),
@@ -340,6 +343,7 @@ class SimulatedDrives:
         self.syncs = 0
         self._consumer_cobs: dict[int, Callable] = {}
         self._supervision: threading.Thread | None = None
+        self._supervision_job = None
         self._supervising = threading.Event()
         # how late this process got to each SYNC (receive time minus the frame's bus
         # timestamp): a timing figure of the machine, not of the drives' answers
@@ -398,7 +402,7 @@ class SimulatedDrives:
         for node in nodes - set(self._consumer_cobs):
             def heard(can_id, data, ts, node=node):
                 if data and data[0] != 0:                   # not a boot-up message
-                    now = self.clock()
+                    now = self.clock.now()
                     for d in self.drives:
                         d.consumer.heard(node, now)
             self._consumer_cobs[node] = heard
@@ -407,7 +411,7 @@ class SimulatedDrives:
     def check_heartbeats(self, now: float | None = None) -> list[dict]:
         """Run every drive's heartbeat consumer at ``now`` (default: the clock); returns
         the events it raised."""
-        now = self.clock() if now is None else now
+        now = self.clock.now() if now is None else now
         events = []
         with self.lock:
             for d in self.drives:
@@ -420,7 +424,15 @@ class SimulatedDrives:
 
     def start_supervision(self, period: float = 0.002,
                           on_event: Callable[[dict], None] | None = None) -> None:
-        """Check the heartbeat consumers every ``period`` [s] from a thread of their own."""
+        """Check the heartbeat consumers every ``period`` [s] from a thread of their own
+        (a stepped clock: as a job of the clock)."""
+        if self.clock.stepped:
+            def check(_deadline):
+                for ev in self.check_heartbeats():
+                    if on_event is not None:
+                        on_event(ev)
+            self._supervision_job = self.clock.every(period, check, name='drive consumers')
+            return
         self._supervising.set()
 
         def run():
@@ -438,6 +450,9 @@ class SimulatedDrives:
         self._supervision.start()
 
     def stop_supervision(self) -> None:
+        if self._supervision_job is not None:
+            self._supervision_job.cancel()
+            self._supervision_job = None
         self._supervising.clear()
         if self._supervision is not None:
             self._supervision.join(timeout=1.0)
@@ -470,7 +485,7 @@ class SimulatedDrives:
         with self.lock:
             self.syncs += 1
             if ts is not None:
-                late = time.time() - ts
+                late = self.clock.bus_time() - ts
                 if late > self._half_period:
                     self.late_answers += 1
                 self.worst_answer_late = max(self.worst_answer_late, late)

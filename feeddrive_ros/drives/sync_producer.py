@@ -17,6 +17,11 @@ of these producers sends, matching feedback to them by their bus timestamps:
     dies (``PR_SET_PDEATHSIG``, and a parent check every cycle). Needs a bus that crosses
     processes (socketcan, udp_multicast, most hardware); not python-can's ``virtual``.
 
+``stepped`` (:class:`SteppedSync`, for tests)
+    A job of a :class:`~feeddrive_ros.drives.stepped.SteppedClock` at every period's
+    deadline, which runs the master's cycle (the master sends the SYNC itself, as with
+    ``thread``): SYNC on a clock the test advances.
+
 Either way SYNC starts from the master's configure and stops at its cleanup.
 """
 
@@ -34,6 +39,8 @@ import can
 
 SYNC_COB_ID = 0x80
 PRODUCERS = ('auto', 'thread', 'periodic', 'process')
+#: the producer on a stepped clock (not a ``can.sync_producer`` value: chosen by the clock)
+STEPPED = 'stepped'
 
 
 def bus_kwargs(interface: str, channel: str, bitrate: int) -> dict:
@@ -45,6 +52,22 @@ def bus_kwargs(interface: str, channel: str, bitrate: int) -> dict:
     if interface == 'udp_multicast' and channel.count('.') != 3:
         kwargs['channel'] = '239.74.163.2'
     return kwargs
+
+
+class SteppedSync:
+    """``on_sync(deadline)`` at every ``period`` [s] of a stepped clock, each deadline in
+    order however late (a stalled master catches up without skipping, as the thread)."""
+
+    kind = STEPPED
+
+    def __init__(self, clock, period: float, on_sync) -> None:
+        self.job = clock.every(period, on_sync, first=clock.now(), name='SYNC')
+
+    def alive(self) -> bool:
+        return not self.job.cancelled
+
+    def close(self) -> None:
+        self.job.cancel()
 
 
 class PeriodicSync:
