@@ -1113,6 +1113,7 @@ class Cia402Backend:
                             if len(queue) > MAX_PENDING:
                                 queue.popleft()           # never answered: lost
                 if sent_at is None:
+                    self._sync_sent = self.clock.now()     # answers may come within transmit
                     self.network.sync.transmit()
                 else:
                     self._send_rpdos()
@@ -1120,7 +1121,8 @@ class Cia402Backend:
                 self._report(self.monitor.trip('bus_error', -1,
                                                f'{type(exc).__name__}: {exc}', k))
                 return
-            self._sync_sent = self.clock.now()
+            if sent_at is not None:
+                self._sync_sent = self.clock.now()
             self.syncs += 1
 
     def _on_heartbeat(self, link: _Link, state: int) -> None:

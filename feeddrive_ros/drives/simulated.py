@@ -217,7 +217,7 @@ class _Drive:
                 out.append((index, sub, bits))
         return out
 
-    def start_pdos(self, network: canopen.Network, lock: threading.Lock) -> None:
+    def start_pdos(self, network: canopen.Network, lock) -> None:
         """(Re)read the RPDO configuration the master wrote and subscribe to it."""
         self.stop_pdos(network)
         for n in range(4):
@@ -338,7 +338,9 @@ class SimulatedDrives:
         self.plant = SimulatedPlant(mass, truth, config, initial_position=(
             0.0 if initial_position is None else initial_position))
         self.drives = [_Drive(s, eds, ok) for s, ok in zip(scalings, cst)]
-        self.lock = threading.Lock()
+        # re-entrant: on a stepped bus a frame sent under it is answered at once, and the
+        # answer (an RPDO) comes back into this lock on the same thread
+        self.lock = threading.RLock()
         self.clock = clock
         self.syncs = 0
         self._consumer_cobs: dict[int, Callable] = {}

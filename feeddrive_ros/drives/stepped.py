@@ -25,6 +25,7 @@ one network back (a receiver that is blocked) until :meth:`SteppedBus.release`.
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections import deque
 from typing import Callable, Protocol
@@ -252,6 +253,9 @@ class SteppedBus:
         """A connected ``canopen.Network`` on this bus."""
         port = _Port(self, f'{self.name}#{len(self.ports)}')
         net = canopen.Network(port)
+        # delivery runs inside the sender's send (a receiver may answer from its
+        # callback, through the same network): its send lock must be re-entrant
+        net.send_lock = threading.RLock()
         port.network = net
         self.ports.append(port)
         return net

@@ -1,12 +1,13 @@
-"""The CiA 402 master against simulated drives, through real CANopen frames on python-can's
-virtual bus: configuration, the SYNC cycle, fault detection latencies in cycles, and bad
-input (EDS, node id, SDO abort, CST refused)."""
+"""The CiA 402 master against simulated drives, through real CANopen frames (python-canopen
+over python-can bus objects) on a stepped bus and a stepped clock
+(:mod:`feeddrive_ros.drives.stepped`): configuration, the SYNC cycle, fault detection in the
+exact cycle, the drives' supervision of the master, and bad input (EDS, node id, SDO abort,
+CST refused). Nothing here runs in real time: the test advances the clock, and every SYNC,
+heartbeat and consumer check runs at its deadline, so each expectation is a cycle number."""
 
 from __future__ import annotations
 
-import itertools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -19,51 +20,69 @@ from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
 from feeddrive_ros.drives.master import BusConfig, Cia402Backend, check_ip_transport, open_network
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
+from feeddrive_ros.drives.stepped import SteppedBus, SteppedClock
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 
 T = 0.005
-_CHANNELS = (f'test{k}' for k in itertools.count())
 AXES = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
 SCALINGS = [DriveScaling.from_axis(a) for a in AXES]
+LIMITS = SafetyLimits(period=T, pdo_timeout_cycles=3, heartbeat_timeout=0.1,
+                      command_timeout_periods=10,
+                      following_error_limit=[s.following_error_limit for s in SCALINGS])
+OFF = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT)
 
 
 class Rig:
-    """Simulated drives and the master on one virtual bus."""
+    """Simulated drives and the master on one stepped bus, on one stepped clock.
+
+    ``stream(force)`` makes the rig a controller stand-in that answers every sample, in
+    the feedback callback, with ``force``; ``cycles(n)`` advances the clock by n periods
+    (n SYNCs)."""
 
     def __init__(self, scalings=SCALINGS, master_scalings=None, eds=None, supports_cst=True,
-                 reference=None, limits=None, sim_clock=time.monotonic, **backend):
-        channel = self.channel = next(_CHANNELS)
-        self.drive_net = open_network(BusConfig('virtual', channel))
+                 reference=None, limits=None, **backend):
+        self.clock = SteppedClock()
+        self.bus = SteppedBus(self.clock)
+        self.drive_net = self.bus.network()
         cfg = PlantConfig(period=T, max_force=1e9)
         self.sim = SimulatedDrives(self.drive_net, scalings, [a.mass for a in AXES],
                                    FrictionMap.for_axes('gaussian', AXES), cfg,
                                    initial_position=[0.01, -0.02], supports_cst=supports_cst,
-                                   clock=sim_clock)
+                                   clock=self.clock)
         self.sim.boot()
         self.feedback = []
         self.faults = []
-        self.limits = limits or SafetyLimits(
-            period=T, pdo_timeout_cycles=3, heartbeat_timeout=0.1, command_timeout_periods=10,
-            following_error_limit=[s.following_error_limit for s in SCALINGS])
+        self.force = None
+        self.limits = limits or LIMITS
         self.master = Cia402Backend(
-            open_network(BusConfig('virtual', channel)), master_scalings or scalings,
-            eds or default_eds(), self.limits, [500.0, 500.0], heartbeat_period=0.02,
-            boot_timeout=0.5, on_feedback=self.feedback.append, on_fault=self.faults.append,
-            reference=reference, bus=BusConfig('virtual', channel),
-            **{'sync_producer': 'thread', **backend})
+            self.bus.network(), master_scalings or scalings, eds or default_eds(),
+            self.limits, [500.0, 500.0], heartbeat_period=0.02, boot_timeout=0.5,
+            on_feedback=self._on_feedback, on_fault=self.faults.append, reference=reference,
+            clock=self.clock, **backend)
 
-    def late(self) -> tuple[int, int]:
-        """SYNCs so far sent over T/2 late by the master and handled over T/2 late by the
-        drives: timing figures of the machine."""
-        return self.master.late_syncs, self.sim.late_answers
+    def _on_feedback(self, fb):
+        self.feedback.append(fb)
+        if self.force is not None:
+            self.master.command(list(self.force), fb.stamp_ns)
 
-    def wait(self, predicate, timeout=5.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if predicate():
-                return True
-            time.sleep(0.002)
-        return False
+    def stream(self, force=(20.0, -20.0)):
+        self.force = force
+
+    def cycles(self, n=1):
+        self.clock.sleep(n * T)
+
+    def to_sync(self):
+        """Advance to the next SYNC deadline (that SYNC included): the clock then stands
+        at a deadline, and cycles(n) ends at one."""
+        job = self.master._producer.job
+        self.clock.sleep((job.due_ns - self.clock.ns) * 1e-9)
+
+    def start(self):
+        self.master.configure()
+        self.master.enable()
+        assert self.master.fault is None, self.master.fault
+        self.to_sync()
+        return self
 
     def __enter__(self):
         return self
@@ -77,50 +96,13 @@ class Rig:
         else:
             self.master.network.disconnect()
         self.drive_net.disconnect()
+        assert self.bus.errors == []           # no callback raised
 
 
 @pytest.fixture
-def enabled_rig(first_undisturbed):
-    """``enabled_rig(settle=0.0, **rig)``: a configured and enabled :class:`Rig` with no
-    fault ``settle`` s later.
-
-    A pause of this VM during enable or the settling time (a drive's SYNCs unanswered for
-    3 cycles: pdo_timeout) gets a fresh rig (``first_undisturbed``: up to 3, else the test
-    skips with what disturbed each). Disturbed means a timing figure of the run
-    (:meth:`Rig.late`): a SYNC sent, or handled by the drives, over half a period late. A
-    failure without one is not the machine's and fails at once."""
-    def attempt(settle, rig):
-        r = Rig(**rig)
-        try:
-            r.master.configure()
-            r.master.enable()
-            time.sleep(settle)
-            failure = None if r.master.fault is None else f'fault {r.master.fault}'
-        except ConfigError as exc:
-            failure = f'{exc}'
-        return r, failure
-
-    def disturbance(run):
-        r, failure = run
-        if failure is None:
-            return None
-        (sent, handled), worst = r.late(), r.sim.worst_answer_late * 1e3
-        r.close()
-        if not (sent or handled):
-            pytest.fail(f'{failure}, with no SYNC sent or handled late')
-        return (f'{failure} ({sent} SYNCs sent and {handled} handled late, worst handled '
-                f'{worst:.1f} ms late)')
-
-    def make(settle: float = 0.0, **rig) -> Rig:
-        return first_undisturbed(lambda: attempt(settle, rig), disturbance)[0]
-    return make
-
-
-@pytest.fixture
-def rig(enabled_rig):
-    r = enabled_rig()
-    yield r
-    r.close()
+def rig():
+    with Rig().start() as r:
+        yield r
 
 
 def test_configuration_writes_the_pdo_mapping_and_cst(rig):
@@ -136,55 +118,52 @@ def test_configuration_writes_the_pdo_mapping_and_cst(rig):
         assert d.get(0x6072) == math.ceil(500.0 / d.scaling.newtons_per_permille)
         assert d.node.nmt.state == 'OPERATIONAL'
     assert rig.master.states == [State.OPERATION_ENABLED] * 2 == rig.sim.states
+    assert rig.master.sync_producer == 'stepped' and rig.master.attribution == 'time'
     # the quantiser saturates where the drive does (max torque 0x6072)
     limits = [d.get(0x6072) for d in rig.sim.drives]
     assert list(rig.master.quantiser.hi) == limits == [-v for v in rig.master.quantiser.lo]
 
 
 def test_every_sync_cycle_completes_and_feedback_is_in_si(rig):
-    time.sleep(0.5)
-    with rig.master.lock:
-        syncs, complete = rig.master.syncs, rig.master.complete
-        first, missed = rig.master.first_cycle, rig.master.missed_cycles
-    assert missed == 0 and syncs >= 50
-    assert syncs - first - 1 <= complete <= syncs - first     # the last one may be in flight
+    syncs, answered = rig.master.syncs, rig.sim.syncs
+    rig.cycles(100)
+    m = rig.master
+    assert m.syncs - syncs == 100 == rig.sim.syncs - answered
+    assert m.missed_cycles == 0 and m.late_syncs == 0 and m.late_commands == 0
+    assert m.complete == m.syncs - m.first_cycle           # none in flight on this bus
     cycles = [fb.cycle for fb in rig.feedback]
-    assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))  # none missing
+    assert cycles == list(range(m.first_cycle, m.cycle + 1))  # none missing
     fb = rig.feedback[-1]
-    assert fb.stamp_ns == rig.master.t0_ns + fb.cycle * int(T * 1e9)
+    assert fb.stamp_ns == m.t0_ns + fb.cycle * int(T * 1e9)
     # the simulated table rests where it started (to the encoder count)
     np.testing.assert_allclose(fb.position, [0.01, -0.02], atol=1e-6)
     assert list(fb.effort) == [0.0, 0.0]
+    assert rig.sim.late_answers == 0 and rig.sim.worst_answer_late == 0.0
 
 
-def test_force_command_becomes_target_torque_and_torque_actual(enabled_rig):
+def test_force_command_becomes_target_torque_and_torque_actual():
     # plain rounding (noise shaping off): every cycle the nearest per mille
-    with enabled_rig(noise_shaping_order=0) as rig:
+    with Rig(noise_shaping_order=0).start() as rig:
         f = 10.0
-        for _ in range(40):
-            fb = rig.feedback[-1]
-            rig.master.command([f, -f], fb.stamp_ns)
-            time.sleep(T)
         n = SCALINGS[0].newtons_per_permille
         expect = round(f / n) * n                          # one per mille of rated torque
-        assert rig.wait(lambda: np.allclose(rig.feedback[-1].effort, [expect, -expect]))
-        assert rig.sim.drives[0].get(0x6071) == round(f / n)
+        k = rig.feedback[-1].cycle
+        rig.master.command([f, -f], rig.feedback[-1].stamp_ns)   # answers sample k
+        rig.stream((f, -f))
+        rig.cycles(1)
+        # the torque answering sample k acted over [t_k, t_k+1]: torque actual of k + 1
+        assert rig.feedback[-2].cycle == k and list(rig.feedback[-2].effort) == [0.0, 0.0]
+        assert rig.feedback[-1].cycle == k + 1
+        assert list(rig.feedback[-1].effort) == [expect, -expect]
+        assert rig.sim.drives[0].get(0x6071) == round(f / n) == -rig.sim.drives[1].get(0x6071)
+        rig.cycles(40)
+        assert all(list(fb.effort) == [expect, -expect] for fb in rig.feedback[-40:])
         assert rig.feedback[-1].velocity[0] > 0 > rig.feedback[-1].velocity[1]
+        # every sample answered within its own SYNC's transmit: round trip 0
+        assert rig.master.late_commands == 0 and list(rig.master.round_trip) == [0.0] * 42
 
 
-# supervision limits wide enough that a pause of this VM latches nothing in a test that is
-# about something else
-WIDE = SafetyLimits(period=T, pdo_timeout_cycles=20, heartbeat_timeout=1.0,
-                    command_timeout_periods=40,
-                    following_error_limit=[s.following_error_limit for s in SCALINGS])
-
-
-def test_noise_shaped_target_torque_averages_the_force(enabled_rig):
-    with enabled_rig(limits=WIDE) as rig:
-        _noise_shaped(rig)
-
-
-def _noise_shaped(rig):
+def test_noise_shaped_target_torque_averages_the_force(rig):
     # the default (first-order error feedback): the per mille alternates between the two
     # neighbours of f / n so that the torque actual the drives applied averages f
     f = 10.0
@@ -194,219 +173,220 @@ def _noise_shaped(rig):
         fb = rig.feedback[-1]
         rig.master.command([f, -f], fb.stamp_ns)
         seen[fb.cycle] = rig.master.command_units[0]
-        time.sleep(T)
+        rig.cycles(1)
     units = np.array(list(seen.values()), dtype=float)
-    assert set(units) == {12.0, 13.0}                      # f / n = 12.53
+    assert len(units) == 120 and set(units) == {12.0, 13.0}      # f / n = 12.53
     assert abs(units.mean() - f / n) <= 1.0 / len(units) + 1e-9
-    effort = np.array([fb.effort[0] for fb in rig.feedback[-100:]])
-    assert set(np.round(effort / n)) <= {12.0, 13.0} and len(set(effort)) == 2
+    # torque actual of cycle k + 1 is the unit answering sample k, cycle by cycle
+    applied = {fb.cycle: fb.effort[0] for fb in rig.feedback}
+    assert all(applied[k + 1] == seen[k] * n for k in seen)
     # saturation (beyond the max torque 0x6072) clips and resets the residual
     fb = rig.feedback[-1]
     rig.master.command([1000.0, -1000.0], fb.stamp_ns)
     limit = rig.sim.drives[0].get(0x6072)
     assert rig.master.command_units == [limit, -limit]
     assert np.all(rig.master.quantiser.error == 0.0)
-    assert rig.wait(lambda: rig.feedback[-1].cycle > fb.cycle)
+    rig.cycles(1)
+    assert rig.feedback[-1].effort[0] == limit * n
     rig.master.command([f, -f], rig.feedback[-1].stamp_ns)
     assert rig.master.command_units == [13, -13]           # f / n = 12.53, nothing carried
     # a fault is the safe state: zero torque and no residual carried into the restart
     rig.sim.inject(0, 'fault')
-    assert rig.wait(lambda: rig.master.fault is not None)
+    assert rig.master.fault is not None                    # EMCY: latched at once
     assert np.all(rig.master.quantiser.error == 0.0) and rig.master.command_units == [0, 0]
     rig.master.command([f, -f], rig.feedback[-1].stamp_ns)
     assert np.all(rig.master.quantiser.error == 0.0) and rig.master.command_units == [0, 0]
 
 
-class Streamer:
-    """A controller stand-in: answers the newest sample with ``force`` every T/2."""
-
-    def __init__(self, rig, force=(20.0, -20.0)):
-        import threading
-        self.rig, self.force, self.stop = rig, force, threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-        time.sleep(0.1)
-
-    def _run(self):
-        while not self.stop.is_set():
-            self.rig.master.command(list(self.force), self.rig.feedback[-1].stamp_ns)
-            time.sleep(T / 2)
-
-    def close(self):
-        self.stop.set()
-        self.thread.join()
-
-
-OFF = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT)
-
-
-def _latency(rig, inject, kind, bound, since=None, lowest=0, stream=True):
-    """Cycles from injection (or from ``since()``, read once the fault latched) to the
-    latched fault, with force commands streaming (unless ``stream`` is False); then every
-    drive that still answers must apply zero torque, be out of operation enabled, and stay
-    so while the commands go on."""
-    streamer = Streamer(rig) if stream else None
-    try:
-        if stream:
-            assert all(d.applied != 0 for d in rig.sim.drives)     # torque was on
-        k0 = rig.master.cycle
-        inject()
-        assert rig.wait(lambda: rig.master.fault is not None), f'{kind} not detected'
-        fault = rig.master.fault
-        assert fault.kind == kind, fault
-        latency = fault.cycle - (k0 if since is None else since())
-        assert lowest <= latency <= bound, \
-            f'{kind} detected after {latency} cycles (bound {bound})'
-        live = [d for d in rig.sim.drives if d.injected == 0]
-        assert rig.wait(lambda: all(d.applied == 0 and d.state in OFF for d in live))
-        time.sleep(0.2)
-        assert all(d.applied == 0 and d.state in OFF for d in live)
-        assert rig.master.fault is fault                              # still latched
-    finally:
-        if streamer:
-            streamer.close()
-    return latency
+def _detect(rig, inject, kind, stream=True):
+    """Inject right after the SYNC of cycle k0 (the clock at its deadline), with force
+    commands streaming (unless ``stream`` is False), advance cycle by cycle until the
+    fault latches (at most 100), and check the safe state: every drive that still answers
+    applies zero torque from the next cycle, is out of operation enabled, and stays so for
+    40 cycles while the commands go on. Returns (k0, fault)."""
+    if stream:
+        rig.stream()
+        rig.cycles(2)
+        assert all(d.applied != 0 for d in rig.sim.drives)      # torque was on
+    k0 = rig.master.cycle
+    inject()
+    for _ in range(100):
+        if rig.master.fault is not None:
+            break
+        rig.cycles(1)
+    fault = rig.master.fault
+    assert fault is not None and fault.kind == kind, fault
+    rig.cycles(1)
+    live = [d for d in rig.sim.drives if d.injected == 0]
+    assert all(d.applied == 0 and d.state in OFF for d in live)
+    rig.cycles(40)
+    assert all(d.applied == 0 and d.state in OFF for d in live)
+    assert rig.master.fault is fault and rig.faults == [fault]       # latched, reported once
+    return k0, fault
 
 
-def _command_stream(rig, seconds):
-    """Commands answering the newest sample for ``seconds``; the cycle of the sample the
-    last one answered."""
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        fb = rig.feedback[-1]
-        rig.master.command([1.0, 1.0], fb.stamp_ns)
-        time.sleep(T / 2)
-    return fb.cycle
-
-
-def test_drive_fault_detected_within_two_cycles_and_needs_reset(rig):
-    # commands keep streaming: the faulted drive must not be reset by the master itself
-    lat = _latency(rig, lambda: rig.sim.inject(1, 'fault'), 'drive_fault', 2)
+def test_drive_fault_latches_in_the_cycle_it_occurs_and_needs_reset(rig):
+    # the drive's EMCY 0xFF00 comes at once: latched in the cycle it occurred in (the
+    # statusword FAULT of the next TPDO would latch it one cycle later). Commands keep
+    # streaming: the faulted drive must not be reset by the master itself
+    k0, fault = _detect(rig, lambda: rig.sim.inject(1, 'fault'), 'drive_fault')
+    assert fault.cycle == k0 and 'EMCY 0xFF00' in fault.detail
     assert rig.sim.states[1] is State.FAULT            # no re-enable without reset
     assert rig.sim.states[0] in (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED)
     assert 'drive_fault' in rig.master.reset()
-    assert rig.wait(lambda: rig.master.states == [State.OPERATION_ENABLED] * 2)
-    assert rig.master.monitor.counts['drive_fault'] == 1 and lat <= 2
+    rig.master.enable()
+    assert rig.master.states == [State.OPERATION_ENABLED] * 2 == rig.sim.states
+    assert rig.master.monitor.counts['drive_fault'] == 1 and rig.master.fault is None
+
+
+def test_statusword_fault_without_emcy_latches_with_its_tpdo(rig):
+    d = rig.sim.drives[0]
+    rig.stream()
+    rig.cycles(2)
+    k0 = rig.master.cycle
+    d.state = State.FAULT                      # no EMCY: seen in the statusword only
+    d._status()
+    assert rig.master.fault is None
+    rig.cycles(1)
+    assert rig.master.fault.kind == 'drive_fault' and rig.master.fault.cycle == k0 + 1
+    assert 'statusword reports fault' in rig.master.fault.detail
 
 
 def test_pdo_loss_detected_after_the_configured_cycles(rig):
-    _latency(rig, lambda: rig.sim.inject(0, 'pdo_loss'), 'pdo_timeout', 3 + 1)
+    # SYNC k0+1, k0+2, k0+3 unanswered: the third missing cycle is seen before SYNC k0+4
+    k0, fault = _detect(rig, lambda: rig.sim.inject(0, 'pdo_loss'), 'pdo_timeout')
+    assert fault.cycle == k0 + LIMITS.pdo_timeout_cycles + 1
+    assert fault.where == 'x (node 1)' and 'no TPDO for 3 SYNC cycles' in fault.detail
 
 
-def test_heartbeat_loss_detected_within_its_bound(rig):
-    # counted from the cycle the last heartbeat came in (a pause of this VM between the
-    # injection and that heartbeat would otherwise count against the check)
-    # (no command stream: its load puts the SYNC loop behind, and a backlog adds cycles
-    # whose deadlines are past; the age itself is taken at the deadlines)
-    _latency(rig, lambda: rig.sim.inject(1, 'heartbeat_loss'), 'heartbeat_lost',
-               math.ceil(0.1 / T) + 1, since=lambda: rig.master.links[1].heartbeat_cycle,
-               stream=False)
+def test_heartbeat_loss_detected_in_the_first_cycle_past_its_timeout():
+    # a timeout off the 5 ms grid the heartbeats (20 ms) and SYNCs share, so the first
+    # SYNC deadline past it is unambiguous: 21 periods after the last heartbeat
+    limits = SafetyLimits(period=T, pdo_timeout_cycles=3, heartbeat_timeout=0.1025,
+                          command_timeout_periods=10,
+                          following_error_limit=LIMITS.following_error_limit)
+    with Rig(limits=limits).start() as rig:
+        link = rig.master.links[1]
+        heard = []
+
+        def stop_after_a_heartbeat():
+            heard.append(link.last_heartbeat)
+            rig.sim.inject(1, 'heartbeat_loss')
+        k0, fault = _detect(rig, stop_after_a_heartbeat, 'heartbeat_lost', stream=False)
+        assert link.last_heartbeat == heard[0]           # none came after the injection
+        c_h = round((heard[0] - rig.master._start_mono) / T)    # its cycle deadline
+        assert fault.cycle == c_h + math.floor(0.1025 / T) + 1 and fault.where == 'y (node 2)'
+        assert 'no heartbeat for 0.105 s' in fault.detail
 
 
 def test_stale_command_detected_after_the_configured_periods(rig):
-    last = _command_stream(rig, 0.2)          # commands flow, then the controller stops
-    # counted from the sample the last command answered (a pause of this VM between that
-    # command and the test's next step would otherwise count against the check): stale
-    # once it is more than 10 periods old
-    lat = _latency(rig, lambda: None, 'command_stale', 10 + 2, since=lambda: last,
-                   lowest=10, stream=False)
-    assert lat >= 10
+    rig.stream((1.0, 1.0))
+    rig.cycles(10)
+    rig.force = None                         # the controller stops
+    last = rig.feedback[-1].cycle            # the sample the last command answered
+    k0, fault = _detect(rig, lambda: None, 'command_stale', stream=False)
+    # stale once the newest command answers a sample more than 10 periods old
+    assert fault.cycle == last + LIMITS.command_timeout_periods + 1
+    assert '11.0 periods old' in fault.detail
 
 
-def test_following_error_detected_in_the_cycle_it_occurs(enabled_rig):
+def test_following_error_detected_in_the_cycle_it_occurs():
     offset = {'v': 0.0}
-    with enabled_rig(0.1, reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02])
-                     ) as r:
-        # the sample in flight when the reference jumps may already show it (-1)
-        _latency(r, lambda: offset.update(v=2e-3), 'following_error', 2, lowest=-1,
-                 stream=False)
-        assert 'x (node 1)' in str(r.master.fault)
+    with Rig(reference=lambda stamp_ns: np.array([0.01 + offset['v'], -0.02])).start() as r:
+        r.cycles(20)
+        assert r.master.fault is None
+        k0, fault = _detect(r, lambda: offset.update(v=2e-3), 'following_error', stream=False)
+        assert fault.cycle == k0 + 1               # the first sample after the jump
+        assert 'x (node 1)' in str(fault)
+        # just inside the limit is no fault
+    with Rig(reference=lambda stamp_ns: np.array([0.01 + 0.999e-3, -0.02])).start() as r:
+        r.cycles(20)
+        assert r.master.fault is None
 
 
-def test_a_stalled_master_is_a_fault(enabled_rig):
-    with enabled_rig(limits=SafetyLimits(period=T, stall_timeout=0.05,
-                                         heartbeat_timeout=1.0)) as r:
-        with r.master.lock:                       # the SYNC thread cannot run: a stall
-            time.sleep(0.3)
-        assert r.wait(lambda: r.master.fault is not None)
-        assert r.master.fault.kind == 'sync_lost'
+def test_a_stalled_master_is_a_fault_in_the_cycle_it_resumes():
+    limits = SafetyLimits(period=T, stall_timeout=0.05, heartbeat_timeout=1.0)
+    with Rig(limits=limits).start() as r:
+        r.cycles(10)
+        k0, syncs = r.master.cycle, r.master.syncs
+        r.clock.stall(0.3)                  # nothing runs for 0.3 s: 60 SYNCs overdue
+        r.cycles(1)
+        # SYNC k0+1 was due 5 ms into the stall: it goes out 295 ms late
+        assert r.master.fault.kind == 'sync_lost' and r.master.fault.cycle == k0 + 1
+        assert 'SYNC 295.0 ms late (limit 50 ms)' in r.master.fault.detail
+        # the SYNC loop caught up without skipping: every deadline got its SYNC, in order
+        # (those due 5-295 ms into the stall over T/2 late; the one due at its end on time)
+        assert r.master.syncs - syncs == 61 and r.master.late_syncs == 59
+        assert r.master.worst_late == pytest.approx(0.295, abs=1e-9)
+    # a stall just under the stall timeout: late SYNCs (due 5-40 ms into it), no fault
+    with Rig(limits=limits).start() as r:
+        r.clock.stall(0.045)
+        r.cycles(20)
+        assert r.master.fault is None and r.master.late_syncs == 8
 
 
-def test_a_lost_frame_costs_one_cycle_not_a_fault(first_undisturbed):
-    # attribution by receive time, as on a real bus (the virtual bus never loses frames
-    # and defaults to attribution in order). Judged on a 0.3 s window the machine did not
-    # disturb: a SYNC sent over T/2 late (a pause of this VM) can cost a cycle of its own on
-    # a receive-time bus, and with the lost frame three (pdo_timeout, seen in CI), so a
-    # disturbed window gets a fresh rig, up to 3
-    def window():
-        with Rig(attribution='time') as rig:
-            try:
-                rig.master.configure()
-                rig.master.enable()
-            except ConfigError as exc:                  # a pause during enable (as in rig())
-                return {'disturbed': f'enable: {exc}'}
-            time.sleep(0.2)
-            missed, late = rig.master.missed_cycles, rig.late()
-            rig.sim.drop_frames(0, 1)
-            time.sleep(0.3)
-            sent, handled = (a - b for a, b in zip(rig.late(), late))
-            return {'disturbed': (sent or handled) and f'{sent} late SYNCs, {handled} '
-                                 f'handled late, fault {rig.master.fault}',
-                    'fault': rig.master.fault, 'missed': rig.master.missed_cycles - missed,
-                    'cycles': [fb.cycle for fb in rig.feedback[-40:]]}
-
-    w = first_undisturbed(window, lambda w: w['disturbed'])
-    assert w['fault'] is None
-    assert w['missed'] == 1
-    cycles = w['cycles']
-    assert cycles == list(range(cycles[0], cycles[0] + 40))           # in step again
+def test_a_lost_frame_costs_one_cycle_not_a_fault():
+    # attribution by receive time, as on a real bus
+    with Rig(attribution='time').start() as rig:
+        rig.cycles(10)
+        k0 = rig.master.cycle
+        rig.sim.drop_frames(0, 1)           # drive x's TPDO1 of SYNC k0+1 is lost
+        rig.cycles(40)
+        assert rig.master.fault is None and rig.master.missed_cycles == 1
+        cycles = [fb.cycle for fb in rig.feedback]
+        assert k0 + 1 not in cycles
+        assert cycles[cycles.index(k0):] == [k0] + list(range(k0 + 2, k0 + 41))
 
 
-def test_a_lagging_drive_keeps_its_cycles_in_order(enabled_rig, first_undisturbed):
-    # on the virtual bus frames are matched in order: drives that answer two SYNCs late
-    # (their thread blocked, the SYNCs queued) lose no cycle and keep their stamps. The
-    # margin to the 3-cycle PDO timeout is 0.8 T (4 ms), which a pause of this VM can take
-    # (pdo_timeout seen here), so a window the machine disturbed gets a fresh rig, up to 3:
-    # the hold overslept by T/2, the master sent a SYNC over T/2 late during it (then the
-    # SYNCs queued behind the hold are fewer and waited less), or the drives were still
-    # over T/2 behind after it
-    def window():
-        with enabled_rig() as rig:
-            assert rig.master.attribution == 'order'
-            time.sleep(0.1)
-            before, sent = rig.sim.late_answers, rig.master.late_syncs
-            t0 = time.monotonic()
-            with rig.sim.lock:
-                time.sleep(2.2 * T)
-                sent = rig.master.late_syncs - sent
-            hold = time.monotonic() - t0
-            time.sleep(0.2)
-            behind = rig.sim.worst_answer_late - hold
-            disturbed = (hold > 2.7 * T or sent or behind > 0.5 * T) and (
-                f'hold {hold * 1e3:.1f} ms, {sent} late SYNCs in it, drives '
-                f'{behind * 1e3:.1f} ms behind after it, fault {rig.master.fault}')
-            return {'disturbed': disturbed, 'missed': rig.master.missed_cycles,
-                    'fault': rig.master.fault, 'late_answers': rig.sim.late_answers - before,
-                    'worst': rig.sim.worst_answer_late,
-                    'cycles': [fb.cycle for fb in rig.feedback]}
+def _hold_drives(rig, n):
+    """The drives' receiver blocked for n SYNCs (their thread held): frames to them wait;
+    released at the deadline of the n-th. Returns the cycle before the hold."""
+    k0 = rig.master.cycle
+    rig.bus.hold(rig.drive_net)
+    rig.cycles(n)
+    rig.bus.release(rig.drive_net)
+    return k0
 
-    w = first_undisturbed(window, lambda w: w['disturbed'])
-    assert w['missed'] == 0 and w['fault'] is None
-    # the drives' own lateness figure saw it: the SYNC that came during the hold waited
-    # at least 2.2 T - T for the lock
-    assert w['late_answers'] > 0 and w['worst'] >= 1.2 * T
-    cycles = w['cycles']
-    assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))
+
+def test_a_lagging_drive_keeps_its_cycles_in_order():
+    # matched in order: drives that answer the SYNCs of a hold only after it lose no cycle
+    # and keep their stamps, as long as the hold is shorter than the PDO timeout
+    with Rig(attribution='order').start() as rig:
+        rig.cycles(10)
+        k0 = _hold_drives(rig, LIMITS.pdo_timeout_cycles)
+        assert rig.master.cycle == k0 + 3 and rig.feedback[-1].cycle == k0 + 3
+        rig.cycles(20)
+        assert rig.master.missed_cycles == 0 and rig.master.fault is None
+        cycles = [fb.cycle for fb in rig.feedback]
+        assert cycles == list(range(cycles[0], cycles[0] + len(cycles)))
+        assert all(fb.stamp_ns == rig.master.t0_ns + fb.cycle * int(T * 1e9)
+                   for fb in rig.feedback)
+        # the drives' own lateness figure saw it: SYNC k0+1 was handled 2 T late, k0+2 T
+        assert rig.sim.late_answers == 2
+        assert rig.sim.worst_answer_late == pytest.approx(2 * T, abs=1e-9)
+    # matched by receive time, the answers of the hold all count to its last SYNC
+    with Rig(attribution='time').start() as rig:
+        k0 = _hold_drives(rig, 3)
+        rig.cycles(5)
+        assert rig.master.fault is None and rig.master.missed_cycles == 2
+    # one SYNC more than the PDO timeout: pdo_timeout, in the cycle of the check
+    with Rig(attribution='order').start() as rig:
+        k0 = rig.master.cycle
+        rig.bus.hold(rig.drive_net)
+        rig.cycles(4)
+        assert rig.master.fault.kind == 'pdo_timeout' and rig.master.fault.cycle == k0 + 4
+        rig.bus.release(rig.drive_net)
 
 
 def test_reset_while_disabled_clears_a_drive_fault(rig):
     rig.sim.inject(0, 'fault')
-    assert rig.wait(lambda: rig.master.fault is not None)
+    assert rig.master.fault is not None
     rig.master.disable()                                  # deactivate: power off
-    assert rig.wait(lambda: rig.sim.states == [State.FAULT, State.SWITCH_ON_DISABLED])
+    assert rig.sim.states == [State.FAULT, State.SWITCH_ON_DISABLED]
     assert 'drive_fault' in rig.master.reset()
-    assert rig.wait(lambda: rig.sim.states[0] is State.SWITCH_ON_DISABLED)
-    time.sleep(0.3)                                       # beyond the reset grace window
+    rig.cycles(2)                                         # the fault reset edge
+    assert rig.sim.states[0] is State.SWITCH_ON_DISABLED
+    rig.cycles(60)                                        # beyond the reset grace window
     assert rig.master.fault is None
     rig.master.enable()
     assert rig.master.states == [State.OPERATION_ENABLED] * 2
@@ -414,22 +394,31 @@ def test_reset_while_disabled_clears_a_drive_fault(rig):
 
 def test_supervision_goes_on_after_a_reset(rig):
     rig.sim.inject(0, 'pdo_loss')
-    assert rig.wait(lambda: rig.master.fault is not None)
+    rig.cycles(10)
     assert rig.master.fault.kind == 'pdo_timeout'
     k = rig.master.cycle
     rig.master.reset()                                     # the drive is still silent
-    assert rig.wait(lambda: rig.master.fault is not None)
-    assert rig.master.fault.kind == 'pdo_timeout' and rig.master.fault.cycle - k <= 3 + 2
+    rig.cycles(10)
+    assert rig.master.fault.kind == 'pdo_timeout'
+    assert rig.master.fault.cycle == k + LIMITS.pdo_timeout_cycles
+    assert rig.master.monitor.counts['pdo_timeout'] == 2
 
 
-def test_a_drive_leaving_operational_is_a_fault(enabled_rig):
+def test_a_drive_leaving_operational_is_a_fault_at_its_next_heartbeat():
     # its TPDOs stop too: a PDO timeout longer than the heartbeat period lets the
     # heartbeat's NMT state be the one reported
-    with enabled_rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50,
-                                         heartbeat_timeout=0.5)) as r:
+    with Rig(limits=SafetyLimits(period=T, pdo_timeout_cycles=50,
+                                 heartbeat_timeout=0.5)).start() as r:
+        link = r.master.links[1]
+        before = link.last_heartbeat
         r.sim.drives[1].node.nmt.send_command(128)          # drops to pre-operational
-        assert r.wait(lambda: r.master.fault is not None)
-        assert r.master.fault.kind == 'drive_fault'
+        came = None
+        for _ in range(10):
+            r.cycles(1)
+            if came is None and link.last_heartbeat != before:
+                came = r.master.cycle                  # the first pre-operational heartbeat
+        assert came is not None
+        assert r.master.fault.kind == 'drive_fault' and r.master.fault.cycle == came
         assert 'pre-operational' in r.master.fault.detail
         assert 'y (node 2)' in str(r.master.fault)
 
@@ -510,103 +499,75 @@ def test_can_over_ip_is_refused_outside_a_private_namespace():
             open_network(BusConfig('udp_multicast', '239.74.163.2'))
 
 
-def test_drive_in_another_process_over_udp_multicast_in_a_private_namespace():
-    """``drive_sim`` as a process of its own, the master here, CAN frames as UDP multicast
-    on the loopback of a private network namespace (nothing reaches a real network)."""
-    import json
-    import shutil
-    import subprocess
-    import sys
-    from pathlib import Path
-    if shutil.which('unshare') is None or subprocess.run(
-            ['unshare', '-rn', 'true'], capture_output=True).returncode != 0:
-        pytest.skip('no unprivileged network namespaces here (unshare -rn)')
-    script = Path(__file__).with_name('netns_loop.py')
-    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
-                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
-                       capture_output=True, text=True, timeout=120,
-                       cwd=Path(__file__).resolve().parents[2])
-    assert r.returncode == 0, r.stderr[-3000:]
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    assert out['enabled'] == ['OPERATION_ENABLED'] * 2
-    n = SCALINGS[0].newtons_per_permille
-    np.testing.assert_allclose(out['effort'], [round(5 / n) * n, -round(5 / n) * n])
-    assert out['velocity'][0] > 0 > out['velocity'][1]
-    assert out['fault'] == 'drive_fault' and 0 <= out['fault_latency'] <= 2
-    # the other process received and answered every SYNC; the master completed the cycles
-    # (an answer that a loaded process sends only after the next SYNC counts to that one:
-    # frames belong to the newest SYNC sent before they arrive, as with real drives)
-    # each sample answered is a SYNC cycle of its own, and the loop closed for about a
-    # second. (The count was checked as > 200: with simulated drives the master waits for
-    # each answer, so it is paced by this process's 200 commands and came to 205-207 here,
-    # 200 in a CI run on a busy machine.)
-    assert out['syncs'] >= out['samples_answered'] >= 100
-    assert out['complete'] >= out['syncs'] - out['first'] - 10
-    assert out['missed'] <= 10
-    assert out['drive_sim'] == f'[drive_sim] answered {out["syncs"]} SYNCs'
-    assert out['drive_sim_exit'] == 0
-
 
 # --- supervision of the master by the drives -----------------------------------------
-class FakeClock:
-    """The drives' heartbeat-consumer clock, advanced by the test."""
-
-    def __init__(self, t=100.0):
-        self.t = t
-
-    def __call__(self):
-        return self.t
-
-
 def _heard(rig, drive=0):
     return rig.sim.drives[drive].consumer.last.get(127)
 
 
-def test_drives_quick_stop_when_the_master_heartbeat_stops(enabled_rig):
-    clock = FakeClock()
-    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01, limits=WIDE) as rig:
-        assert rig.wait(lambda: _heard(rig) == clock.t)      # monitoring started
-        streamer = Streamer(rig)
-        try:
-            assert rig.wait(lambda: all(d.applied != 0 for d in rig.sim.drives))
-            # the master alive: time moves on by less than the consumer time per heartbeat
-            for _ in range(5):
-                clock.t += 0.4
-                assert rig.wait(lambda: _heard(rig) == clock.t and _heard(rig, 1) == clock.t)
-                assert rig.sim.check_heartbeats(clock.t + 0.45) == []
-            # the master's heartbeat stops (as when its process dies)
-            rig.master._stop_heartbeat()
-            last = _heard(rig)
-            assert rig.sim.check_heartbeats(last + 0.499) == []
-            events = rig.sim.check_heartbeats(last + 0.501)
-        finally:
-            streamer.close()
+def test_drives_quick_stop_when_the_master_heartbeat_stops():
+    with Rig(master_heartbeat_period=0.01).start() as rig:
+        assert _heard(rig) is not None                       # monitoring started
+        rig.stream()
+        rig.cycles(2)
+        assert all(d.applied != 0 for d in rig.sim.drives)
+        # the master alive: each heartbeat heard when sent, on the master's 10 ms grid
+        for _ in range(5):
+            rig.cycles(80)                                  # 0.4 s
+            job = rig.master._hb_job
+            sent = (job.due_ns - job.period_ns) * 1e-9            # its latest deadline
+            assert _heard(rig) == pytest.approx(sent, abs=1e-9) == _heard(rig, 1)
+            assert rig.sim.check_heartbeats(_heard(rig) + 0.499) == []
+        # the master's heartbeat stops (as when its process dies)
+        rig.master._stop_heartbeat()
+        last = _heard(rig)
+        rig.cycles(40)
+        assert _heard(rig) == last
+        assert rig.sim.check_heartbeats(last + 0.499) == []
+        events = rig.sim.check_heartbeats(last + 0.501)
         assert [(e['axis'], e['node'], e['after']) for e in events] == \
             [('x', 127, 'QUICK_STOP_ACTIVE'), ('y', 127, 'QUICK_STOP_ACTIVE')]
         assert rig.sim.states == [State.QUICK_STOP_ACTIVE] * 2
         assert all(d.get(0x603F) == 0x8130 for d in rig.sim.drives)
         assert rig.sim.check_heartbeats(last + 5.0) == []     # reported once
-        # the zero torque acts from the next SYNC; the master heard the EMCY 0x8130
-        assert rig.wait(lambda: all(d.applied == 0 for d in rig.sim.drives))
-        assert rig.wait(lambda: rig.master.fault is not None)
+        # the master heard the EMCY 0x8130 at once; the zero torque acts from the next SYNC
         assert rig.master.fault.kind == 'drive_fault' and '0x8130' in rig.master.fault.detail
+        rig.cycles(1)
+        assert all(d.applied == 0 for d in rig.sim.drives)
 
 
-def test_abort_connection_option_selects_the_reaction(enabled_rig):
-    clock = FakeClock()
-    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01,
-                     abort_connection_option=1, limits=WIDE) as rig:
-        assert all(d.get(0x6007) == 1 for d in rig.sim.drives)
-        assert rig.wait(lambda: _heard(rig) == clock.t)
+def test_the_consumer_check_runs_on_the_drives_clock():
+    # start_supervision on a stepped clock: a job every 2 ms; the quick stop comes at the
+    # first check past the consumer time (0.5 s) after the last heartbeat
+    with Rig(master_heartbeat_period=0.01).start() as rig:
+        events = []
+        rig.sim.start_supervision(0.002, on_event=events.append)
+        rig.cycles(20)
         rig.master._stop_heartbeat()
+        last = _heard(rig)
+        rig.clock.sleep(last + 0.499 - rig.clock.now())
+        assert events == [] and rig.sim.states == [State.OPERATION_ENABLED] * 2
+        rig.clock.sleep(0.004)
+        assert [e['axis'] for e in events] == ['x', 'y']
+        assert all(0.5 < e['detected'] - e['last_heard'] <= 0.502 for e in events)
+        assert rig.sim.states == [State.QUICK_STOP_ACTIVE] * 2
+        rig.sim.stop_supervision()
+
+
+def test_abort_connection_option_selects_the_reaction():
+    with Rig(master_heartbeat_period=0.01, abort_connection_option=1).start() as rig:
+        assert all(d.get(0x6007) == 1 for d in rig.sim.drives)
+        rig.master._stop_heartbeat()
+        rig.cycles(20)
         rig.sim.check_heartbeats(_heard(rig) + 0.6)
-        assert rig.wait(lambda: rig.sim.states == [State.FAULT] * 2)
+        # 0x6007 = 1: fault; the fault reaction (torque off) takes the drives' next cycle
+        assert rig.sim.states == [State.FAULT_REACTION_ACTIVE] * 2
+        rig.cycles(1)
+        assert rig.sim.states == [State.FAULT] * 2
 
 
-def test_a_new_master_recovers_a_stopped_drive_only_through_reset(enabled_rig):
-    clock = FakeClock()
-    with enabled_rig(sim_clock=clock, master_heartbeat_period=0.01, limits=WIDE) as rig:
-        assert rig.wait(lambda: _heard(rig) == clock.t)
+def test_a_new_master_recovers_a_stopped_drive_only_through_reset():
+    with Rig(master_heartbeat_period=0.01).start() as rig:
         rig.master._stop_heartbeat()
         rig.master.stop()                                     # the old master is gone
         rig.sim.check_heartbeats(_heard(rig) + 0.6)
@@ -615,31 +576,33 @@ def test_a_new_master_recovers_a_stopped_drive_only_through_reset(enabled_rig):
         rig.master.links = []
         # the restarted master: configured and enabled, the drives stay off
         faults = []
-        new = Cia402Backend(open_network(BusConfig('virtual', rig.channel)), SCALINGS,
-                            default_eds(), rig.limits, [500.0, 500.0], heartbeat_period=0.02,
-                            boot_timeout=0.5, on_fault=faults.append)
+        new = Cia402Backend(rig.bus.network(), SCALINGS, default_eds(), rig.limits,
+                            [500.0, 500.0], heartbeat_period=0.02, boot_timeout=0.5,
+                            on_fault=faults.append, clock=rig.clock)
         rig.master = new
         new.configure()
         assert new.fault is not None and new.fault.kind == 'drive_fault'
         assert '0x8130' in new.fault.detail and 'quick stop active' in new.fault.detail
         assert [f.kind for f in faults] == ['drive_fault']
         new.enable()                                          # returns: the fault is latched
-        time.sleep(0.2)
+        rig.clock.sleep(0.2)
         assert all(st is not State.OPERATION_ENABLED for st in rig.sim.states)
         assert all(d.applied == 0 for d in rig.sim.drives)
         # the consumers watch the new master again (configured anew after reset comm.)
         assert all(d.get(0x1016, 1) == (127 << 16) | 500 for d in rig.sim.drives)
         assert 'drive_fault' in new.reset()
-        assert rig.wait(lambda: rig.sim.states == [State.OPERATION_ENABLED] * 2)
+        new.enable()
+        assert rig.sim.states == [State.OPERATION_ENABLED] * 2
         assert new.fault is None and all(d.get(0x603F) == 0 for d in rig.sim.drives)
 
 
 def test_an_orderly_stop_is_no_consumer_event(rig):
-    assert rig.wait(lambda: _heard(rig) is not None)
+    rig.cycles(20)                  # the master's first heartbeat after 0x1016 (0.1 s)
+    assert _heard(rig) is not None
     rig.master.disable()
     rig.master.cleanup()
     assert all(d.get(0x1016, 1) == 0 for d in rig.sim.drives)   # switched off first
-    assert rig.sim.check_heartbeats(time.monotonic() + 10.0) == []
+    assert rig.sim.check_heartbeats(rig.clock.now() + 10.0) == []
 
 
 def _without(tmp_path, section):
@@ -668,6 +631,7 @@ def test_eds_without_master_supervision_objects_is_refused(tmp_path, index, name
      "'can.master_heartbeat_timeout' must be longer than can.master_heartbeat_period"),
     ({'abort_connection_option': 5}, "'can.abort_connection_option' must be one of"),
     ({'master_heartbeat_period': 0.0}, "'can.master_heartbeat_period' must be"),
+    ({'sync_producer': 'periodic'}, "'can.sync_producer'.*periodic sends SYNC in real time"),
 ])
 def test_bad_master_supervision_values_are_named(kw, match):
     with pytest.raises(ConfigError, match=match):
@@ -683,79 +647,3 @@ def test_a_drive_refusing_the_consumer_entry_is_named():
         with pytest.raises(ConfigError, match='drive x \\(node 1\\): SDO write of 0x1016:01 '
                            '.*aborted with 0x06090030'):
             r.master.configure()
-
-
-def test_drives_stop_when_the_master_process_is_killed_and_wait_for_reset(node_env):
-    """``drive_sim`` in a process of its own, the ``plant`` node as master in another, CAN
-    frames as UDP multicast on the loopback of a private network namespace
-    (``netns_heartbeat.py``): SIGKILL of the master -> EMCY 0x8130 and quick stop within
-    the consumer time (0.3 s); a restarted master leaves the drives off until ``~/reset``;
-    an orderly stop is no consumer event."""
-    import json
-    import subprocess
-    import sys
-    from pathlib import Path
-    script = Path(__file__).with_name('netns_heartbeat.py')
-    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
-                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
-                       capture_output=True, text=True, timeout=150, env=node_env,
-                       cwd=Path(__file__).resolve().parents[2])
-    assert r.returncode == 0, r.stderr[-3000:]
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    assert out['first_enabled'] and out['master_heartbeats'] >= 3
-    # plant #1 had SYNC from a process of its own: it stopped with the master
-    assert out['syncs_before_kill'] > 20 and out['syncs_from_0.2_s_after_kill'] == 0
-    # both drives: EMCY 0x8130 no earlier than the consumer time after the master's last
-    # heartbeat on the bus, and not much later (the drives check every 2 ms)
-    assert out['emcy'], out
-    for node, dt in out['emcy_after_last_heartbeat'].items():
-        assert 0.3 <= dt <= 0.3 + 0.25, (node, dt)
-    assert len(out['drive_sim']) == 2 and all(
-        'EMCY 0x8130, 0x6007 = 3: OPERATION_ENABLED -> QUICK_STOP_ACTIVE' in ln
-        for ln in out['drive_sim']), out['drive_sim']
-    for node in ('1', '2'):
-        assert out['after_kill'][node] == {'state': 'QUICK_STOP_ACTIVE', 'error_code': 0x8130,
-                                           'target_torque': 0}
-    # the restarted master: active, the drives answering SYNC but never enabled before
-    # ~/reset; enabled after it
-    assert out['second_active'] and out['second_tpdos']
-    assert all('OPERATION_ENABLED' not in s for s in out['states_before_reset'].values()), out
-    assert 'found at configure in quick stop active' in out['fault_logged'][0]
-    assert out['service'] and 'drive_fault' in out['reset_answer']
-    assert out['enabled_after_reset']
-    assert out['second_exit'] == 0 and out['emcy_after_orderly_stop'] == 0
-    assert out['drive_sim_exit'] == 0
-
-
-def test_sync_from_a_process_of_its_own_is_not_held_up_by_the_master_interpreter():
-    """``netns_sync.py``: the master holds its GIL for a few hundred ms (one long C call);
-    SYNC from the master's thread, or from python-can's thread-based periodic task (the
-    one udp_multicast gets), waits for it; SYNC from a process of its own does not. Every
-    cycle is matched to its SYNC all the same."""
-    import json
-    import subprocess
-    import sys
-    from pathlib import Path
-    script = Path(__file__).with_name('netns_sync.py')
-    r = subprocess.run(['unshare', '-rn', 'sh', '-c', 'ip link set lo up && ip route add '
-                        f'224.0.0.0/4 dev lo && exec {sys.executable} {script}'],
-                       capture_output=True, text=True, timeout=120,
-                       cwd=Path(__file__).resolve().parents[2])
-    assert r.returncode == 0, r.stderr[-3000:]
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    for producer, run in out.items():
-        assert run['hold_s'] >= 0.08, (producer, run)              # a real pause
-        assert run['fault'] is None and run['syncs_after_cleanup'] == 0, run
-        assert run['samples'] >= 60, run
-    for producer in ('thread', 'process'):
-        # (python-can's thread-based task catches up with a burst of back-to-back SYNCs
-        # after the pause, more than the drives can answer in between: cycles are lost)
-        run = out[producer]
-        assert run['missed'] == 0 and run['consecutive'], (producer, run)
-    for producer in ('thread', 'periodic'):                        # in the interpreter
-        run = out[producer]
-        assert run['max_gap_s'] >= 0.8 * run['hold_s'], (producer, run)
-    run = out['process']
-    # judged against the hold of the same run (an interpreter's SYNC waits >= 0.8 of it)
-    assert run['max_gap_s'] < 0.5 * run['hold_s'], run
-    assert run['syncs_during_hold'] >= 0.5 * run['hold_s'] / T, run
