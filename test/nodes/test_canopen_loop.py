@@ -1,42 +1,160 @@
-"""The closed loop over simulated CiA 402 drives (CANopen frames on the virtual bus, plant,
-controller and trajectory as separate processes over DDS, wall-clock 200 Hz) against the
-direct simulation, configuration F at 9.5 mm/s."""
+"""The closed loop over simulated CiA 402 drives (the cia402 backend's master and the
+simulated drives, real CANopen frames on a stepped bus and clock) against the direct
+simulation, configuration F at 9.5 mm/s, 0.3 turns.
+
+The CANopen path changes the loop in two places only, both quantisations the drive
+profile prescribes: the target torque 0x6071 in per mille of rated torque (the master's
+noise-shaped quantiser, saturating at max torque 0x6072) and the position / velocity
+actual values 0x6064 / 0x606C in encoder counts. The reference here is the direct
+simulation with exactly these two quantisations written out (the same core functions
+DriveScaling and NoiseShapingQuantiser, no bus): with the transport, the PDO encoding,
+the state machine and the SYNC cycle in between, the CANopen run must equal it bit for
+bit, sample by sample. The wall-clock run of the plant node (DDS, 200 Hz) is measured in
+benchmarks/canopen_loop.py (``--only match``)."""
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 import pytest
 
-from feeddrive_ros.experiment import CANOPEN_DISTURBED_MS as DISTURBED_MS
-from feeddrive_ros.experiment import CANOPEN_FINE as FINE
-from feeddrive_ros.experiment import NO_FORCE_NOISE as QUIET
-from feeddrive_ros.experiment import run_experiment
+from feeddrive_ros.core.batch import evaluate
+from feeddrive_ros.core.cia402 import DriveScaling, State
+from feeddrive_ros.core.contouring import ContouringController, ControllerConfig, Variants
+from feeddrive_ros.core.friction import FrictionMap
+from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
+from feeddrive_ros.core.quantise import NoiseShapingQuantiser
+from feeddrive_ros.core.safety import SafetyLimits
+from feeddrive_ros.core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
+from feeddrive_ros.drives.master import Cia402Backend
+from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
+from feeddrive_ros.drives.stepped import SteppedBus, SteppedClock
+from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
+
+T = 0.005
+START, TAIL = 0.5, 0.2
+AXES = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
+MAX_FORCE = 300.0
+PLANT = PlantConfig(period=T, force_noise_std=0.0, max_force=1e9)   # the drive limits
 
 
+def _controller():
+    cfg = ControllerConfig().for_axes(AXES, T)
+    maps = {m: FrictionMap.for_axes(m, AXES) for m in ('conventional', 'gaussian')}
+    return ContouringController(cfg, maps, batch_shape=(1, 1),
+                                variants=Variants.of(['F'], 1))
 
-def test_canopen_loop_matches_direct_simulation(domain_id, first_undisturbed):
-    direct = run_experiment('F', 'paper_circle_high', 1, cycles=0.3, domain_id=domain_id,
-                            output_root=None, quiet=True, extra={'plant': QUIET})
 
-    def late(run):                             # a run the machine did not disturb, judged by
-        worst = float(run.plant_status['worst_late_ms'])                    # timing only
-        return worst >= DISTURBED_MS and f'SYNC master held up {worst} ms'
+def _reference():
+    ref = generate(spec_with(PRESETS['paper_circle_high'], cycles=0.3), START)
+    buf = ReferenceBuffer(2)
+    buf.insert(ref)
+    steps = int(round((START + ref.t[-1] - ref.t[0] + TAIL) / T)) + 1
+    return ref, buf, steps
 
-    canopen = first_undisturbed(
-        lambda: run_experiment('F', 'paper_circle_high', 1, cycles=0.3, domain_id=domain_id,
-                               output_root=None, quiet=True, backend='cia402',
-                               extra={'plant': FINE + QUIET}), late)
-    st = canopen.plant_status
-    assert st['fault'] == 'none'
-    # every SYNC completed (the last one may be in flight when the status was taken)
-    assert int(st['cycles_missed']) == 0 and int(st['syncs']) > 1500
-    assert int(st['syncs']) - int(st['first_complete_cycle']) - int(st['cycles_complete']) <= 1
-    assert abs(canopen.metrics.samples - direct.metrics.samples) <= 1   # grid phase
-    a, b = canopen.metrics.as_um(), direct.metrics.as_um()
-    # what is left: the 0.01 N torque steps and the few commands that missed their SYNC
-    # after a pause (late_commands) move the path by a fraction of an encoder count (25 nm
-    # in both runs), enough to flip single readings by one count, 6 % of this 0.41 um
-    # maximum (benchmarks/canopen_loop.py --only match; README, "CiA 402 drives")
-    for key in ('max_contour_error_um', 'rms_um'):
-        assert a[key] == pytest.approx(b[key], rel=0.10), (
-            f'{key}: cia402 {a[key]:.4f} um, direct {b[key]:.4f} um; plant status '
-            + ', '.join(f'{k}={v}' for k, v in st.items()))
+
+def _plant():
+    return SimulatedPlant([a.mass for a in AXES], FrictionMap.for_axes('gaussian', AXES),
+                          PLANT, initial_position=_reference()[0].p[0])
+
+
+def run_canopen(scalings):
+    """The loop through the master and the drives; per sample: position, force units."""
+    ref, buf, steps = _reference()
+    clock = SteppedClock()
+    bus = SteppedBus(clock)
+    drive_net = bus.network()
+    sim = SimulatedDrives(drive_net, scalings, [a.mass for a in AXES],
+                          FrictionMap.for_axes('gaussian', AXES), PLANT,
+                          initial_position=ref.p[0], clock=clock)
+    sim.boot()
+    ctl = _controller()
+    log = {'q': [], 'units': [], 'cycle': []}
+
+    def on_feedback(fb):
+        if len(log['q']) >= steps or not log['cycle'] and not closed[0]:
+            return
+        j = len(log['q'])
+        s = buf.sample(j * T)
+        out = ctl.step(s.p, s.v, s.a, s.j, fb.position[None, None], fb.velocity[None, None])
+        master.command(out.force[0, 0], fb.stamp_ns)
+        log['q'].append(fb.position.copy())
+        log['units'].append(list(master.command_units))
+        log['cycle'].append(fb.cycle)
+    closed = [False]
+    limits = SafetyLimits(period=T, following_error_limit=[s.following_error_limit
+                                                           for s in scalings])
+    master = Cia402Backend(bus.network(), scalings, default_eds(), limits,
+                           [MAX_FORCE] * 2, on_feedback=on_feedback, clock=clock)
+    try:
+        master.configure()
+        master.enable()
+        assert master.states == [State.OPERATION_ENABLED] * 2
+        idle = sim.syncs                        # plant steps at zero torque before the loop
+        closed[0] = True
+        job = master._producer.job
+        clock.sleep((job.due_ns - clock.ns) * 1e-9)      # the first closed-loop sample
+        clock.sleep(steps * T)
+        assert master.fault is None and bus.errors == []
+        assert master.missed_cycles == 0 and master.late_commands == 0
+        limit = [d.get(0x6072) for d in sim.drives]
+    finally:
+        master.cleanup()
+        drive_net.disconnect()
+    assert log['cycle'] == list(range(log['cycle'][0], log['cycle'][0] + steps))
+    return np.array(log['q']), np.array(log['units']), idle, limit
+
+
+def run_direct(scalings=None, idle=0, limit=None):
+    """The direct simulation; with ``scalings``, the drive profile's two quantisations
+    (encoder counts in the feedback, the master's torque quantiser) written out."""
+    ref, buf, steps = _reference()
+    plant = _plant()
+    step = plant.step_scalar if plant.scalar_capable else plant.step
+    m = plant.measure()
+    for _ in range(idle):
+        m = step(np.zeros(2))
+    ctl = _controller()
+    quant = None
+    if scalings is not None:
+        quant = NoiseShapingQuantiser([s.newtons_per_permille for s in scalings],
+                                      lo=[-v for v in limit], hi=limit)
+    qs, units = [], []
+    for j in range(steps):
+        pos, vel = m.position, m.velocity
+        if scalings is not None:
+            pos = np.array([s.position(s.counts(p)) for s, p in zip(scalings, pos)])
+            vel = np.array([s.velocity(s.counts(v)) for s, v in zip(scalings, vel)])
+        s = buf.sample(j * T)
+        force = ctl.step(s.p, s.v, s.a, s.j, pos[None, None], vel[None, None]).force[0, 0]
+        qs.append(np.array(pos))
+        if quant is not None:
+            u = quant.step(force)
+            units.append([int(v) for v in u])
+            force = np.array([sc.force(int(v)) for sc, v in zip(scalings, u)])
+        m = step(force)
+    return np.array(qs), np.array(units) if units else None, ref
+
+
+@pytest.mark.parametrize('newtons_per_permille', [0.01, None],
+                         ids=['fine-0.01N', 'shipped-0.798N'])
+def test_canopen_loop_equals_the_direct_simulation_with_the_drive_quantisation(
+        newtons_per_permille):
+    scalings = [DriveScaling.from_axis(a) for a in AXES]
+    if newtons_per_permille is not None:
+        scalings = [dataclasses.replace(s, newtons_per_permille=newtons_per_permille)
+                    for s in scalings]
+    q_can, u_can, idle, limit = run_canopen(scalings)
+    q_dir, u_dir, ref = run_direct(scalings, idle, limit)
+    assert idle > 0 and len(q_can) == len(q_dir)
+    # bit for bit: every force unit the drives were sent and every position sample
+    np.testing.assert_array_equal(u_can, u_dir)
+    np.testing.assert_array_equal(q_can, q_dir)
+    t = np.arange(len(q_can)) * T
+    a = evaluate(t, q_can, ref).as_um()
+    b = evaluate(t, q_dir, ref).as_um()
+    assert a == b
+    # the path moved (a quarter turn and more of the 9.5 mm/s circle) and was tracked:
+    # not a rig that stood still
+    assert np.ptp(q_can[:, 0]) > 1e-3 and 0 < a['max_contour_error_um'] < 50.0
