@@ -4,6 +4,7 @@ quantisation and SYNC timing.
     .venv/bin/python benchmarks/canopen_loop.py [--cycles 4.5] [--variants fine,shipped,sync]
         [--repeats 8] [--only loop,latencies,match,quant,sync] [--match-runs 20]
         [--quant-cycles 1,4.5] [--load 2] [--sync-seconds 10]
+    .venv/bin/python benchmarks/canopen_loop.py --only stepped [--quant-cycles 1,4.5]
 
 1. The same experiment (configuration F, ``paper_circle_high`` at 9.5 mm/s, seed 1) twice:
    ``direct`` (lockstep simulation, no CANopen) is the baseline; each variant runs the plant's
@@ -40,6 +41,13 @@ quantisation and SYNC timing.
    ``--load`` CPU-bound processes beside it. Lateness of SYNC k: its kernel receive
    timestamp at a listener socket minus (base + k T), base = min over k of (ts_k - k T);
    p50, p99, max. Figure: thread's p99 over process's with the load (goal: >= 5x).
+
+6. ``stepped`` (not run by default): ``quant``'s variants on the stepped clock and bus
+   (:mod:`feeddrive_ros.drives.steploop`: master and simulated drives in-process, real
+   CANopen frames, no wall clock, no force noise): deterministic, one run per variant, for
+   each of ``--quant-cycles`` turns. Figures: each variant's max contour error over
+   ``fine``'s in the same run, the direct simulation's (no CANopen) beside them, and the
+   time per stepped cycle over the direct simulation's per step.
 
 Results go to ``benchmarks/results/canopen_loop_<time>.json``.
 """
@@ -232,6 +240,60 @@ def latencies(repeats: int) -> dict:
     return out
 
 
+def stepped(turns: list[float]) -> dict:
+    """The torque quantisation on the stepped clock and bus (drives.steploop): the master and
+    the simulated drives in-process, no wall clock, no force noise, so one run per variant
+    is the figure (no retries, no disturbance). Baseline: the 0.01 N unit, plain rounding,
+    in the same run; also the direct simulation (core.batch, no CANopen) and the time per
+    closed-loop cycle against the direct simulation's per step."""
+    import dataclasses
+
+    from feeddrive_ros.core.batch import evaluate, run_batch
+    from feeddrive_ros.core.trajectory import PRESETS, generate, spec_with
+    from feeddrive_ros.drives.steploop import stepped_closed_loop
+    axes = load_axis_file(config_dir() / 'axis_x.yaml') + \
+        load_axis_file(config_dir() / 'axis_y.yaml')
+    shipped = [DriveScaling.from_axis(a) for a in axes]
+    fine = [dataclasses.replace(s, newtons_per_permille=0.01) for s in shipped]
+    plant = PlantConfig(period=T, force_noise_std=0.0, max_force=1e9)
+    variants = {'fine': (fine, 0), 'shipped': (shipped, 0), 'shaped': (shipped, 1),
+                'shaped2': (shipped, 2)}
+    out = {}
+    for turn in turns:
+        ref = generate(spec_with(PRESETS['paper_circle_high'], cycles=turn), 0.5)
+        steps = int(round((ref.t[-1] + 0.2) / T)) + 1
+        t = np.arange(steps) * T
+        row = {}
+        t0 = time.perf_counter()
+        direct = run_batch('paper_circle_high', ['F'], [1], axes, axes,
+                           plant=PlantConfig(period=T, force_noise_std=0.0), cycles=turn)
+        direct_s = (time.perf_counter() - t0) / len(direct.t)
+        row['direct'] = {'max_um': direct.metrics[0][0].as_um()['max_contour_error_um'],
+                         'rms_um': direct.metrics[0][0].as_um()['rms_um']}
+        for name, (scalings, order) in variants.items():
+            t0 = time.perf_counter()
+            run = stepped_closed_loop(axes, scalings, plant, ref, steps,
+                                      noise_shaping_order=order)
+            per_cycle = (time.perf_counter() - t0) / (steps + run.idle_steps)
+            m = evaluate(t, run.position, ref).as_um()
+            row[name] = {'max_um': m['max_contour_error_um'], 'rms_um': m['rms_um'],
+                         'cycle_us': per_cycle * 1e6,
+                         'missed': int(run.values['cycles_missed']),
+                         'fault': run.values['fault']}
+        base = row['fine']['max_um']
+        for name, r in row.items():
+            r['ratio_to_fine'] = r['max_um'] / base
+        row['direct']['step_us'] = direct_s * 1e6
+        row['fine']['cycle_over_direct_step'] = row['fine']['cycle_us'] / (direct_s * 1e6)
+        out[str(turn)] = row
+        for name, r in row.items():
+            print(f'stepped {turn} turns {name}: max {r["max_um"]:.4f} um, rms '
+                  f'{r["rms_um"]:.4f} um, {r["ratio_to_fine"]:.3f}x fine'
+                  + (f', {r["cycle_us"]:.0f} us/cycle' if 'cycle_us' in r else ''),
+                  flush=True)
+    return out
+
+
 def quant(turns: list[float], tries: int = 3, repeats: int = 1) -> dict:
     """``loop`` with the quantisation variants, for each number of turns."""
     out = {}
@@ -405,7 +467,7 @@ def main() -> None:
     if unknown:
         ap.error(f'--variants: unknown {unknown} (known: {", ".join(VARIANTS)})')
     parts = [p for p in a.only.split(',') if p]
-    known = ('latencies', 'loop', 'match', 'quant', 'sync')
+    known = ('latencies', 'loop', 'match', 'quant', 'sync', 'stepped')
     unknown = sorted(set(parts) - set(known))
     if unknown:
         ap.error(f'--only: unknown {unknown} (known: {", ".join(known)})')
@@ -421,6 +483,8 @@ def main() -> None:
     if 'quant' in parts:
         results['quant'] = quant([float(c) for c in a.quant_cycles.split(',') if c],
                                  a.quant_tries, a.quant_repeats)
+    if 'stepped' in parts:
+        results['stepped'] = stepped([float(c) for c in a.quant_cycles.split(',') if c])
     if 'sync' in parts:
         results['load'] = a.load
         results['sync_priority'] = a.sync_priority

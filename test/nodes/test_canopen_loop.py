@@ -15,107 +15,46 @@ benchmarks/canopen_loop.py (``--only match``)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from feeddrive_ros.core.batch import evaluate
-from feeddrive_ros.core.cia402 import DriveScaling, State
-from feeddrive_ros.core.contouring import ContouringController, ControllerConfig, Variants
+from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
 from feeddrive_ros.core.quantise import NoiseShapingQuantiser
-from feeddrive_ros.core.safety import SafetyLimits
 from feeddrive_ros.core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
-from feeddrive_ros.drives.master import Cia402Backend
-from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
-from feeddrive_ros.drives.stepped import SteppedBus, SteppedClock
+from feeddrive_ros.drives.steploop import controller_for, stepped_closed_loop
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 
 T = 0.005
-START, TAIL = 0.5, 0.2
+START, TAIL = 0.5, 0.2          # the reference starts at 0.5 s; 0.2 s of rest after it
 AXES = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
 MAX_FORCE = 300.0
 PLANT = PlantConfig(period=T, force_noise_std=0.0, max_force=1e9)   # the drive limits
 
 
-def _controller():
-    cfg = ControllerConfig().for_axes(AXES, T)
-    maps = {m: FrictionMap.for_axes(m, AXES) for m in ('conventional', 'gaussian')}
-    return ContouringController(cfg, maps, batch_shape=(1, 1),
-                                variants=Variants.of(['F'], 1))
-
-
 def _reference():
     ref = generate(spec_with(PRESETS['paper_circle_high'], cycles=0.3), START)
-    buf = ReferenceBuffer(2)
-    buf.insert(ref)
-    steps = int(round((START + ref.t[-1] - ref.t[0] + TAIL) / T)) + 1
-    return ref, buf, steps
-
-
-def _plant():
-    return SimulatedPlant([a.mass for a in AXES], FrictionMap.for_axes('gaussian', AXES),
-                          PLANT, initial_position=_reference()[0].p[0])
-
-
-def run_canopen(scalings):
-    """The loop through the master and the drives; per sample: position, force units."""
-    ref, buf, steps = _reference()
-    clock = SteppedClock()
-    bus = SteppedBus(clock)
-    drive_net = bus.network()
-    sim = SimulatedDrives(drive_net, scalings, [a.mass for a in AXES],
-                          FrictionMap.for_axes('gaussian', AXES), PLANT,
-                          initial_position=ref.p[0], clock=clock)
-    sim.boot()
-    ctl = _controller()
-    log = {'q': [], 'units': [], 'cycle': []}
-
-    def on_feedback(fb):
-        if len(log['q']) >= steps or not log['cycle'] and not closed[0]:
-            return
-        j = len(log['q'])
-        s = buf.sample(j * T)
-        out = ctl.step(s.p, s.v, s.a, s.j, fb.position[None, None], fb.velocity[None, None])
-        master.command(out.force[0, 0], fb.stamp_ns)
-        log['q'].append(fb.position.copy())
-        log['units'].append(list(master.command_units))
-        log['cycle'].append(fb.cycle)
-    closed = [False]
-    limits = SafetyLimits(period=T, following_error_limit=[s.following_error_limit
-                                                           for s in scalings])
-    master = Cia402Backend(bus.network(), scalings, default_eds(), limits,
-                           [MAX_FORCE] * 2, on_feedback=on_feedback, clock=clock)
-    try:
-        master.configure()
-        master.enable()
-        assert master.states == [State.OPERATION_ENABLED] * 2
-        idle = sim.syncs                        # plant steps at zero torque before the loop
-        closed[0] = True
-        job = master._producer.job
-        clock.sleep((job.due_ns - clock.ns) * 1e-9)      # the first closed-loop sample
-        clock.sleep(steps * T)
-        assert master.fault is None and bus.errors == []
-        assert master.missed_cycles == 0 and master.late_commands == 0
-        limit = [d.get(0x6072) for d in sim.drives]
-    finally:
-        master.cleanup()
-        drive_net.disconnect()
-    assert log['cycle'] == list(range(log['cycle'][0], log['cycle'][0] + steps))
-    return np.array(log['q']), np.array(log['units']), idle, limit
+    steps = int(round((ref.t[-1] + TAIL) / T)) + 1          # samples at t = 0, T, ...
+    return ref, steps
 
 
 def run_direct(scalings=None, idle=0, limit=None):
     """The direct simulation; with ``scalings``, the drive profile's two quantisations
     (encoder counts in the feedback, the master's torque quantiser) written out."""
-    ref, buf, steps = _reference()
-    plant = _plant()
+    ref, steps = _reference()
+    buf = ReferenceBuffer(2)
+    buf.insert(ref)
+    plant = SimulatedPlant([a.mass for a in AXES], FrictionMap.for_axes('gaussian', AXES),
+                           PLANT, initial_position=ref.p[0])
     step = plant.step_scalar if plant.scalar_capable else plant.step
     m = plant.measure()
     for _ in range(idle):
         m = step(np.zeros(2))
-    ctl = _controller()
+    ctl = controller_for('F', AXES, T)
     quant = None
     if scalings is not None:
         quant = NoiseShapingQuantiser([s.newtons_per_permille for s in scalings],
@@ -145,9 +84,16 @@ def test_canopen_loop_equals_the_direct_simulation_with_the_drive_quantisation(
     if newtons_per_permille is not None:
         scalings = [dataclasses.replace(s, newtons_per_permille=newtons_per_permille)
                     for s in scalings]
-    q_can, u_can, idle, limit = run_canopen(scalings)
-    q_dir, u_dir, ref = run_direct(scalings, idle, limit)
-    assert idle > 0 and len(q_can) == len(q_dir)
+    ref, steps = _reference()
+    run = stepped_closed_loop(AXES, scalings, PLANT, ref, steps, max_force=MAX_FORCE)
+    q_can, u_can = run.position, run.units
+    q_dir, u_dir, ref = run_direct(scalings, run.idle_steps, run.max_torque)
+    assert run.idle_steps > 0 and len(q_can) == len(q_dir) == steps
+    # every sample a SYNC of its own, none missed, every command in its own cycle
+    assert run.cycles == list(range(run.cycles[0], run.cycles[0] + steps))
+    assert run.values['fault'] == 'none' and run.values['cycles_missed'] == '0'
+    assert run.values['late_commands'] == '0'
+    assert run.max_torque == [math.ceil(MAX_FORCE / s.newtons_per_permille) for s in scalings]
     # bit for bit: every force unit the drives were sent and every position sample
     np.testing.assert_array_equal(u_can, u_dir)
     np.testing.assert_array_equal(q_can, q_dir)
