@@ -5,7 +5,7 @@ The same objects as the nodes, with a leading batch shape: one
 ``seeds[i]`` (exactly the noise of a one-trial plant with that seed, as the ``plant``
 node's ``sim.seed``), one :class:`~feeddrive_ros.core.contouring.ContouringController`
 whose :class:`~feeddrive_ros.core.contouring.Variants` give each row its
-configuration, and the timeline of :func:`feeddrive_ros.experiment.run_experiment`
+configuration, and the timeline of :func:`feeddrive_ros.applications.experiment.run_experiment`
 (the table rests at the reference's start until ``start_time``). The metrics are
 :func:`evaluate` of each trial, the function the node experiment uses too.
 """
@@ -26,15 +26,14 @@ from .metrics import ContourMetrics, ProgramMetrics, contour_error, summarize
 from .plant import PlantConfig, SimulatedPlant
 from .trajectory import PRESETS, Reference, ReferenceBuffer, generate, spec_with
 
-#: the node experiment's defaults (feeddrive_ros.experiment.run_experiment)
+#: the node experiment's defaults (feeddrive_ros.applications.experiment.run_experiment)
 START_TIME = 0.5
 TAIL = 0.2
 
 
 #: reference segments searched on each side of a sample's own for the contour error:
 #: 10 samples = 50 ms of path (0.15 mm at 3 mm/s), far more tangential lag than any
-#: configuration here shows. It costs: the A-F campaign took 6.56 / 7.32 / 9.00 s with
-#: 5 / 10 / 20 (benchmarks/campaign_speed.py, 2026-12-12)
+#: configuration here shows; the window's cost in campaign time is in benchmarks/README.md
 EVAL_WINDOW = 10
 
 

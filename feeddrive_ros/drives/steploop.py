@@ -20,6 +20,7 @@ from ..core.friction import FrictionMap
 from ..core.plant import PlantConfig
 from ..core.safety import SafetyLimits
 from ..core.trajectory import Reference, ReferenceBuffer
+from .cia402_config import Cia402Config
 from .master import Cia402Backend
 from .simulated import SimulatedDrives, default_eds
 from .stepped import SteppedBus, SteppedClock
@@ -79,9 +80,9 @@ def stepped_closed_loop(axes, scalings: Sequence[DriveScaling], plant: PlantConf
         log['cycle'].append(fb.cycle)
     limits = SafetyLimits(period=period, following_error_limit=[s.following_error_limit
                                                                 for s in scalings])
-    master = Cia402Backend(bus.network(), scalings, default_eds(), limits,
-                           [max_force] * len(scalings), on_feedback=on_feedback,
-                           noise_shaping_order=noise_shaping_order, clock=clock)
+    master = Cia402Backend(bus.network(), Cia402Config(
+        scalings, default_eds(), limits, [max_force] * len(scalings),
+        noise_shaping_order=noise_shaping_order), on_feedback=on_feedback, clock=clock)
     try:
         master.configure()
         master.enable()

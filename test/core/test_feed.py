@@ -184,7 +184,7 @@ def test_feed_override_scale_offset_and_start_time():
 
 
 def test_limits_in_the_per_axis_file_are_validated(tmp_path):
-    from feeddrive_ros.nodes._common import config_dir
+    from feeddrive_ros.io.axis_yaml import config_dir
     text = (config_dir() / 'axis_x.yaml').read_text()
     good = text.replace('      drive:', '      limits: {velocity: 0.02, jerk: 8}\n      drive:')
     f = tmp_path / 'axis_x.yaml'
@@ -213,7 +213,7 @@ def test_a_long_polyline_blends_every_corner_within_p():
 
 
 def test_evaluate_program_against_the_programmed_path_without_the_rapids():
-    from feeddrive_ros.campaign import shipped_axes
+    from feeddrive_ros.applications.campaign import shipped_axes
     from feeddrive_ros.core.batch import evaluate_program
     from feeddrive_ros.core.contouring import ContouringController, ControllerConfig
     from feeddrive_ros.core.friction import FrictionMap

@@ -18,7 +18,8 @@ from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
-from feeddrive_ros.drives.master import BusConfig, Cia402Backend, check_ip_transport, open_network
+from feeddrive_ros.drives.master import (BusConfig, Cia402Backend, Cia402Config, check_ip_transport,
+                                         open_network)
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
 from feeddrive_ros.drives.stepped import SteppedBus, SteppedClock
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
@@ -55,10 +56,11 @@ class Rig:
         self.force = None
         self.limits = limits or LIMITS
         self.master = Cia402Backend(
-            self.bus.network(), master_scalings or scalings, eds or default_eds(),
-            self.limits, [500.0, 500.0], heartbeat_period=0.02, boot_timeout=0.5,
+            self.bus.network(), Cia402Config(
+                master_scalings or scalings, eds or default_eds(), self.limits, [500.0, 500.0],
+                heartbeat_period=0.02, boot_timeout=0.5, **backend),
             on_feedback=self._on_feedback, on_fault=self.faults.append, reference=reference,
-            clock=self.clock, **backend)
+            clock=self.clock)
 
     def _on_feedback(self, fb):
         self.feedback.append(fb)
@@ -576,9 +578,9 @@ def test_a_new_master_recovers_a_stopped_drive_only_through_reset():
         rig.master.links = []
         # the restarted master: configured and enabled, the drives stay off
         faults = []
-        new = Cia402Backend(rig.bus.network(), SCALINGS, default_eds(), rig.limits,
-                            [500.0, 500.0], heartbeat_period=0.02, boot_timeout=0.5,
-                            on_fault=faults.append, clock=rig.clock)
+        new = Cia402Backend(rig.bus.network(), Cia402Config(
+            SCALINGS, default_eds(), rig.limits, [500.0, 500.0], heartbeat_period=0.02,
+            boot_timeout=0.5), on_fault=faults.append, clock=rig.clock)
         rig.master = new
         new.configure()
         assert new.fault is not None and new.fault.kind == 'drive_fault'
@@ -631,7 +633,8 @@ def test_eds_without_master_supervision_objects_is_refused(tmp_path, index, name
      "'can.master_heartbeat_timeout' must be longer than can.master_heartbeat_period"),
     ({'abort_connection_option': 5}, "'can.abort_connection_option' must be one of"),
     ({'master_heartbeat_period': 0.0}, "'can.master_heartbeat_period' must be"),
-    ({'sync_producer': 'periodic'}, "'can.sync_producer'.*periodic sends SYNC in real time"),
+    ({'sync_producer': 'periodic', 'bus': BusConfig('virtual', 'x')},
+     "'can.sync_producer'.*periodic sends SYNC in real time"),
 ])
 def test_bad_master_supervision_values_are_named(kw, match):
     with pytest.raises(ConfigError, match=match):
