@@ -841,18 +841,26 @@ class Cia402Backend:
             time.sleep(self.period)
             if time.monotonic() - before > 2 * self.period + 0.02:
                 continue       # this process paused as a whole: let the bus thread catch up
-            if self._next_sync == 0:
-                continue       # armed by the first SYNC (a producer process takes a while
-                #                to start; configure waits boot_timeout for the TPDOs)
-            quiet = time.monotonic() - self._last_sync_mono
-            if quiet > self.limits.stall_timeout:
-                detail = f'no SYNC received for {quiet * 1e3:.0f} ms ({self.sync_producer} ' \
-                    'producer' + ('' if self._producer is None or self._producer.alive()
-                                 else ', which has stopped') + ')'
-                with self.lock:
-                    if self.monitor.fault is None:
-                        self._latch_now(self.monitor.trip('sync_lost', -1, detail, self.cycle))
-                self._last_sync_mono = time.monotonic()    # once per silence
+            self.check_sync_silence(time.monotonic())
+
+    def check_sync_silence(self, now: float) -> bool:
+        """With an outside producer (from :meth:`_watch`; a test gives ``now``): latch
+        ``sync_lost`` when the last SYNC came more than ``stall_timeout`` before ``now``,
+        once per silence; armed by the first SYNC (a producer process takes a while to
+        start; configure waits boot_timeout for the TPDOs). True when it latched."""
+        if self._next_sync == 0:
+            return False
+        quiet = now - self._last_sync_mono
+        if quiet <= self.limits.stall_timeout:
+            return False
+        detail = f'no SYNC received for {quiet * 1e3:.0f} ms ({self.sync_producer} ' \
+            'producer' + ('' if self._producer is None or self._producer.alive()
+                         else ', which has stopped') + ')'
+        with self.lock:
+            if self.monitor.fault is None:
+                self._latch_now(self.monitor.trip('sync_lost', -1, detail, self.cycle))
+        self._last_sync_mono = now                       # once per silence
+        return True
 
     def _on_sync_frame(self, can_id, data, ts) -> None:
         """A SYNC from the producer (bus thread): cycle k = the SYNCs received so far. Its

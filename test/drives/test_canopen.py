@@ -327,6 +327,24 @@ def test_a_stalled_master_is_a_fault_in_the_cycle_it_resumes():
         assert r.master.fault is None and r.master.late_syncs == 8
 
 
+def test_an_outside_producer_falling_silent_is_a_fault():
+    # the watchdog of the periodic/process producers, given the time: armed by the first
+    # SYNC, sync_lost once no SYNC came for stall_timeout (0.5 s), once per silence
+    with Rig().start() as r:
+        m = r.master
+        m._last_sync_mono = last = r.clock.now()
+        assert not m.check_sync_silence(last + 0.5) and m.fault is None
+        m._producer.close()                                  # the producer stopped
+        assert m.check_sync_silence(last + 0.501)
+        assert m.fault.kind == 'sync_lost' and m.fault.cycle == m.cycle
+        assert m.fault.detail == ('no SYNC received for 501 ms (stepped producer, which has '
+                                  'stopped)')
+        assert not m.check_sync_silence(last + 0.6) and r.faults == [m.fault]
+        # the quick stop went out at once (no SYNC comes any more to carry it)
+        assert r.sim.states == [State.QUICK_STOP_ACTIVE] * 2
+        assert all(d.held == 0 for d in r.sim.drives)
+
+
 def test_a_lost_frame_costs_one_cycle_not_a_fault():
     # attribution by receive time, as on a real bus
     with Rig(attribution='time').start() as rig:
