@@ -917,7 +917,7 @@ class Cia402Backend:
         After SYNC k the loop waits (at most T) for the cycle's feedback, which normally
         takes well under a millisecond, then sleeps to the next deadline; on time, a SYNC
         waits up to ``sync_wait_for_command`` for the answer to the previous sample. When it
-        is behind (on this VM the whole machine pauses for 10-90 ms about twice a second)
+        is behind (the process or the whole machine was paused: benchmarks/README.md)
         it catches up without skipping: the next SYNC goes out once the feedback is in (and,
         up to CATCH_UP_WAIT periods behind, the controller's answer, at most 2 T later), so
         the drives see one SYNC per period of their time. A SYNC more than
