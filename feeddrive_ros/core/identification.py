@@ -48,6 +48,25 @@ from scipy import optimize, signal
 
 from .friction import ConventionalParams, FrictionMap, GaussianBranch, _conventional
 
+try:        # the compiled solver under optimize.nnls, called without its argument checks
+    from scipy.optimize._slsqplib import nnls as _NNLS_KERNEL
+except ImportError:         # another SciPy layout: the public function (same results)
+    _NNLS_KERNEL = None
+
+
+def _nnls(A: np.ndarray, b: np.ndarray):
+    """``optimize.nnls(A, b)`` for a finite, C-contiguous float64 ``A`` and ``b``.
+
+    The Gaussian search solves ~10^5 tiny problems per identification; the public
+    function's input checks cost twice the solve. ``test_identification.py`` pins
+    the kernel (present, and equal to the public function)."""
+    if _NNLS_KERNEL is None:
+        return optimize.nnls(A, b)
+    x, rnorm, info = _NNLS_KERNEL(A, b, 3 * A.shape[1])
+    if info == 3:
+        raise RuntimeError('Maximum number of iterations reached.')
+    return x, rnorm
+
 #: acceleration sources of :func:`estimate`
 ACCELERATION_SOURCES = ('reference_corrected', 'reference', 'position')
 #: n is the smallest whose cross-validated RMS is within this fraction of the branch's
@@ -765,6 +784,9 @@ class _Problem:
         self.b_lo, self.b_hi = 0.0, hi
         self.c_lo, self.c_hi = max(1.5 * step, 1e-3 * span), span
         self.sw = None if self.weight is None else np.sqrt(self.weight / np.mean(self.weight))
+        # the design matrix's constant columns, per n (see :meth:`design`)
+        self._col = np.ascontiguousarray(self.v)[:, None]
+        self._designs: dict[int, np.ndarray] = {}
         self.width_at = None
         if self.spaced and speed.size >= 2:
             # sparse speeds (a sweep's plateaus): a Gaussian may not be narrower than the
@@ -788,9 +810,9 @@ class _Problem:
         """
         A = self.design(b, c)
         if self.sw is None:
-            coef, rnorm = optimize.nnls(A, self.f)
+            coef, rnorm = _nnls(A, self.f)
         else:
-            coef, rnorm = optimize.nnls(A * self.sw[:, None], self.f * self.sw)
+            coef, rnorm = _nnls(A * self.sw[:, None], self.f * self.sw)
         if self.free_level:         # eta0 = p - q with p, q >= 0 (last column): either sign
             q = coef[-1]
             coef = coef[:-1]
@@ -798,13 +820,29 @@ class _Problem:
         return coef, float(rnorm * rnorm) / self.f.size
 
     def design(self, b, c) -> np.ndarray:
-        extra = 1 if self.free_level else 0
-        A = np.empty((self.v.size, 2 + b.size + extra))
-        A[:, 0] = self.sign()
-        A[:, 1] = self.v
-        A[:, 2:2 + b.size] = self.sign() * np.exp(-(((self.v[:, None] - b) / c) ** 2))
-        if extra:
-            A[:, -1] = -self.sign()
+        """The design matrix of eq. (2) for centres ``b`` and widths ``c``: columns
+        sign, v, sign exp(-((v - b_i) / c_i)^2) and, with ``free_level``, -sign. One
+        buffer per n is kept with its constant columns and refilled (the solver does
+        not write to it): the caller must not keep it past the next call."""
+        n = b.size
+        A = self._designs.get(n)
+        if A is None:
+            extra = 1 if self.free_level else 0
+            A = np.empty((self.v.size, 2 + n + extra))
+            A[:, 0] = self.sign()
+            A[:, 1] = self.v
+            if extra:
+                A[:, -1] = -self.sign()
+            self._designs[n] = A
+        g = self._col - b
+        g /= c
+        np.square(g, out=g)
+        np.negative(g, out=g)
+        np.exp(g, out=g)
+        if self.positive:
+            A[:, 2:2 + n] = g
+        else:
+            np.negative(g, out=A[:, 2:2 + n])
         return A
 
     def in_bounds(self, speed_b, c) -> bool:
@@ -845,14 +883,113 @@ class _Problem:
         return x[:n] * self.b_hi, np.exp(x[n:]) * self.b_hi
 
 
-def _nelder_mead(fun, x0, step, max_iter: int, xatol: float = 1e-5):
+@dataclass
+class _Minimum:
+    x: np.ndarray
+    fun: float
+
+
+def _nelder_mead(fun, x0, step, max_iter: int, xatol: float = 1e-5) -> _Minimum:
+    """Nelder-Mead from the simplex ``x0``, ``x0 + step_i e_i``: SciPy's
+    ``optimize.minimize(method='Nelder-Mead')`` with ``maxiter = maxfev = max_iter``,
+    ``fatol = 1e-12`` and ``adaptive`` above 4 dimensions, step for step the same
+    arithmetic (so the same result, bit for bit), without its per-call wrapping (the
+    searches here make ~10^5 calls of a ~20 us cost). ``fun`` must not modify its
+    argument. ``test_identification.py`` compares the two."""
     x0 = np.asarray(x0, dtype=float)
     step = np.broadcast_to(np.asarray(step, dtype=float), x0.shape)
-    simplex = np.vstack([x0] + [x0 + np.eye(x0.size)[i] * step[i] for i in range(x0.size)])
-    return optimize.minimize(fun, x0, method='Nelder-Mead',
-                             options={'initial_simplex': simplex, 'maxiter': max_iter,
-                                      'maxfev': max_iter, 'xatol': xatol, 'fatol': 1e-12,
-                                      'adaptive': x0.size > 4})
+    sim = np.vstack([x0] + [x0 + np.eye(x0.size)[i] * step[i] for i in range(x0.size)])
+    N = sim.shape[1]
+    if x0.size > 4:
+        dim = float(N)
+        rho, chi, psi, sigma = 1, 1 + 2 / dim, 0.75 - 1 / (2 * dim), 1 - 1 / dim
+    else:
+        rho, chi, psi, sigma = 1, 2, 0.5, 0.5
+    maxfun = max_iter
+    calls = 0
+    fsim = np.full((N + 1,), np.inf, dtype=float)
+    for k in range(min(N + 1, maxfun)):
+        fsim[k] = fun(sim[k])
+        calls += 1
+    ind = np.argsort(fsim)
+    sim = np.take(sim, ind, 0)
+    fsim = np.take(fsim, ind, 0)
+    ind = np.argsort(fsim)
+    fsim = np.take(fsim, ind, 0)
+    sim = np.take(sim, ind, 0)
+    iterations = 1
+    while calls < maxfun and iterations < max_iter:
+        if (np.max(np.ravel(np.abs(sim[1:] - sim[0]))) <= xatol
+                and np.max(np.abs(fsim[0] - fsim[1:])) <= 1e-12):
+            break
+        xbar = np.add.reduce(sim[:-1], 0) / N
+        xr = (1 + rho) * xbar - rho * sim[-1]
+        fxr = fun(xr)
+        calls += 1
+        doshrink = 0
+        if fxr < fsim[0]:
+            if calls >= maxfun:             # SciPy stops before the next call
+                ind = np.argsort(fsim)
+                sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                break
+            xe = (1 + rho * chi) * xbar - rho * chi * sim[-1]
+            fxe = fun(xe)
+            calls += 1
+            if fxe < fxr:
+                sim[-1] = xe
+                fsim[-1] = fxe
+            else:
+                sim[-1] = xr
+                fsim[-1] = fxr
+        else:
+            if fxr < fsim[-2]:
+                sim[-1] = xr
+                fsim[-1] = fxr
+            else:
+                if calls >= maxfun:
+                    ind = np.argsort(fsim)
+                    sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                    break
+                if fxr < fsim[-1]:
+                    xc = (1 + psi * rho) * xbar - psi * rho * sim[-1]
+                    fxc = fun(xc)
+                    calls += 1
+                    if fxc <= fxr:
+                        sim[-1] = xc
+                        fsim[-1] = fxc
+                    else:
+                        doshrink = 1
+                else:
+                    xcc = (1 - psi) * xbar + psi * sim[-1]
+                    fxcc = fun(xcc)
+                    calls += 1
+                    if fxcc < fsim[-1]:
+                        sim[-1] = xcc
+                        fsim[-1] = fxcc
+                    else:
+                        doshrink = 1
+                if doshrink:
+                    for j in range(1, N + 1):
+                        if calls >= maxfun:
+                            # SciPy: the points moved so far keep their old values
+                            sim[j] = sim[0] + sigma * (sim[j] - sim[0])
+                            break
+                        sim[j] = sim[0] + sigma * (sim[j] - sim[0])
+                        fsim[j] = fun(sim[j])
+                        calls += 1
+                    else:
+                        iterations += 1
+                        ind = np.argsort(fsim)
+                        sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                        continue
+                    ind = np.argsort(fsim)
+                    sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                    break
+        iterations += 1
+        ind = np.argsort(fsim)
+        sim = np.take(sim, ind, 0)
+        fsim = np.take(fsim, ind, 0)
+    return _Minimum(sim[0], float(np.min(fsim)))
 
 
 def _to_branch(p: _Problem, speed_b, c) -> tuple[GaussianBranch, float]:
