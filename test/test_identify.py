@@ -76,6 +76,11 @@ def relative_errors(fitted: dict[str, AxisParams], truth, v_min=5e-4) -> dict:
 #: for the tests of files and options, not of fits: one Gaussian per direction, no LuGre
 #: bristles (the searches over n = 2..4 and the bristle fit are most of an identification)
 FILES_ONLY = identify.Options(n_gaussians=1, lugre=False)
+#: for the tests of the friction curves: the whole identification but the LuGre bristle
+#: fit, which runs after the curves and does not change them (its result is only added
+#: to the file); test_two_gaussians_on_one_branch_from_sine_and_sweep and
+#: test_one_axis_1_khz_another_joint_name_and_a_late_reference run it
+CURVES = identify.Options(lugre=False)
 
 
 def run(tmp_path, bags, **kw):
@@ -111,7 +116,7 @@ def test_two_gaussians_on_one_branch_from_sine_and_sweep(tmp_path, two_on_one_ba
 
 
 def test_sweep_alone_fits_both_models(tmp_path, two_on_one_bags):
-    results, fitted, _ = run(tmp_path, [two_on_one_bags / 'sweep'])
+    results, fitted, _ = run(tmp_path, [two_on_one_bags / 'sweep'], opts=CURVES, plot=False)
     errors = relative_errors(fitted, TRUTH_TWO_ON_ONE)
     print('sweep only', {k: f'{100 * e:.3f} %' for k, e in errors.items()})
     assert max(errors.values()) < 0.01, errors
@@ -121,7 +126,7 @@ def test_sweep_alone_fits_both_models(tmp_path, two_on_one_bags):
 def test_random_truths_from_the_sine_experiment(tmp_path, seed):
     truth = random_truth(seed)
     bags_from_batch.record(tmp_path / 'sine', 'paper_sine', truth)
-    _, fitted, _ = run(tmp_path, [tmp_path / 'sine'])
+    _, fitted, _ = run(tmp_path, [tmp_path / 'sine'], opts=CURVES, plot=False)
     errors = relative_errors(fitted, truth)
     print(seed, {k: f'{100 * e:.3f} %' for k, e in errors.items()})
     assert max(errors.values()) < 0.01, errors
@@ -132,7 +137,7 @@ def test_without_reference_positions_are_differentiated(tmp_path):
                   GaussianBranch(-0.7, 95.0, (-0.5, -0.9), (-0.002, -0.0065), (0.0012, 0.002))),
              TRUTH_TWO_ON_ONE[1]]
     bags_from_batch.record(tmp_path / 'sine', 'paper_sine', truth, reference='none')
-    _, fitted, _ = run(tmp_path, [tmp_path / 'sine'])
+    _, fitted, _ = run(tmp_path, [tmp_path / 'sine'], opts=CURVES, plot=False)
     assert fitted['x'].extra['fit']['acceleration_source'] == 'position'
     errors = relative_errors(fitted, truth)
     print('no reference', {k: f'{100 * e:.3f} %' for k, e in errors.items()})
@@ -148,7 +153,7 @@ def test_conventional_truth_selects_eq1_with_its_stribeck_term(tmp_path):
     truth = [AxisParams(n, MASS[n], AxisFriction('conventional', conv, dummy)) for n in MASS]
     log = bags_from_batch.simulate('paper_sweep', truth, truth_model='conventional')
     bags_from_batch.write_bag(tmp_path / 'sweep', log, list(MASS))
-    _, fitted, _ = run(tmp_path, [tmp_path / 'sweep'])
+    _, fitted, _ = run(tmp_path, [tmp_path / 'sweep'], opts=CURVES, plot=False)
     for f in fitted.values():
         c = f.friction.conventional
         assert f.extra['fit']['stribeck'] is True
@@ -218,7 +223,7 @@ def test_nan_samples_are_dropped_and_counted(tmp_path, two_on_one_bags):
             spoiled += 1
         w.write(conns[topic], t, raw)
     w.close()
-    _, fitted, _ = run(tmp_path, [tmp_path / 'nan'])
+    _, fitted, _ = run(tmp_path, [tmp_path / 'nan'], opts=CURVES, plot=False)
     assert fitted['x'].extra['fit']['dropped_nan'] == spoiled > 100
     assert fitted['y'].extra['fit']['dropped_nan'] == 0
     errors = relative_errors(fitted, TRUTH_TWO_ON_ONE)
@@ -297,7 +302,8 @@ def test_no_placeholder_figures_with_no_gaussians(tmp_path, two_on_one_bags):
 
 def test_forced_n_is_written(tmp_path, two_on_one_bags):
     _, fitted, _ = run(tmp_path, [two_on_one_bags / 'sine'],
-                       opts=identify.Options(n_gaussians=3, model='gaussian'))
+                       opts=identify.Options(n_gaussians=3, model='gaussian', lugre=False),
+                       plot=False)
     g = fitted['x'].friction.gaussian
     assert (g.positive.n, g.negative.n) == (3, 3)
     assert fitted['x'].extra['fit']['n_selection'] == 'forced by n_gaussians'
@@ -333,8 +339,8 @@ def test_overwrite_failure_keeps_the_old_files(tmp_path, two_on_one_bags, monkey
 
 
 def test_even_fold_count_holds_out_both_directions(tmp_path, two_on_one_bags):
-    _, fitted, _ = run(tmp_path, [two_on_one_bags / 'sine'], opts=identify.Options(folds=2),
-                       plot=False)
+    _, fitted, _ = run(tmp_path, [two_on_one_bags / 'sine'],
+                       opts=identify.Options(folds=2, lugre=False), plot=False)
     for f in fitted.values():
         fit = f.extra['fit']
         assert fit['selected_by'].startswith('held-out RMS'), fit['selected_by']

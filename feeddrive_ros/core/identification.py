@@ -911,16 +911,14 @@ def _nelder_mead(fun, x0, step, max_iter: int, xatol: float = 1e-5) -> _Minimum:
     for k in range(min(N + 1, maxfun)):
         fsim[k] = fun(sim[k])
         calls += 1
-    ind = np.argsort(fsim)
-    sim = np.take(sim, ind, 0)
-    fsim = np.take(fsim, ind, 0)
-    ind = np.argsort(fsim)
-    fsim = np.take(fsim, ind, 0)
-    sim = np.take(sim, ind, 0)
+    ind = fsim.argsort()
+    sim, fsim = sim[ind], fsim[ind]
+    ind = fsim.argsort()
+    sim, fsim = sim[ind], fsim[ind]
     iterations = 1
     while calls < maxfun and iterations < max_iter:
-        if (np.max(np.ravel(np.abs(sim[1:] - sim[0]))) <= xatol
-                and np.max(np.abs(fsim[0] - fsim[1:])) <= 1e-12):
+        if (np.abs(sim[1:] - sim[0]).max() <= xatol
+                and np.abs(fsim[0] - fsim[1:]).max() <= 1e-12):
             break
         xbar = np.add.reduce(sim[:-1], 0) / N
         xr = (1 + rho) * xbar - rho * sim[-1]
@@ -929,8 +927,8 @@ def _nelder_mead(fun, x0, step, max_iter: int, xatol: float = 1e-5) -> _Minimum:
         doshrink = 0
         if fxr < fsim[0]:
             if calls >= maxfun:             # SciPy stops before the next call
-                ind = np.argsort(fsim)
-                sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                ind = fsim.argsort()
+                sim, fsim = sim[ind], fsim[ind]
                 break
             xe = (1 + rho * chi) * xbar - rho * chi * sim[-1]
             fxe = fun(xe)
@@ -947,8 +945,8 @@ def _nelder_mead(fun, x0, step, max_iter: int, xatol: float = 1e-5) -> _Minimum:
                 fsim[-1] = fxr
             else:
                 if calls >= maxfun:
-                    ind = np.argsort(fsim)
-                    sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                    ind = fsim.argsort()
+                    sim, fsim = sim[ind], fsim[ind]
                     break
                 if fxr < fsim[-1]:
                     xc = (1 + psi * rho) * xbar - psi * rho * sim[-1]
@@ -979,17 +977,16 @@ def _nelder_mead(fun, x0, step, max_iter: int, xatol: float = 1e-5) -> _Minimum:
                         calls += 1
                     else:
                         iterations += 1
-                        ind = np.argsort(fsim)
-                        sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                        ind = fsim.argsort()
+                        sim, fsim = sim[ind], fsim[ind]
                         continue
-                    ind = np.argsort(fsim)
-                    sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+                    ind = fsim.argsort()
+                    sim, fsim = sim[ind], fsim[ind]
                     break
         iterations += 1
-        ind = np.argsort(fsim)
-        sim = np.take(sim, ind, 0)
-        fsim = np.take(fsim, ind, 0)
-    return _Minimum(sim[0], float(np.min(fsim)))
+        ind = fsim.argsort()
+        sim, fsim = sim[ind], fsim[ind]
+    return _Minimum(sim[0], float(fsim.min()))
 
 
 def _to_branch(p: _Problem, speed_b, c) -> tuple[GaussianBranch, float]:
@@ -1117,12 +1114,16 @@ def fit_gaussian_sequence(v, friction, positive: bool, n_max: int, starts: int =
                                             2 * starts):
                 x0s.append(p.scale(speed[list(combo)], np.full(n, width0)))
         best = None
+        tried = set()
         for x0 in x0s:
             c_lo = np.log(p.c_lo / p.b_hi) + 1e-9
             x0 = np.r_[np.clip(x0[:n], 0, 1), np.clip(x0[n:], c_lo, 0)]
             if p.width_at is not None:          # start inside the spacing bound
                 sb, cw = p.unscale(x0)
                 x0 = p.scale(sb, np.maximum(cw, 1.01 * np.interp(sb, *p.width_at)))
+            if x0.tobytes() in tried:           # the same search again (n = 1: the line's
+                continue                        # residual peaks are both kinds of start)
+            tried.add(x0.tobytes())
             res = _nelder_mead(p.projected_cost, x0, np.r_[np.full(n, 0.05), np.full(n, 0.2)],
                                max_iter)
             if res.fun < _OUTSIDE and (best is None or res.fun < best.fun):
