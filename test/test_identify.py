@@ -202,9 +202,10 @@ def test_axis_that_never_reverses(tmp_path):
 
 def test_axis_that_is_not_excited(tmp_path):
     bag = _short(tmp_path, repeat=1, axes_mask=(True, False))
+    # x is identified first (one Gaussian: how well does not matter here), then y fails
     with pytest.raises(identify.IdentificationError,
                        match=r'axis y: no moving samples.*not excited.*paper_sine'):
-        identify.run([str(bag)], tmp_path / 'out', MASS)
+        identify.run([str(bag)], tmp_path / 'out', MASS, FILES_ONLY)
     assert not (tmp_path / 'out').exists()
 
 
