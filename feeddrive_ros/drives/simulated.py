@@ -55,6 +55,7 @@ from ..core.cia402 import DriveScaling, State
 from ..core.friction import FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
 from .cia402_config import check_node_ids
+from .stepped import WALL, Clock
 
 log = logging.getLogger(__name__)
 
@@ -216,7 +217,7 @@ class _Drive:
                 out.append((index, sub, bits))
         return out
 
-    def start_pdos(self, network: canopen.Network, lock: threading.Lock) -> None:
+    def start_pdos(self, network: canopen.Network, lock) -> None:
         """(Re)read the RPDO configuration the master wrote and subscribe to it."""
         self.stop_pdos(network)
         for n in range(4):
@@ -316,14 +317,16 @@ class SimulatedDrives:
         Object dictionary (default ``config/feeddrive_cia402.eds``).
     supports_cst : bool or sequence of bool
         False makes a drive refuse mode 10 (for the bad-input tests).
-    clock : callable() -> float
-        The heartbeat consumer's clock [s] (a test may advance its own).
+    clock : Clock, optional
+        The time of the heartbeat consumers and of the SYNC lateness figure
+        (:mod:`feeddrive_ros.drives.stepped`; default the wall clock). On a stepped clock
+        :meth:`start_supervision` makes the consumer check a job of the clock.
     """
 
     def __init__(self, network: canopen.Network, scalings: Sequence[DriveScaling], mass,
                  truth: FrictionMap, config: PlantConfig, initial_position=None,
                  eds: str | Path | None = None, supports_cst: bool | Sequence[bool] = True,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Clock = WALL) -> None:
         check_node_ids(scalings)
         eds = Path(eds) if eds is not None else default_eds()
         cst = [supports_cst] * len(scalings) if isinstance(supports_cst, bool) \
@@ -332,11 +335,14 @@ class SimulatedDrives:
         self.plant = SimulatedPlant(mass, truth, config, initial_position=(
             0.0 if initial_position is None else initial_position))
         self.drives = [_Drive(s, eds, ok) for s, ok in zip(scalings, cst)]
-        self.lock = threading.Lock()
+        # re-entrant: on a stepped bus a frame sent under it is answered at once, and the
+        # answer (an RPDO) comes back into this lock on the same thread
+        self.lock = threading.RLock()
         self.clock = clock
         self.syncs = 0
         self._consumer_cobs: dict[int, Callable] = {}
         self._supervision: threading.Thread | None = None
+        self._supervision_job = None
         self._supervising = threading.Event()
         # how late this process got to each SYNC (receive time minus the frame's bus
         # timestamp): a timing figure of the machine, not of the drives' answers
@@ -395,7 +401,7 @@ class SimulatedDrives:
         for node in nodes - set(self._consumer_cobs):
             def heard(can_id, data, ts, node=node):
                 if data and data[0] != 0:                   # not a boot-up message
-                    now = self.clock()
+                    now = self.clock.now()
                     for d in self.drives:
                         d.consumer.heard(node, now)
             self._consumer_cobs[node] = heard
@@ -404,7 +410,7 @@ class SimulatedDrives:
     def check_heartbeats(self, now: float | None = None) -> list[dict]:
         """Run every drive's heartbeat consumer at ``now`` (default: the clock); returns
         the events it raised."""
-        now = self.clock() if now is None else now
+        now = self.clock.now() if now is None else now
         events = []
         with self.lock:
             for d in self.drives:
@@ -417,7 +423,15 @@ class SimulatedDrives:
 
     def start_supervision(self, period: float = 0.002,
                           on_event: Callable[[dict], None] | None = None) -> None:
-        """Check the heartbeat consumers every ``period`` [s] from a thread of their own."""
+        """Check the heartbeat consumers every ``period`` [s] from a thread of their own
+        (a stepped clock: as a job of the clock)."""
+        if self.clock.stepped:
+            def check(_deadline):
+                for ev in self.check_heartbeats():
+                    if on_event is not None:
+                        on_event(ev)
+            self._supervision_job = self.clock.every(period, check, name='drive consumers')
+            return
         self._supervising.set()
 
         def run():
@@ -435,6 +449,9 @@ class SimulatedDrives:
         self._supervision.start()
 
     def stop_supervision(self) -> None:
+        if self._supervision_job is not None:
+            self._supervision_job.cancel()
+            self._supervision_job = None
         self._supervising.clear()
         if self._supervision is not None:
             self._supervision.join(timeout=1.0)
@@ -467,7 +484,7 @@ class SimulatedDrives:
         with self.lock:
             self.syncs += 1
             if ts is not None:
-                late = time.time() - ts
+                late = self.clock.bus_time() - ts
                 if late > self._half_period:
                     self.late_answers += 1
                 self.worst_answer_late = max(self.worst_answer_late, late)
