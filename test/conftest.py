@@ -2,7 +2,9 @@
 
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps discovery on 127.0.0.1. Domain
 ids 120-219 are handed out from a per-process offset, one new id per test that
-asks for ``domain_id``, so parallel runs and consecutive tests do not meet.
+asks for ``domain_id``, so parallel runs and consecutive tests do not meet. The suite
+runs on pytest-xdist workers (pytest.ini): each worker cycles through a share of the
+range of its own, so two workers never hand out the same id.
 """
 
 from __future__ import annotations
@@ -18,7 +20,10 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 # FEEDDRIVE_TEST_DOMAIN_BASE (0-99) pins the offset, so several suites run side by side
 # on one machine (each with its own base) never share a domain.
 _BASE = int(os.environ.get('FEEDDRIVE_TEST_DOMAIN_BASE', os.getpid())) % 100
-_IDS = (120 + (_BASE + k) % 100 for k in itertools.count())
+_WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw'))
+_WORKERS = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
+_SHARE = 100 // max(1, _WORKERS)          # ids per worker: 120 + [worker * share, +share)
+_IDS = (120 + (_WORKER % _WORKERS) * _SHARE + (_BASE + k) % _SHARE for k in itertools.count())
 os.environ['ROS_DOMAIN_ID'] = str(next(_IDS))
 
 REPO = Path(__file__).resolve().parents[1]
@@ -90,3 +95,21 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.section('tests that did not run (skip/xfail fails the run)', red=True)
         for line in _NOT_RUN:
             terminalreporter.line(line, red=True)
+
+
+# --- two workers, the longest files first ----------------------------------------------
+#: files that take the longest (pytest --durations on this machine); with --dist loadfile a
+#: file runs on one worker, so these start first and the two workers end together
+LONGEST_FIRST = ('test/test_identify.py', 'test/nodes/test_identifier_node.py',
+                 'test/test_campaign.py', 'test/test_study.py', 'test/nodes/test_bag_nodes.py',
+                 'test/core/test_adaptation.py', 'test/nodes/test_processes.py',
+                 'test/nodes/test_control_loop.py', 'test/nodes/test_plant_trajectory_nodes.py')
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+
+    def key(item):
+        path = Path(str(item.fspath)).resolve().relative_to(REPO).as_posix()
+        return rank.get(path, len(rank))
+    items.sort(key=key)                   # stable: the order within a file is kept
