@@ -36,7 +36,9 @@ class LoopEvents:
 
     def drain(self, logger, loop=None, thread=None) -> None:
         """Log the queued events, ``loop``'s rate report and ``thread``'s failure."""
-        while self.queue:
+        # only what is queued now: a loop thread that keeps posting (a rate far beyond
+        # what it holds) must not keep the executor here
+        for _ in range(len(self.queue)):
             level, text = self.queue.popleft()
             if level >= 40:                  # one call site per severity (rclpy's rule)
                 logger.error(text)

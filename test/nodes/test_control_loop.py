@@ -115,11 +115,12 @@ def test_a_rate_the_loop_cannot_hold_is_reported_once_with_the_measured_rate(nod
     # 100 kHz: 10 us per tick, less than one publication costs in Python
     plant, ctrl, traj = loop_processes(node_env, ['-p', 'period:=0.00001'], rate=1000.0)
     try:
-        # The rate is judged 2 s into the loop. Not waited for on an outcome: at 100 kHz
-        # the loop thread queues events faster than the executor's drain logs them, and
-        # the drain (nodes/_wallclock.py LoopEvents.drain) does not return, so neither the
-        # report nor the diagnostics come out before the shutdown.
-        time.sleep(6.0)
+        # the rate is judged 2 s into the loop: wait for the report itself
+        deadline = time.monotonic() + 60.0
+        while not any('is not held' in ln for ln in ctrl.lines):
+            assert time.monotonic() < deadline, ''.join(ctrl.lines)
+            assert ctrl.p.poll() is None, ''.join(ctrl.lines)
+            time.sleep(0.05)
     finally:
         p_out, c_out, _ = finish([plant, ctrl, traj])
     reports = [ln for ln in c_out.splitlines() if 'is not held' in ln]

@@ -91,3 +91,24 @@ def test_status_adds_the_loop_figures_and_raises_the_level():
     thread.error = OSError('gone')
     assert ev.status(thread, loop, OK, 'running')[:2] == (ERROR, "plant loop thread failed: "
                                                             "OSError('gone')")
+
+
+def test_drain_returns_while_the_thread_keeps_posting():
+    """A loop thread that posts as fast as the executor logs (a rate it cannot hold) must
+    not keep the drain from returning: it logs what was queued when it was called."""
+    events = LoopEvents('control')
+    logged = []
+
+    class Posting:
+        def info(self, text):
+            logged.append(text)
+            assert len(logged) < 50, 'drain does not return while the thread posts'
+            events.post(20, f'late {len(logged)}')    # the thread posted meanwhile
+
+        error = info
+
+    for k in range(3):
+        events.post(20, f'queued {k}')
+    events.drain(Posting())
+    assert logged == ['queued 0', 'queued 1', 'queued 2']
+    assert list(events.queue) == [(20, 'late 1'), (20, 'late 2'), (20, 'late 3')]
