@@ -121,7 +121,7 @@ def test_wallclock_plant_holds_a_command_for_its_time_out_then_applies_zero_forc
         assert len(peer.states) == 5
         peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[20.0, 0.0]))
         assert spin_until(peer.ex, lambda: plant.backend.force == (20.0, 0.0))
-        assert plant.backend.command_rx == clock.monotonic()          # received at 4.5 T
+        assert plant.backend.command_rx_ns == clock.monotonic_ns()    # received at 4.5 T
         for k in range(5, 9):                       # 5..8: 0.5-3.5 periods old: held
             s = tick(k)
             assert list(s.effort) == [20.0, 0.0], k
@@ -143,13 +143,19 @@ def test_wallclock_plant_holds_a_command_for_its_time_out_then_applies_zero_forc
         assert spin_until(peer.ex, lambda: plant.backend.force == (-5.0, 1.0))
         s = tick(14)
         assert list(s.effort) == [-5.0, 1.0] and not plant.backend.in_timeout and plant.timeouts == 3
+        # the time-out's boundary (received at deadline 13): exactly 4 periods old at
+        # deadline 17 is still fresh, 5 periods at deadline 18 is stale
+        s = tick(17)                                # 15, 16 missed: three held steps
+        assert list(s.effort) == [-5.0, 1.0] and plant.timeouts == 3
+        s = tick(18)
+        assert list(s.effort) == [0.0, 0.0] and plant.timeouts == 4
         # more than 1000 periods at once (a stall): 1000 steps, the grid moves on by the rest
         steps = plant.plant.steps
-        s = tick(14 + 1500)
+        s = tick(18 + 1500)
         assert plant.plant.steps == steps + 1000 and plant.backend.dropped_periods == 500
         assert plant.t0_ns == t0 + 500 * T
-        assert s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec == t0 + 1514 * T
-        assert loop.missed == 2 + 1499 and loop.ticks == 14 and loop.stalls == 1
+        assert s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec == t0 + 1518 * T
+        assert loop.missed == 2 + 2 + 1499 and loop.ticks == 16 and loop.stalls == 1
     finally:
         clock.close()
         peer.close()
@@ -277,14 +283,17 @@ class PacedClock(SteppedClock):
         super().__init__(time.monotonic_ns())
         self.answered, self.limit = answered, limit
         self.unanswered = 0              # periods given up waiting (after ``limit`` s)
+        self.held = False                # True: no further deadline is reached
 
     def sleep(self, seconds: float) -> None:
         target = self.now_ns + int(round(seconds * 1e9))
         give_up = time.monotonic() + self.limit
         while not self.closed:
-            if time.monotonic_ns() >= target and self.answered():
+            if self.held:
+                give_up = time.monotonic() + self.limit
+            elif time.monotonic_ns() >= target and self.answered():
                 break
-            if time.monotonic() > give_up:
+            elif time.monotonic() > give_up:
                 self.unanswered += 1
                 break
             time.sleep(2e-4)
@@ -299,7 +308,7 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, monkeypatch):
     well the loop holds 200 Hz in real time is measured in benchmarks/control_loop.py)."""
     box = []
     clock = PacedClock(lambda: not box or box[0].rt_loop.ticks == 0
-                       or box[0].backend.command_rx == box[0].rt_loop.wake_ns * 1e-9)
+                       or box[0].backend.command_rx_ns == box[0].rt_loop.wake_ns)
     stepped_plant_loop(monkeypatch, clock)
     # a far watchdog: a stall of this process is not what this test is about
     ctrl = ControllerNode(context=ros_context, parameter_overrides=[
@@ -334,10 +343,14 @@ def test_three_nodes_in_wallclock_mode_at_200_hz(ros_context, monkeypatch):
         q = np.array([s.position for s in peer.states])
         active = (t >= traj.ref.t[0]) & (t <= t_end)
         assert active.sum() > 200
-        # stamps are the start time + k T: they never run ahead of the physics
-        last = peer.states[-1].header.stamp
-        last_ns = last.sec * 1_000_000_000 + last.nanosec
-        assert last_ns - plant.t0_ns == plant.plant.steps * 5_000_000
+        # stamps are the start time + k T: they never run ahead of the physics (the loop
+        # held, so the step count stops moving; its last sample then arrives)
+        clock.held = True
+
+        def last_ns():
+            last = peer.states[-1].header.stamp
+            return last.sec * 1_000_000_000 + last.nanosec
+        assert spin_until(peer.ex, lambda: last_ns() - plant.t0_ns == plant.plant.steps * 5_000_000)
         assert np.hypot(*(q[active][-1] - q[active][0])) > 1e-3      # it really moved
         e_c = circle_contour_error(q[active], (0.0, 0.0), 0.02)
         # tracked to microns, as in lockstep (a command answers the sample it follows)

@@ -31,7 +31,7 @@ class WallClockBackend(SimulatedBackend):
         n = len(self.config.physics.mass)
         self.zero_force = (0.0,) * n
         self.force = self.zero_force
-        self.command_rx: float | None = None
+        self.command_rx_ns: int | None = None      # monotonic time of the last command
         self.subscribers_ready = False
         self.t0_ns = self.io.ros_now_ns()
         self.mono_t0 = time.monotonic()
@@ -86,7 +86,7 @@ class WallClockBackend(SimulatedBackend):
         return super()._loop_status(level, text)
 
     def command(self, stamp_ns: int, force: tuple) -> None:
-        self.force, self.command_rx = force, time.monotonic()
+        self.force, self.command_rx_ns = force, time.monotonic_ns()
 
     def _publish(self) -> None:
         m = self.plant.measure()
@@ -131,10 +131,10 @@ class WallClockBackend(SimulatedBackend):
             self.dropped_periods += dropped
             n = 1000
         self.overruns += n - 1
-        now = loop.wake_ns * 1e-9
-        timeout = self.command_timeout_periods * self.period_ns * 1e-9
-        rx = self.command_rx
-        fresh = rx is not None and now - rx <= timeout
+        # integer nanoseconds: a command exactly command_timeout_periods old is fresh
+        timeout_ns = self.command_timeout_periods * self.period_ns
+        rx = self.command_rx_ns
+        fresh = rx is not None and loop.wake_ns - rx <= timeout_ns
         if not fresh and rx is not None:
             if not self.in_timeout:
                 self.runner.events.post(40, 'joint_commands stale: applying zero force')
