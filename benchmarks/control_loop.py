@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/control_loop.py            # about 8 minutes
     .venv/bin/python benchmarks/control_loop.py --quick    # 10 s loops, about 1.5 minutes
     .venv/bin/python benchmarks/control_loop.py --only loop --rates 1000 --seconds 60
+    .venv/bin/python benchmarks/control_loop.py --quick --only loop --rates 1000 --load 2
 
 (a) ``loop``: first the deadline loop alone with nothing to do (a process of its own, no
     ROS): the floor this machine sets. Then the plant (``mode:=wallclock``, sim) and the
@@ -24,6 +25,9 @@
     same run: a bare DDS round trip of the same two messages between two rclpy
     processes (publish ``JointState``, the peer answers, repeat), which bounds what any
     lockstep exchange over rclpy can reach.
+
+``--load N`` starts N CPU-bound processes (``sh -c 'while :; do :; done'``) for the whole
+run and kills them after it: the loops under load.
 
 Every process keeps DDS on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``)
 in a domain of its own. Results go to ``benchmarks/results/control_loop_<time>.json``.
@@ -239,10 +243,11 @@ def lockstep(seconds: float, logdir: str) -> dict:
     return out
 
 
-#: (name, plant clock_period [s], trajectory use_sim_time): the README's commands, and
-#: /clock every 4th step with the trajectory (batch, explicit start_time: it does not need
-#: the clock) off sim time, so that fewer processes wake per step
-LOCKSTEP_VARIANTS = (('default', 0.0, True), ('clock_20ms', 0.02, False))
+#: (name, plant clock_period [s] or None for the default, trajectory use_sim_time): the
+#: README's commands (the plant's default clock_period, the trajectory in batch mode with
+#: an explicit start_time off sim time), and /clock every step with the trajectory on sim
+#: time (the README's commands before the default changed)
+LOCKSTEP_VARIANTS = (('default', None, False), ('clock_every_step', 0.0, True))
 
 
 def _lockstep_run(seconds, logdir, variant, clock_period, traj_sim_time, bare_us) -> dict:
@@ -250,8 +255,8 @@ def _lockstep_run(seconds, logdir, variant, clock_period, traj_sim_time, bare_us
     cycles = seconds / TURN
     plant = NODE + ['feeddrive_ros.nodes.plant', '--ros-args', '-p', 'mode:=lockstep',
                     '-p', 'initial_position:=[0.02, 0.0]', '-p', f'duration:={seconds + 1.0}',
-                    '-p', 'exit_when_done:=true', '-p', 'wait_for_subscribers:=1',
-                    '-p', f'clock_period:={clock_period}']
+                    '-p', 'exit_when_done:=true', '-p', 'wait_for_subscribers:=1'] + \
+        ([] if clock_period is None else ['-p', f'clock_period:={clock_period}'])
     ctrl = NODE + ['feeddrive_ros.nodes.controller', '--ros-args', '-p', 'use_sim_time:=true',
                    '-p', 'configuration:=F']
     traj = NODE + ['feeddrive_ros.nodes.trajectory', '--ros-args',
@@ -331,6 +336,9 @@ def main() -> int:
     ap.add_argument('--lockstep-seconds', type=float, default=30.0)
     ap.add_argument('--only', choices=('loop', 'step', 'lockstep'), action='append')
     ap.add_argument('--plot', metavar='RESULTS_JSON', help='only plot an earlier run')
+    ap.add_argument('--load', type=int, default=0, metavar='N',
+                    help="start N CPU-bound processes (sh -c 'while :; do :; done') for the "
+                    'run, killed after it')
     args = ap.parse_args()
     if args.plot:
         import json
@@ -341,7 +349,22 @@ def main() -> int:
     parts = args.only or ['step', 'lockstep', 'loop']
     logdir = os.path.join(_results.RESULTS, time.strftime('control_loop_logs_%Y%m%d-%H%M%S'))
     os.makedirs(logdir, exist_ok=True)
-    results: dict = {'seconds': args.seconds}
+    results: dict = {'seconds': args.seconds, 'load_processes': args.load,
+                     'load_average_at_start': os.getloadavg()}
+    hogs = [subprocess.Popen(['sh', '-c', 'while :; do :; done']) for _ in range(args.load)]
+    try:
+        _parts(args, parts, logdir, results)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    results['load_average_at_end'] = os.getloadavg()
+    path = _results.save('control_loop', results)
+    plot(results, str(path).replace('.json', '.png'))
+    return 0
+
+
+def _parts(args, parts, logdir, results) -> None:
     if 'step' in parts:
         print('(b) control step', flush=True)
         results['step'] = step_timing()
@@ -371,9 +394,6 @@ def main() -> int:
                       f"{c.get('compute_p50_us')} us, latency p50/p99 "
                       f"{c.get('latency_p50_us')}/{c.get('latency_p99_us')} us; plant missed "
                       f"{r['plant'].get('missed_ratio')}", flush=True)
-    path = _results.save('control_loop', results)
-    plot(results, str(path).replace('.json', '.png'))
-    return 0
 
 
 if __name__ == '__main__':

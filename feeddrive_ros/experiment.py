@@ -159,27 +159,30 @@ class Monitor:
         self.rec = rec
         buf = ReferenceBuffer(len(axes))
         rec.reference = buf
-
-        def on_state(msg):
-            order = axis_order('joint_states.name', msg.name, axes)
-            rec.t.append(stamp_to_sec(msg.header.stamp))
-            rec.position.append([msg.position[i] for i in order])
-            rec.velocity.append([msg.velocity[i] for i in order])
-            rec.effort.append([msg.effort[i] for i in order])
-
-        def on_err(msg):
-            rec.err_t.append(stamp_to_sec(msg.header.stamp))
-            rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
-
+        # joint_states and contour_error (one of each per step) are taken serialized by a
+        # data-path thread and decoded in the main thread (drain): the executor's per-message
+        # overhead and rclpy's message classes cost more CPU than a lockstep step on 2 cores
+        from .io.joint_state_cdr import JointStateCodec
+        from .nodes._datapath import DataPath
+        self._states_raw: list = []
+        self._errors_raw: list = []
+        self._decoded = [0, 0]
+        self._codec = JointStateCodec(axes)
+        self._axes = list(axes)
+        self._JointState, self._Vector3Stamped = JointState, Vector3Stamped
+        self._axis_order, self._stamp_to_sec = axis_order, stamp_to_sec
+        self.data_path = DataPath(self.node, 'monitor_data')
         self.subs = {
-            'joint_states': self.node.create_subscription(JointState, 'joint_states', on_state,
-                                                          keep_all),
-            'contour_error': self.node.create_subscription(Vector3Stamped, 'contour_error',
-                                                           on_err, keep_all),
+            'joint_states': self.data_path.subscribe(JointState, 'joint_states',
+                                                     self._states_raw.append, keep_all, raw=True),
+            'contour_error': self.data_path.subscribe(Vector3Stamped, 'contour_error',
+                                                      self._errors_raw.append, keep_all,
+                                                      raw=True),
             'reference': self.node.create_subscription(
                 JointTrajectory, 'reference', lambda m: buf.insert(msg_to_reference(m, axes)),
                 REFERENCE_QOS),
         }
+        self.data_path.start()
 
         def on_diag(m):
             for s in m.status:
@@ -195,7 +198,56 @@ class Monitor:
         from std_msgs.msg import Float64MultiArray
         self.node.create_subscription(
             Float64MultiArray, 'friction_residual',
-            lambda m: rec.residual.append((rec.t[-1] if rec.t else 0.0, m)), keep_all)
+            lambda m: rec.residual.append((self._last_t(), m)), keep_all)
+
+    def _last_t(self) -> float:
+        """The stamp [s] of the newest joint_states received (0 before the first)."""
+        self.drain()
+        return self.rec.t[-1] if self.rec.t else 0.0
+
+    def drain(self) -> None:
+        """Decode what the data path has taken since the last call into the recording
+        (the plant's own layout with the codec, anything else through the message class,
+        which raises on wrong axis names as the monitor always did)."""
+        from rclpy.serialization import deserialize_message
+
+        from .io.joint_state_cdr import decode_vector3_stamped
+        rec = self.rec
+        raws, k = self._states_raw, self._decoded[0]
+        n = len(raws)
+        for raw in raws[k:n]:
+            got = self._codec.decode(raw)
+            if got is not None:
+                stamp_ns, v = got
+                rec.t.append(stamp_ns * 1e-9)
+                rec.position.append(list(v['position']))
+                rec.velocity.append(list(v['velocity']))
+                rec.effort.append(list(v['effort']))
+                continue
+            msg = deserialize_message(raw, self._JointState)
+            order = self._axis_order('joint_states.name', msg.name, self._axes)
+            rec.t.append(self._stamp_to_sec(msg.header.stamp))
+            rec.position.append([msg.position[i] for i in order])
+            rec.velocity.append([msg.velocity[i] for i in order])
+            rec.effort.append([msg.effort[i] for i in order])
+        self._decoded[0] = n
+        raws, k = self._errors_raw, self._decoded[1]
+        n = len(raws)
+        for raw in raws[k:n]:
+            got = decode_vector3_stamped(raw)
+            if got is not None:
+                rec.err_t.append(got[0] * 1e-9)
+                rec.err.append(list(got[1:]))
+                continue
+            msg = deserialize_message(raw, self._Vector3Stamped)
+            rec.err_t.append(self._stamp_to_sec(msg.header.stamp))
+            rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
+        self._decoded[1] = n
+
+    def spin_once(self, timeout_sec: float) -> None:
+        """One executor turn (diagnostics, reference), then :meth:`drain`."""
+        self.executor.spin_once(timeout_sec=timeout_sec)
+        self.drain()
 
     def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
         """Spin until every topic in ``topics`` has a matched publisher."""
@@ -204,11 +256,11 @@ class Monitor:
             if all(self.subs[t].get_publisher_count() > 0 for t in topics):
                 settle = time.monotonic() + 0.3           # let the writers see us too
                 while time.monotonic() < settle:
-                    self.executor.spin_once(timeout_sec=0.05)
+                    self.spin_once(timeout_sec=0.05)
                 return
             if any(p.poll() is not None for p in procs.values()):
                 return                                    # reported by the caller
-            self.executor.spin_once(timeout_sec=0.05)
+            self.spin_once(timeout_sec=0.05)
         raise TimeoutError(f'no publisher on {", ".join(topics)} after {timeout:.0f} s')
 
     def run(self, end_time: float, procs: dict, timeout: float, log,
@@ -218,7 +270,7 @@ class Monitor:
         ``motion_start``: the stamp [s] the motion starts at in a wall-clock run (stamps
         are then wall-clock time, which the progress line counts from it); None in
         lockstep, where stamps are simulated seconds from 0."""
-        rec, spin = self.rec, self.executor.spin_once
+        rec, spin = self.rec, self.spin_once
         deadline = time.monotonic() + timeout
         last_report = time.monotonic()
         while time.monotonic() < deadline:
@@ -251,9 +303,11 @@ class Monitor:
             status = self.rec.recorder
             if status and int(status.get(f'count {topic}', '1')) > 0:
                 return                          # recorded, or not among its topics
-            self.executor.spin_once(timeout_sec=0.05)
+            self.spin_once(timeout_sec=0.05)
 
     def close(self) -> None:
+        self.data_path.stop()
+        self.drain()
         self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
@@ -344,13 +398,16 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         'recorder': ['-p', f'bag:={record}', '-p', 'use_sim_time:=true', *record_args],
         'plant': ['-p', 'mode:=lockstep', '-p',                  # controller + monitor (+ bag)
                   f'wait_for_subscribers:={3 if record else 2}',
+                  # the recorder stamps messages with the last /clock: one per step then
+                  *(['-p', 'clock_period:=0.0'] if record else []),
                   '-p', f'initial_position:=[{x0}]', '-p',
                   f'duration:={end_time!r}', '-p', 'exit_when_done:=true', '-p',
                   f'sim.seed:={seed}', *pf],
         'controller': ['-p', f"configuration:='{configuration}'", '-p', 'use_sim_time:=true',
                        *pf],
-        'trajectory': [*source, '-p', f'start_time:={start_time!r}', '-p',
-                       'use_sim_time:=true'],
+        # batch, explicit start_time: the trajectory never reads the clock, and off sim
+        # time it is not woken by every /clock
+        'trajectory': [*source, '-p', f'start_time:={start_time!r}'],
     }
     if wall_clock:
         args['plant'] = ['-p', 'backend:=cia402', '-p', 'mode:=wallclock', '-p',
@@ -390,6 +447,11 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         monitor = Monitor(['x', 'y'], rec, domain_id)
         if record:
             launch('recorder')
+        if not wall_clock:
+            # lockstep: the plant does not step before the controller and this monitor are
+            # matched, so the trajectory starts with the others (it is up, and the controller
+            # has the reference, by the time the first sample is sent)
+            launch('trajectory')
         launch('plant')
         launch('controller')
         if wall_clock:
@@ -402,7 +464,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                 if time.monotonic() > deadline or any(p.poll() is not None
                                                       for p in procs.values()):
                     break
-                monitor.executor.spin_once(timeout_sec=0.05)
+                monitor.spin_once(timeout_sec=0.05)
             if not rec.t:
                 raise _SetupError('the plant published no joint_states within 60 s')
             period = float(ref.t[1] - ref.t[0])         # = the plant's period (200 Hz)
@@ -411,7 +473,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
             args['trajectory'] += ['-p', f'start_time:={t_start!r}']
             end_time = t_start + duration + tail
             launch('trajectory')
-        # the reference (and so the motion) starts only once this monitor is matched
+        # the monitor is matched before the motion starts (wall clock: the reference is
+        # published only now; lockstep: the plant waits for it)
         monitor.wait_for_publishers(('joint_states', 'contour_error'), procs, 60.0)
         if wall_clock:
             # the plant has matched the controller's joint_commands and the controller has
@@ -427,9 +490,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                         f'joint_commands publishers {rec.plant.get("joint_commands_publishers")}'
                         f', controller: {rec.controller.get("message")}); give a longer '
                         'start_time lead')
-                monitor.executor.spin_once(timeout_sec=0.05)
-        else:
-            launch('trajectory')
+                monitor.spin_once(timeout_sec=0.05)
         monitor.run(end_time, procs, timeout, log, t_start if wall_clock else None)
         if record:
             monitor.wait_for_recorder(monitor.node.resolve_topic_name('reference'))

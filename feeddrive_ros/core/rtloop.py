@@ -289,6 +289,16 @@ def configure_realtime_thread(priority: int) -> str:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_TIMERSLACK, 1, 0, 0, 0)
     except (OSError, AttributeError):
         pass
+    return set_thread_fifo(priority)
+
+
+def set_thread_fifo(priority: int) -> str:
+    """Best effort: ``SCHED_FIFO`` at ``priority`` for the calling thread (0: keep the
+    default policy); returns what was granted, as :func:`configure_realtime_thread`.
+
+    Also for the threads a loop depends on (the one that takes its feedback, the
+    executor): while one of them holds the GIL, a CPU-bound process beside it would
+    otherwise preempt it and hold the loop thread too."""
     if priority == 0:
         return 'SCHED_OTHER'
     try:

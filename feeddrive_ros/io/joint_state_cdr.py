@@ -130,3 +130,30 @@ class JointStateCodec:
                 if not math.isfinite(x):
                     return None
         return got
+
+
+_CLOCK = struct.Struct('<4siI')                   # encapsulation, builtin_interfaces/Time
+_VECTOR3_STAMPED = struct.Struct('<4siIIB3x3d')   # + frame_id '' (length 1, NUL), padding
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """A serialized ``rosgraph_msgs/msg/Clock`` for ``stamp_ns`` (publish it raw: rclpy's
+    message class costs tens of microseconds per message)."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return _CLOCK.pack(_ENCAPSULATION, sec, nsec)
+
+
+def encode_vector3_stamped(stamp_ns: int, x: float, y: float, z: float) -> bytes:
+    """A serialized ``geometry_msgs/msg/Vector3Stamped`` with an empty ``frame_id``."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return _VECTOR3_STAMPED.pack(_ENCAPSULATION, sec, nsec, 1, 0, x, y, z)
+
+
+def decode_vector3_stamped(raw: bytes):
+    """``(stamp_ns, x, y, z)`` of a serialized ``Vector3Stamped`` with an empty
+    ``frame_id`` (little endian), else None (decode it the general way)."""
+    if len(raw) != _VECTOR3_STAMPED.size or raw[:4] != _ENCAPSULATION or \
+            raw[12:17] != b'\x01\x00\x00\x00\x00':
+        return None
+    _, sec, nsec, _, _, x, y, z = _VECTOR3_STAMPED.unpack(raw)
+    return sec * 1_000_000_000 + nsec, x, y, z

@@ -58,6 +58,10 @@ class DataPath:
     node : rclpy.node.Node
     name : str
         Thread name.
+    priority : int
+        ``SCHED_FIFO`` priority of the thread, best effort (0: the default policy): a
+        wall-clock loop that takes its feedback from this thread gives it one, so that
+        the thread is not preempted by CPU-bound processes while it holds the GIL.
 
     Create the subscriptions with :meth:`subscribe` (instead of
     ``node.create_subscription``), then :meth:`start`; :meth:`stop` before the node
@@ -66,8 +70,10 @@ class DataPath:
     :meth:`log_failure` (its log, once).
     """
 
-    def __init__(self, node, name: str = 'data_path') -> None:
+    def __init__(self, node, name: str = 'data_path', priority: int = 0) -> None:
         self.node = node
+        self.priority = priority            # SCHED_FIFO of the thread (0: the default)
+        self.scheduler = 'SCHED_OTHER'
         self.dedicated = _HAVE_WAITSET
         self.group = DedicatedGroup() if self.dedicated else None
         self._subs: list = []
@@ -109,6 +115,9 @@ class DataPath:
     def _run(self) -> None:
         subs = self._subs
         guard = self._guard
+        if self.priority:
+            from ..core.rtloop import set_thread_fifo
+            self.scheduler = set_thread_fifo(self.priority)
         try:
             ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.node.context.handle)
             while not self._stop.is_set():

@@ -56,10 +56,10 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import Polyline
-from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
+from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc, set_thread_fifo
 from ..core.safety import FeedbackAdmission
 from ..core.trajectory import ReferenceBuffer
-from ..io.joint_state_cdr import JointStateCodec
+from ..io.joint_state_cdr import JointStateCodec, encode_vector3_stamped
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveNode, LoopEvents, LoopStats,
                       axis_order, check_values, descriptor, run_node, status,
@@ -77,6 +77,9 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
 
     #: per-axis files given to it are its parameters (_common.unknown_parameters)
     reads_axis_files = True
+    #: set by main(): the thread that builds the node spins its executor, and wallclock
+    #: mode may raise its priority (never a caller's thread, e.g. a test's)
+    own_process = False
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('controller', **kwargs)
@@ -167,7 +170,12 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self._init_health()
         self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
         # joint_states is served by a thread of its own, not by the executor (_datapath)
-        self.data_path = DataPath(self, 'controller_data')
+        # wallclock: the threads the loop waits for (its feedback, the executor holding the
+        # GIL) run just below it, so that CPU-bound processes beside it do not preempt them
+        prio = self._p('thread_priority') if self.mode == 'wallclock' else 0
+        self.data_path = DataPath(self, 'controller_data', max(prio - 1, 0))
+        self.executor_scheduler = set_thread_fifo(max(prio - 2, 0)) \
+            if prio and self.own_process else 'SCHED_OTHER'
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         self.state_sub = self.data_path.subscribe(JointState, 'joint_states',
@@ -420,11 +428,9 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         cmd = self.command_codec.encode(stamp_ns, effort=force)
         self.last_command = cmd
         self.pub_cmd.publish(cmd)
-        err = Vector3Stamped()
-        err.header.stamp.sec, err.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        err.vector.x, err.vector.y = e_t, e_n
-        err.vector.z = self.polyline.contour_error(q, s.index, self.contour_window)
-        self.pub_err.publish(err)
+        # after the command (off the loop's round trip), serialized like it
+        self.pub_err.publish(encode_vector3_stamped(
+            stamp_ns, e_t, e_n, self.polyline.contour_error(q, s.index, self.contour_window)))
 
     # --- wall-clock loop (its own thread; no logging, no waiting) -------------------
     def _rt_tick(self) -> None:
@@ -568,6 +574,7 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
 
 
 def main(args=None) -> int:
+    ControllerNode.own_process = True            # the executor thread is this process's own
     return run_node(ControllerNode, 'controller', args)
 
 

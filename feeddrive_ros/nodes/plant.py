@@ -46,7 +46,6 @@ import threading
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import TransitionCallbackReturn
@@ -59,9 +58,9 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
-from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
+from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc, set_thread_fifo
 from ..core.trajectory import ReferenceBuffer
-from ..io.joint_state_cdr import JointStateCodec
+from ..io.joint_state_cdr import JointStateCodec, encode_clock
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
                       AxisParameters, DropCounter, FeeddriveLifecycleNode, LoopEvents, LoopStats,
                       axis_order, check_publishers, check_values, descriptor, run_node,
@@ -151,6 +150,9 @@ class PlantNode(FeeddriveLifecycleNode):
 
     #: per-axis files given to it are its parameters (_common.unknown_parameters)
     reads_axis_files = True
+    #: set by main(): the thread that builds the node spins its executor, and wallclock
+    #: mode may raise its priority (never a caller's thread, e.g. a test's)
+    own_process = False
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('plant', **kwargs)
@@ -176,13 +178,14 @@ class PlantNode(FeeddriveLifecycleNode):
         self.declare_parameter('command_timeout_periods', 10, d(
             'wallclock: commands older than this many periods are replaced by zero (sim) or '
             'stop the drives until reset (cia402)', 1, 100000, integer=True))
-        self.declare_parameter('clock_period', 0.0, d(
-            'lockstep: simulated time between /clock messages [s], rounded to whole periods; '
-            '0 = every step. Each /clock wakes every use_sim_time node, which costs more than '
-            'a step here: 0.02 lets the lockstep loop run about twice as fast. The '
-            "controller's feedback age is this clock minus the last sample's stamp, so a "
+        self.declare_parameter('clock_period', 0.02, d(
+            'lockstep: simulated time between /clock messages [s], rounded to whole periods '
+            '(at least one); 0 = every step. Each /clock wakes every use_sim_time node, which '
+            'costs more than a step: every step runs the lockstep loop about half as fast. '
+            "The controller's feedback age is this clock minus the last sample's stamp, so a "
             'sparse clock raises no false alarm but delays the detection of stale feedback '
-            'by up to clock_period', 0.0, 3600.0))
+            'by up to clock_period; a recorder under use_sim_time stamps messages with the '
+            'last /clock (0 for one stamp per step)', 0.0, 3600.0))
         self.declare_parameter('lockstep_resend', 0.5, d(
             'lockstep: re-send the sample after this long without a command [s]', 0.01, 60.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
@@ -250,7 +253,14 @@ class PlantNode(FeeddriveLifecycleNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
         # sim: joint_commands is served by a thread of its own, not by the executor
         # (_datapath); cia402: by the executor (the bus master has threads of its own)
-        self.data_path = DataPath(self, 'plant_data') if self.backend == 'sim' else None
+        # wallclock: the command's thread and the executor (GIL holders the loop waits for)
+        # run just below the loop thread, so that CPU-bound processes do not preempt them
+        prio = self._p('thread_priority') if self.mode == 'wallclock' and \
+            self.backend == 'sim' else 0
+        self.data_path = DataPath(self, 'plant_data', max(prio - 1, 0)) \
+            if self.backend == 'sim' else None
+        if prio and self.own_process:
+            set_thread_fifo(max(prio - 2, 0))
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         if self.data_path is not None:
@@ -446,6 +456,12 @@ class PlantNode(FeeddriveLifecycleNode):
         if self.backend == 'sim' and self.mode == 'lockstep':
             with self.step_lock:
                 self._publish()
+                if not self._subscribers_ready():
+                    # checked every 20 ms, and sample 0 sent again once they are matched:
+                    # the loop does not wait for the next re-send to close
+                    self._first_timer = self.create_timer(0.02, self._resend_first,
+                                                          clock=self.steady)
+                    self.loop_timers.append(self._first_timer)
         if self.rt is not None:
             quiet_gc()
             self.rt.start()
@@ -578,16 +594,17 @@ class PlantNode(FeeddriveLifecycleNode):
         m = self.plant.measure()
         # t_k = k T (lockstep) or start time + k T (wall clock): stamps and physics agree
         ns = self.t0_ns + self.plant.steps * self.period_ns
+        # joint_states first: the controller's data path starts on it while /clock (which
+        # only the executors of use_sim_time nodes read) is still being delivered
+        self.pub_state.publish(self.state_codec.encode(
+            ns, m.position.tolist(), m.velocity.tolist(), m.effort.tolist()))
         if self.pub_clock is not None:
             steps = self.plant.steps
             if steps == 0 or steps >= self.next_clock_step or self.last_publish_step == steps:
-                # every clock_period (and a re-sent sample's time again)
-                self.pub_clock.publish(ClockMsg(clock=Time(sec=ns // 1_000_000_000,
-                                                           nanosec=ns % 1_000_000_000)))
+                # every clock_period (and a re-sent sample's time again), serialized
+                self.pub_clock.publish(encode_clock(ns))
                 self.next_clock_step = steps + self.clock_every
             self.last_publish_step = steps
-        self.pub_state.publish(self.state_codec.encode(
-            ns, m.position.tolist(), m.velocity.tolist(), m.effort.tolist()))
         self.last_publish = time.monotonic()
 
     def _finished(self) -> bool:
@@ -675,6 +692,14 @@ class PlantNode(FeeddriveLifecycleNode):
         with self.step_lock:
             if self.plant is not None and not self.done and \
                     time.monotonic() - self.last_publish > self._p("lockstep_resend"):
+                self._publish()
+
+    def _resend_first(self) -> None:
+        with self.step_lock:
+            if self.plant is None or self.done or self.first_step_wall is not None:
+                self._first_timer.cancel()          # _resend's period from now on
+            elif self._subscribers_ready():
+                self._first_timer.cancel()
                 self._publish()
 
     def _tick(self) -> None:
@@ -783,6 +808,7 @@ class PlantNode(FeeddriveLifecycleNode):
 
 
 def main(args=None) -> int:
+    PlantNode.own_process = True            # the executor thread is this process's own
     return run_node(PlantNode, 'plant', args)
 
 

@@ -90,3 +90,37 @@ def test_decode_finite_leaves_a_non_finite_value_to_the_general_path():
         assert codec.decode(raw) is not None and codec.decode_finite(raw) is None
     other = serialize_message(msg(5, ['y', 'x'], (1.0, 2.0), (0, 0), (0, 0)))
     assert codec.decode_finite(other) is None
+
+
+@pytest.mark.parametrize('stamp', [0, 5_000_000, 1_797_087_136_512_201_319])
+def test_clock_and_vector3_stamped_encoders_are_what_rclpy_decodes(stamp):
+    from geometry_msgs.msg import Vector3Stamped
+    from rosgraph_msgs.msg import Clock
+
+    from feeddrive_ros.io.joint_state_cdr import encode_clock, encode_vector3_stamped
+    sec, nsec = divmod(stamp, 1_000_000_000)
+    c = deserialize_message(encode_clock(stamp), Clock)
+    assert (c.clock.sec, c.clock.nanosec) == (sec, nsec)
+    ref = Clock()
+    ref.clock.sec, ref.clock.nanosec = sec, nsec
+    assert encode_clock(stamp) == serialize_message(ref)     # no padding: byte for byte
+    raw = encode_vector3_stamped(stamp, 1.5, -2.0e-6, 3.25e-9)
+    v = deserialize_message(raw, Vector3Stamped)
+    assert (v.header.stamp.sec, v.header.stamp.nanosec, v.header.frame_id) == (sec, nsec, '')
+    assert (v.vector.x, v.vector.y, v.vector.z) == (1.5, -2.0e-6, 3.25e-9)
+    assert len(raw) == len(serialize_message(v))
+
+
+def test_decode_vector3_stamped_reads_rclpy_and_refuses_other_layouts():
+    from geometry_msgs.msg import Vector3Stamped
+
+    from feeddrive_ros.io.joint_state_cdr import decode_vector3_stamped, encode_vector3_stamped
+    v = Vector3Stamped()
+    v.header.stamp.sec, v.header.stamp.nanosec = 7, 5_000_000
+    v.vector.x, v.vector.y, v.vector.z = 1.0, -2.5, 3e-9
+    assert decode_vector3_stamped(serialize_message(v)) == (7_005_000_000, 1.0, -2.5, 3e-9)
+    assert decode_vector3_stamped(encode_vector3_stamped(9, 0.5, 0.25, 0.125)) == \
+        (9, 0.5, 0.25, 0.125)
+    v.header.frame_id = 'map'                       # another layout: the general way
+    assert decode_vector3_stamped(serialize_message(v)) is None
+    assert decode_vector3_stamped(b'') is None
