@@ -308,6 +308,35 @@ def set_thread_fifo(priority: int) -> str:
         return f'SCHED_OTHER (SCHED_FIFO {priority} refused: {exc})'
 
 
+#: names of the middleware threads a wall-clock loop's messages pass through (Fast DDS:
+#: shared-memory and UDP receivers, the event thread that answers reliable heartbeats)
+DDS_THREADS = ('dds.shm.', 'dds.udp.', 'dds.ev.')
+
+
+def set_process_threads_fifo(priority: int, prefixes=DDS_THREADS) -> str:
+    """Best effort: ``SCHED_FIFO`` at ``priority`` for every thread of this process whose
+    name starts with one of ``prefixes`` (``/proc/self/task/*/comm``, Linux). A loop's
+    feedback is received by such threads: behind CPU-bound processes they would delay it
+    by scheduler time slices. Returns e.g. ``'SCHED_FIFO 49 for 6 threads'``."""
+    if priority == 0:
+        return 'SCHED_OTHER'
+    done, refused = 0, ''
+    try:
+        tasks = os.listdir('/proc/self/task')
+    except OSError as exc:
+        return f'SCHED_OTHER (no thread list: {exc})'
+    for tid in tasks:
+        try:
+            with open(f'/proc/self/task/{tid}/comm') as f:
+                name = f.read().strip()
+            if name.startswith(tuple(prefixes)):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+                done += 1
+        except (OSError, ValueError, AttributeError) as exc:
+            refused = f' ({type(exc).__name__}: {exc})'
+    return f'SCHED_FIFO {priority} for {done} threads{refused}'
+
+
 def quiet_gc(collect: bool = True) -> None:
     """Move everything allocated so far out of the collector's sight (``gc.freeze``)
     and collect young objects less often, so that a collection in the loop is short.

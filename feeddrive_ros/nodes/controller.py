@@ -56,7 +56,8 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import Polyline
-from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc, set_thread_fifo
+from ..core.rtloop import (DeadlineLoop, LoopSpec, LoopThread, quiet_gc, set_process_threads_fifo,
+                           set_thread_fifo)
 from ..core.safety import FeedbackAdmission
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec, encode_vector3_stamped
@@ -174,8 +175,10 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         # GIL) run just below it, so that CPU-bound processes beside it do not preempt them
         prio = self._p('thread_priority') if self.mode == 'wallclock' else 0
         self.data_path = DataPath(self, 'controller_data', max(prio - 1, 0))
-        self.executor_scheduler = set_thread_fifo(max(prio - 2, 0)) \
-            if prio and self.own_process else 'SCHED_OTHER'
+        self.executor_scheduler = self.dds_scheduler = 'SCHED_OTHER'
+        if prio and self.own_process:
+            self.executor_scheduler = set_thread_fifo(max(prio - 2, 0))
+            self.dds_scheduler = set_process_threads_fifo(max(prio - 1, 0))
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         self.state_sub = self.data_path.subscribe(JointState, 'joint_states',
@@ -569,7 +572,9 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         if self.rt is not None:
             self.rt.stop()
             self.get_logger().info(f'control loop: scheduler={self.rt.scheduler}, '
-                                   f'{self.rt_loop.summary()}')
+                                   f'data_path={self.data_path.scheduler}, '
+                                   f'executor={self.executor_scheduler}, '
+                                   f'dds={self.dds_scheduler}, {self.rt_loop.summary()}')
         return super().destroy_node()
 
 

@@ -58,7 +58,8 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig, SimulatedPlant
-from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc, set_thread_fifo
+from ..core.rtloop import (DeadlineLoop, LoopSpec, LoopThread, quiet_gc, set_process_threads_fifo,
+                           set_thread_fifo)
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec, encode_clock
 from ._common import (DIAG_QOS, ERROR, OK, REFERENCE_SUB_QOS, STATE_QOS, WARN,
@@ -261,6 +262,7 @@ class PlantNode(FeeddriveLifecycleNode):
             if self.backend == 'sim' else None
         if prio and self.own_process:
             set_thread_fifo(max(prio - 2, 0))
+            set_process_threads_fifo(max(prio - 1, 0))     # the middleware's receivers
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         if self.data_path is not None:

@@ -241,3 +241,32 @@ def test_a_summary_line_reads_back_as_its_figures():
     assert parse_summary(log)['missed_deadlines'] == dict(loop.totals())['missed_deadlines']
     with pytest.raises(ValueError, match="item 'plant loop stopped' .* has no key=value"):
         parse_summary('plant loop stopped, ticks=3')
+
+
+def test_process_threads_fifo_raises_the_named_threads_only_and_reports_it():
+    import ctypes
+    import os
+
+    from feeddrive_ros.core.rtloop import set_process_threads_fifo
+    assert set_process_threads_fifo(0) == 'SCHED_OTHER'
+    tids, named, stop = [], threading.Event(), threading.Event()
+
+    def worker(name):
+        ctypes.CDLL(None).prctl(15, name.encode(), 0, 0, 0)      # PR_SET_NAME: comm
+        tids.append(threading.get_native_id())
+        named.set()
+        stop.wait(5)
+
+    for name in ('fdtest.recv', 'other'):
+        named.clear()
+        t = threading.Thread(target=worker, args=(name,), daemon=True)
+        t.start()
+        assert named.wait(5)
+    try:
+        got = set_process_threads_fifo(3, prefixes=('fdtest.',))
+        granted = got.startswith('SCHED_FIFO 3 for 1 threads') and '(' not in got
+        assert granted or 'Error' in got, got
+        assert (os.sched_getscheduler(tids[0]) == os.SCHED_FIFO) == granted
+        assert os.sched_getscheduler(tids[1]) == os.SCHED_OTHER        # not named: untouched
+    finally:
+        stop.set()
