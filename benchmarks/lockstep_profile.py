@@ -38,7 +38,7 @@ import time
 import _results  # noqa: F401 - puts the repository on sys.path
 import numpy as np
 
-from feeddrive_ros.nodes._common import domain_env
+from feeddrive_ros.nodes._process import domain_env
 
 TURN = 2 * np.pi / 0.475
 DOMAIN = iter(range(200, 230))
@@ -69,7 +69,8 @@ mod = importlib.import_module(modname)
 if modname.endswith('plant'):
     from feeddrive_ros.core.plant import SimulatedPlant
     wrap(mod.PlantNode, '_on_command_raw', 'command_callback')
-    wrap(mod.PlantNode, '_publish', 'plant_publish')
+    from feeddrive_ros.nodes.plant_backends.lockstep import LockstepBackend
+    wrap(LockstepBackend, '_publish', 'plant_publish')
     wrap(SimulatedPlant, 'step_scalar', 'physics')
 elif modname.endswith('controller'):
     from feeddrive_ros.core.metrics import Polyline
