@@ -446,11 +446,6 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         monitor = Monitor(['x', 'y'], rec, domain_id)
         if record:
             launch('recorder')
-        if not wall_clock:
-            # lockstep: the plant does not step before the controller and this monitor are
-            # matched, so the trajectory starts with the others (it is up, and the controller
-            # has the reference, by the time the first sample is sent)
-            launch('trajectory')
         launch('plant')
         launch('controller')
         if wall_clock:
@@ -472,8 +467,9 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
             args['trajectory'] += ['-p', f'start_time:={t_start!r}']
             end_time = t_start + duration + tail
             launch('trajectory')
-        # the monitor is matched before the motion starts (wall clock: the reference is
-        # published only now; lockstep: the plant waits for it)
+        # the reference (and so the motion) starts only once this monitor is matched: the
+        # plant waits for the monitor's joint_states subscription, but the controller's
+        # contour_error writer can match it seconds later (DDS discovery of that pair)
         monitor.wait_for_publishers(('joint_states', 'contour_error'), procs, 60.0)
         if wall_clock:
             # the plant has matched the controller's joint_commands and the controller has
@@ -490,6 +486,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                         f', controller: {rec.controller.get("message")}); give a longer '
                         'start_time lead')
                 monitor.spin_once(timeout_sec=0.05)
+        else:
+            launch('trajectory')
         monitor.run(end_time, procs, timeout, log, t_start if wall_clock else None)
         if record:
             monitor.wait_for_recorder(monitor.node.resolve_topic_name('reference'))
