@@ -419,6 +419,12 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
     def _control(self, stamp_ns: int, q, q_d) -> None:
         """One step of the law for the sample stamped ``stamp_ns``; publishes the command
         (serialized by the codec) and the contour error."""
+        self._publish_contour(self._command(stamp_ns, q, q_d))
+
+    def _command(self, stamp_ns: int, q, q_d) -> tuple:
+        """The law's step and the command's publication; returns what
+        :meth:`_publish_contour` needs (the wall-clock loop calls it after the tick's
+        figures, so that they end at the command's publication)."""
         ctrl = self.ctrl
         s = self.buffer.sample(stamp_ns * 1e-9)
         if ctrl.scalar_capable:                   # the one-trial kernel (~10x faster)
@@ -434,9 +440,15 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         cmd = self.command_codec.encode(stamp_ns, effort=force)
         self.last_command = cmd
         self.pub_cmd.publish(cmd)
-        # after the command (off the loop's round trip), serialized like it
+        return stamp_ns, e_t, e_n, q, s.index, self.polyline
+
+    def _publish_contour(self, pending: tuple) -> None:
+        """The contour error of a step, after its command (off the loop's round trip),
+        serialized like it; ``pending`` from :meth:`_command` (its polyline: a reference
+        received since does not change the step's figure)."""
+        stamp_ns, e_t, e_n, q, index, polyline = pending
         self.pub_err.publish(encode_vector3_stamped(
-            stamp_ns, e_t, e_n, self.polyline.contour_error(q, s.index, self.contour_window)))
+            stamp_ns, e_t, e_n, polyline.contour_error(q, index, self.contour_window)))
 
     # --- wall-clock loop (its own thread; no logging, no waiting) -------------------
     def _rt_tick(self) -> None:
@@ -466,19 +478,22 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
             self._publish_zero()              # stamped with the last sample answered
             loop.done()
             return
+        pending = None
         with self.lock:
             if self.buffer.empty:
                 loop.done()
                 return
             if stamp_ns != self.last_stamp_ns:
                 self.last_stamp_ns = stamp_ns
-                self._control(stamp_ns, q, q_d)
+                pending = self._command(stamp_ns, q, q_d)
             elif self.last_command is None:   # the safe state came between: no old force
                 self._publish_zero()
             else:
                 self.repeated += 1            # no new sample this period: the same command
                 self.pub_cmd.publish(self.last_command)
-        loop.done(time.time_ns() - stamp_ns)
+        loop.done(time.time_ns() - stamp_ns)  # compute and latency: to the publication
+        if pending is not None:
+            self._publish_contour(pending)
 
     def _enter_safe(self, now_ns: int, why: str) -> None:
         self.safe = True
