@@ -70,7 +70,7 @@ from ._stats import DropCounter, LoopStats
 from ._wallclock import WallClockRunner
 from ._adaptation import _AdaptationMixin, _keep_adaptation
 from ._datapath import DataPath
-from ._msgs import msg_to_reference
+from ._msgs import msg_to_reference, raw_to_reference
 from ._conflicts import check_publishers
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
@@ -187,7 +187,7 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self.state_sub = self.data_path.subscribe(JointState, 'joint_states',
                                                   self._on_state_raw, STATE_QOS, raw=True)
         self.create_subscription(JointTrajectory, 'reference', self._on_reference,
-                                 REFERENCE_SUB_QOS)
+                                 REFERENCE_SUB_QOS, raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.runner: WallClockRunner | None = None
         self.rt = self.rt_loop = None
@@ -310,9 +310,16 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
                 f'k_p={list(cfg.k_p)} observer.velocity={cfg.observer_velocity}')
 
     # --- messages -------------------------------------------------------------------
-    def _on_reference(self, msg: JointTrajectory) -> None:
+    def _on_reference(self, raw: bytes) -> None:
+        """The reference as serialized, decoded in numpy batches (milliseconds for 60 000
+        points, where rclpy's message objects hold the GIL, and so a wall-clock loop, for
+        seconds); a message it refuses goes through the message class, which names the
+        field that is wrong."""
         try:
-            ref = msg_to_reference(msg, self.axes)
+            try:
+                ref = raw_to_reference(raw, self.axes)
+            except ValueError:
+                ref = msg_to_reference(deserialize_message(raw, JointTrajectory), self.axes)
             with self.lock:
                 self.buffer.insert(ref)
                 self.polyline = Polyline(self.buffer.ref.p)     # for e_c, once per reference
