@@ -112,6 +112,24 @@ class DataPath:
         if self.dedicated and self._subs:
             self._thread.start()
 
+    def poll(self) -> int:
+        """Take every queued message of the subscriptions and call their callbacks in the
+        calling thread, without waiting (instead of :meth:`start`: a wall-clock loop takes
+        its feedback at its tick, so that no other thread wakes per message and competes
+        with it for the GIL). Returns how many were taken."""
+        n = 0
+        for sub, callback in self._subs:
+            h = sub.handle
+            with h:
+                while True:
+                    taken = h.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    n += 1
+                    callback(taken[0])
+        self.messages += n
+        return n
+
     def _run(self) -> None:
         subs = self._subs
         guard = self._guard

@@ -209,9 +209,15 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self.create_timer(0.25, self._check_publishers, clock=steady)
         self.get_logger().info(f'controller ready: mode={self.mode} '
                                f'{self._describe(self.ctrl.config)}')
+        # wallclock: the loop thread takes joint_states itself at each tick (no thread
+        # woken per message competing with it for the GIL); event mode: the data path
+        self.poll_feedback = self.runner is not None and self.data_path.dedicated
+        if self.poll_feedback:
+            self.data_path.scheduler = 'polled by the loop thread'
         if self.runner is not None:
             self.runner.start()
-        self.data_path.start()
+        if not self.poll_feedback:
+            self.data_path.start()
 
     # --- parameters -> core ---------------------------------------------------------
     def _build(self, changes: dict) -> ContouringController:
@@ -461,6 +467,8 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
     def _rt_tick(self) -> None:
         loop = self.rt_loop
         now = loop.wake_ns
+        if self.poll_feedback:
+            self.data_path.poll()             # -> _on_state_raw -> _accept: self._latest
         if loop.stalled and not self.safe:
             self._enter_safe(now, f'loop stalled: woke {loop.late_by_ns * 1e-6:.1f} ms '
                              'after its deadline (process paused?)')
@@ -577,8 +585,8 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
                   ('dropped_in_a_row', self.dropped_in_row)]
         if self.data_path.error is not None:
             level, text = ERROR, self.data_path.failure_text()
-        values.append(('data_path', 'dedicated thread' if self.data_path.dedicated
-                       else 'executor'))
+        values.append(('data_path', 'loop thread' if self.poll_feedback else
+                       'dedicated thread' if self.data_path.dedicated else 'executor'))
         if self.runner is not None:
             level, text, loop_values = self.runner.status(level, text)
             values += loop_values
