@@ -524,6 +524,12 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     result.plant_status = dict(rec.plant)
     result.controller_status = dict(rec.controller)
     result.outputs = outputs
+    # the lockstep part of the wall time, as the plant counted it (the rest is start-up,
+    # DDS discovery and shutdown)
+    speed = [ln.split('duration reached ', 1)[1] for ln in outputs.get('plant', '').splitlines()
+             if 'duration reached at' in ln]
+    if speed and not wall_clock:
+        log(f'  plant: {speed[-1]}')
     return result
 
 
