@@ -392,3 +392,25 @@ def test_wallclock_stamps_are_never_ahead_of_real_time_after_a_slow_start(ros_co
         assert max(ahead) < 1e-3, max(ahead)
     finally:
         peer.close()
+
+
+def test_a_lockstep_plant_sends_its_sample_once_its_subscribers_are_matched(ros_context):
+    """wait_for_subscribers: sample 0 goes out again as soon as the subscriber is matched
+    (not after lockstep_resend); then the default clock_period (0.02 s) puts /clock on
+    every 4th step."""
+    plant = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter('initial_position', value=[0.01, 0.0]),
+        Parameter('wait_for_subscribers', value=1), Parameter('lockstep_resend', value=30.0)])
+    peer = Peer(ros_context, plant)
+    try:
+        assert spin_until(peer.ex, lambda: peer.states, timeout=10)   # not after 30 s
+        assert stamp_to_sec(peer.states[0].header.stamp) == 0.0
+        for k in range(9):
+            peer.cmd.publish(joint_state(k * 0.005, ['x', 'y'], effort=[1.0, 0.0]))
+            assert spin_until(peer.ex, lambda: plant.plant.steps == k + 1)
+        assert spin_until(peer.ex, lambda: len(peer.states) >= 10)
+        spin_for(peer.ex, 0.2)
+        stamps = {c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in peer.clock}
+        assert stamps - {0} == {20_000_000, 40_000_000}, sorted(stamps)
+    finally:
+        peer.close()
