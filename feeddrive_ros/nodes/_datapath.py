@@ -7,6 +7,10 @@ a wait set of its own that holds only its subscriptions and a stop guard, takes 
 message queued and calls the callback in its thread; the executor keeps everything
 else (parameters, diagnostics, services, timers).
 
+A wall-clock loop uses :meth:`DataPath.poll` instead of the thread: it takes the queued
+messages itself at each tick, so that no thread is woken per message to compete with it for
+the GIL.
+
 The subscriptions belong to a :class:`DedicatedGroup`, whose ``can_execute`` is always
 false, so the executor leaves them out of its wait set (``Executor.can_execute``)
 instead of racing the data path for their messages.
