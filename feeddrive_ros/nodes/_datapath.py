@@ -7,6 +7,10 @@ a wait set of its own that holds only its subscriptions and a stop guard, takes 
 message queued and calls the callback in its thread; the executor keeps everything
 else (parameters, diagnostics, services, timers).
 
+A wall-clock loop uses :meth:`DataPath.poll` instead of the thread: it takes the queued
+messages itself at each tick, so that no thread is woken per message to compete with it for
+the GIL.
+
 The subscriptions belong to a :class:`DedicatedGroup`, whose ``can_execute`` is always
 false, so the executor leaves them out of its wait set (``Executor.can_execute``)
 instead of racing the data path for their messages.
@@ -58,6 +62,10 @@ class DataPath:
     node : rclpy.node.Node
     name : str
         Thread name.
+    priority : int
+        ``SCHED_FIFO`` priority of the thread, best effort (0: the default policy): a
+        wall-clock loop that takes its feedback from this thread gives it one, so that
+        the thread is not preempted by CPU-bound processes while it holds the GIL.
 
     Create the subscriptions with :meth:`subscribe` (instead of
     ``node.create_subscription``), then :meth:`start`; :meth:`stop` before the node
@@ -66,8 +74,10 @@ class DataPath:
     :meth:`log_failure` (its log, once).
     """
 
-    def __init__(self, node, name: str = 'data_path') -> None:
+    def __init__(self, node, name: str = 'data_path', priority: int = 0) -> None:
         self.node = node
+        self.priority = priority            # SCHED_FIFO of the thread (0: the default)
+        self.scheduler = 'SCHED_OTHER'
         self.dedicated = _HAVE_WAITSET
         self.group = DedicatedGroup() if self.dedicated else None
         self._subs: list = []
@@ -106,9 +116,30 @@ class DataPath:
         if self.dedicated and self._subs:
             self._thread.start()
 
+    def poll(self) -> int:
+        """Take every queued message of the subscriptions and call their callbacks in the
+        calling thread, without waiting (instead of :meth:`start`: a wall-clock loop takes
+        its feedback at its tick, so that no other thread wakes per message and competes
+        with it for the GIL). Returns how many were taken."""
+        n = 0
+        for sub, callback in self._subs:
+            h = sub.handle
+            with h:
+                while True:
+                    taken = h.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    n += 1
+                    callback(taken[0])
+        self.messages += n
+        return n
+
     def _run(self) -> None:
         subs = self._subs
         guard = self._guard
+        if self.priority:
+            from ..core.rtloop import set_thread_fifo
+            self.scheduler = set_thread_fifo(self.priority)
         try:
             ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.node.context.handle)
             while not self._stop.is_set():

@@ -56,9 +56,10 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import Polyline
+from ..core.rtloop import set_process_threads_fifo, set_thread_fifo
 from ..core.safety import FeedbackAdmission
 from ..core.trajectory import ReferenceBuffer
-from ..io.joint_state_cdr import JointStateCodec
+from ..io.joint_state_cdr import JointStateCodec, encode_vector3_stamped
 from ._base import FeeddriveNode, validating
 from ._diagnostics import ERROR, OK, WARN, status
 from ._msgs import axis_order, check_values
@@ -69,7 +70,7 @@ from ._stats import DropCounter, LoopStats
 from ._wallclock import WallClockRunner
 from ._adaptation import _AdaptationMixin, _keep_adaptation
 from ._datapath import DataPath
-from ._msgs import msg_to_reference
+from ._msgs import msg_to_reference, raw_to_reference
 from ._conflicts import check_publishers
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
@@ -80,6 +81,9 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
 
     #: per-axis files given to it are its parameters (_parameters.unknown_parameters)
     reads_axis_files = True
+    #: set by main(): the thread that builds the node spins its executor, and wallclock
+    #: mode may raise its priority (never a caller's thread, e.g. a test's)
+    own_process = False
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('controller', **kwargs)
@@ -170,13 +174,20 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self._init_health()
         self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
         # joint_states is served by a thread of its own, not by the executor (_datapath)
-        self.data_path = DataPath(self, 'controller_data')
+        # wallclock: the threads the loop waits for (its feedback, the executor holding the
+        # GIL) run just below it, so that CPU-bound processes beside it do not preempt them
+        prio = self._p('thread_priority') if self.mode == 'wallclock' else 0
+        self.data_path = DataPath(self, 'controller_data', max(prio - 1, 0))
+        self.executor_scheduler = self.dds_scheduler = 'SCHED_OTHER'
+        if prio and self.own_process:
+            self.executor_scheduler = set_thread_fifo(max(prio - 2, 0))
+            self.dds_scheduler = set_process_threads_fifo(max(prio - 1, 0))
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         self.state_sub = self.data_path.subscribe(JointState, 'joint_states',
                                                   self._on_state_raw, STATE_QOS, raw=True)
         self.create_subscription(JointTrajectory, 'reference', self._on_reference,
-                                 REFERENCE_SUB_QOS)
+                                 REFERENCE_SUB_QOS, raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.runner: WallClockRunner | None = None
         self.rt = self.rt_loop = None
@@ -198,9 +209,15 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self.create_timer(0.25, self._check_publishers, clock=steady)
         self.get_logger().info(f'controller ready: mode={self.mode} '
                                f'{self._describe(self.ctrl.config)}')
+        # wallclock: the loop thread takes joint_states itself at each tick (no thread
+        # woken per message competing with it for the GIL); event mode: the data path
+        self.poll_feedback = self.runner is not None and self.data_path.dedicated
+        if self.poll_feedback:
+            self.data_path.scheduler = 'polled by the loop thread'
         if self.runner is not None:
             self.runner.start()
-        self.data_path.start()
+        if not self.poll_feedback:
+            self.data_path.start()
 
     # --- parameters -> core ---------------------------------------------------------
     def _build(self, changes: dict) -> ContouringController:
@@ -299,9 +316,16 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
                 f'k_p={list(cfg.k_p)} observer.velocity={cfg.observer_velocity}')
 
     # --- messages -------------------------------------------------------------------
-    def _on_reference(self, msg: JointTrajectory) -> None:
+    def _on_reference(self, raw: bytes) -> None:
+        """The reference as serialized, decoded in numpy batches (milliseconds for 60 000
+        points, where rclpy's message objects hold the GIL, and so a wall-clock loop, for
+        seconds); a message it refuses goes through the message class, which names the
+        field that is wrong."""
         try:
-            ref = msg_to_reference(msg, self.axes)
+            try:
+                ref = raw_to_reference(raw, self.axes)
+            except ValueError:
+                ref = msg_to_reference(deserialize_message(raw, JointTrajectory), self.axes)
             with self.lock:
                 self.buffer.insert(ref)
                 self.polyline = Polyline(self.buffer.ref.p)     # for e_c, once per reference
@@ -408,6 +432,12 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
     def _control(self, stamp_ns: int, q, q_d) -> None:
         """One step of the law for the sample stamped ``stamp_ns``; publishes the command
         (serialized by the codec) and the contour error."""
+        self._publish_contour(self._command(stamp_ns, q, q_d))
+
+    def _command(self, stamp_ns: int, q, q_d) -> tuple:
+        """The law's step and the command's publication; returns what
+        :meth:`_publish_contour` needs (the wall-clock loop calls it after the tick's
+        figures, so that they end at the command's publication)."""
         ctrl = self.ctrl
         s = self.buffer.sample(stamp_ns * 1e-9)
         if ctrl.scalar_capable:                   # the one-trial kernel (~10x faster)
@@ -423,16 +453,22 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         cmd = self.command_codec.encode(stamp_ns, effort=force)
         self.last_command = cmd
         self.pub_cmd.publish(cmd)
-        err = Vector3Stamped()
-        err.header.stamp.sec, err.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        err.vector.x, err.vector.y = e_t, e_n
-        err.vector.z = self.polyline.contour_error(q, s.index, self.contour_window)
-        self.pub_err.publish(err)
+        return stamp_ns, e_t, e_n, q, s.index, self.polyline
+
+    def _publish_contour(self, pending: tuple) -> None:
+        """The contour error of a step, after its command (off the loop's round trip),
+        serialized like it; ``pending`` from :meth:`_command` (its polyline: a reference
+        received since does not change the step's figure)."""
+        stamp_ns, e_t, e_n, q, index, polyline = pending
+        self.pub_err.publish(encode_vector3_stamped(
+            stamp_ns, e_t, e_n, polyline.contour_error(q, index, self.contour_window)))
 
     # --- wall-clock loop (its own thread; no logging, no waiting) -------------------
     def _rt_tick(self) -> None:
         loop = self.rt_loop
         now = loop.wake_ns
+        if self.poll_feedback:
+            self.data_path.poll()             # -> _on_state_raw -> _accept: self._latest
         if loop.stalled and not self.safe:
             self._enter_safe(now, f'loop stalled: woke {loop.late_by_ns * 1e-6:.1f} ms '
                              'after its deadline (process paused?)')
@@ -457,19 +493,22 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
             self._publish_zero()              # stamped with the last sample answered
             loop.done()
             return
+        pending = None
         with self.lock:
             if self.buffer.empty:
                 loop.done()
                 return
             if stamp_ns != self.last_stamp_ns:
                 self.last_stamp_ns = stamp_ns
-                self._control(stamp_ns, q, q_d)
+                pending = self._command(stamp_ns, q, q_d)
             elif self.last_command is None:   # the safe state came between: no old force
                 self._publish_zero()
             else:
                 self.repeated += 1            # no new sample this period: the same command
                 self.pub_cmd.publish(self.last_command)
-        loop.done(time.time_ns() - stamp_ns)
+        loop.done(time.time_ns() - stamp_ns)  # compute and latency: to the publication
+        if pending is not None:
+            self._publish_contour(pending)
 
     def _enter_safe(self, now_ns: int, why: str) -> None:
         self.safe = True
@@ -546,8 +585,8 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
                   ('dropped_in_a_row', self.dropped_in_row)]
         if self.data_path.error is not None:
             level, text = ERROR, self.data_path.failure_text()
-        values.append(('data_path', 'dedicated thread' if self.data_path.dedicated
-                       else 'executor'))
+        values.append(('data_path', 'loop thread' if self.poll_feedback else
+                       'dedicated thread' if self.data_path.dedicated else 'executor'))
         if self.runner is not None:
             level, text, loop_values = self.runner.status(level, text)
             values += loop_values
@@ -564,11 +603,15 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
     def destroy_node(self):
         self.data_path.stop()
         if self.runner is not None:
+            self.get_logger().info(f'control loop threads: data_path={self.data_path.scheduler}'
+                                   f', executor={self.executor_scheduler}, '
+                                   f'dds={self.dds_scheduler}')
             self.runner.stop(self.get_logger())
         return super().destroy_node()
 
 
 def main(args=None) -> int:
+    ControllerNode.own_process = True            # the executor thread is this process's own
     return run_node(ControllerNode, 'controller', args)
 
 

@@ -47,7 +47,6 @@ Modes
 
 from __future__ import annotations
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import TransitionCallbackReturn
@@ -60,7 +59,8 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig
-from ..io.joint_state_cdr import JointStateCodec
+from ..core.rtloop import set_process_threads_fifo, set_thread_fifo
+from ..io.joint_state_cdr import JointStateCodec, encode_clock
 from ._base import FeeddriveLifecycleNode, validating
 from ._conflicts import check_publishers
 from ._datapath import DataPath
@@ -152,6 +152,9 @@ class PlantNode(FeeddriveLifecycleNode):
 
     #: per-axis files given to it are its parameters (_parameters.unknown_parameters)
     reads_axis_files = True
+    #: set by main(): the thread that builds the node spins its executor, and wallclock
+    #: mode may raise its priority (never a caller's thread, e.g. a test's)
+    own_process = False
 
     def __init__(self, params_files=(), **kwargs) -> None:
         super().__init__('plant', **kwargs)
@@ -219,10 +222,12 @@ class PlantNode(FeeddriveLifecycleNode):
         self.declare_parameter('command_timeout_periods', 10, d(
             'wallclock: commands older than this many periods are replaced by zero (sim) or '
             'stop the drives until reset (cia402)', 1, 100000, integer=True))
-        self.declare_parameter('clock_period', 0.0, d(
-            'lockstep: simulated time between /clock messages [s], rounded to whole periods; '
-            '0 = every step. Each /clock wakes every use_sim_time node, which costs more than '
-            'a step here: 0.02 lets the lockstep loop run about twice as fast. The '
+        self.declare_parameter('clock_period', 0.02, d(
+            'lockstep: simulated time between /clock messages [s], rounded to whole periods '
+            '(at least one); 0 = every step. Each /clock wakes every use_sim_time node, which '
+            'costs more than a step: every step runs the lockstep loop about half as fast. '
+            'A recorder under use_sim_time stamps messages with the last /clock (0: one stamp '
+            'per step). The '
             "controller's feedback age is this clock minus the last sample's stamp, so a "
             'sparse clock raises no false alarm but delays the detection of stale feedback '
             'by up to clock_period', 0.0, 3600.0))
@@ -357,8 +362,15 @@ class PlantNode(FeeddriveLifecycleNode):
         if backend.owns_time:
             self.pub_clock = self.create_lifecycle_publisher(ClockMsg, '/clock', STATE_QOS)
         if backend.uses_data_path:
-            # joint_commands is served by a thread of its own, not by the executor
-            self.data_path = DataPath(self, 'plant_data')
+            # joint_commands is served by a thread of its own, not by the executor. Wall
+            # clock: that thread, the executor (GIL holders the loop waits for) and the
+            # middleware's receivers run just below the loop thread, so that CPU-bound
+            # processes do not preempt them
+            prio = self._p('thread_priority') if self.kind == 'wallclock' else 0
+            self.data_path = DataPath(self, 'plant_data', max(prio - 1, 0))
+            if prio and self.own_process:
+                set_thread_fifo(max(prio - 2, 0))
+                set_process_threads_fifo(max(prio - 1, 0))
             self.sub_command = self.data_path.subscribe(JointState, 'joint_commands',
                                                         self._on_command_raw, STATE_QOS, raw=True)
         else:
@@ -482,8 +494,7 @@ class PlantNode(FeeddriveLifecycleNode):
         self.pub_state.publish(self.state_codec.encode(stamp_ns, position, velocity, effort))
 
     def _publish_clock(self, ns: int) -> None:
-        self.pub_clock.publish(ClockMsg(clock=Time(sec=ns // 1_000_000_000,
-                                                   nanosec=ns % 1_000_000_000)))
+        self.pub_clock.publish(encode_clock(ns))        # serialized: a few us, not tens
 
     def _on_command_raw(self, raw: bytes) -> None:
         """joint_commands as serialized (data path): the controller's own layout is
@@ -563,6 +574,7 @@ class PlantNode(FeeddriveLifecycleNode):
 
 
 def main(args=None) -> int:
+    PlantNode.own_process = True            # the executor thread is this process's own
     return run_node(PlantNode, 'plant', args)
 
 

@@ -22,6 +22,7 @@ class LockstepBackend(SimulatedBackend):
     def __init__(self, config: LockstepConfig, io) -> None:
         super().__init__(config, io)
         self.resend_timer = None
+        self.first_timer = None
         self._reset_clock()
 
     def _reset_clock(self) -> None:
@@ -36,11 +37,29 @@ class LockstepBackend(SimulatedBackend):
         self.resend_timer = self.io.create_timer(self.config.resend, self._resend)
         with self.step_lock:
             self._publish()                     # sample 0 (or the one the last run ended at)
+            if not self.io.subscribers_ready():
+                # checked every 20 ms, and the sample sent again once they are matched:
+                # the loop does not wait for the next re-send to close
+                self.first_timer = self.io.create_timer(0.02, self._resend_when_ready)
 
     def deactivate(self) -> None:
         if self.resend_timer is not None:
             self.io.destroy_timer(self.resend_timer)
             self.resend_timer = None
+        self._stop_first_timer()
+
+    def _stop_first_timer(self) -> None:
+        if self.first_timer is not None:
+            self.io.destroy_timer(self.first_timer)
+            self.first_timer = None
+
+    def _resend_when_ready(self) -> None:
+        with self.step_lock:                    # (cancelled here, destroyed at deactivate)
+            if self.plant is None or self.done or self.first_step_wall is not None:
+                self.first_timer.cancel()
+            elif self.io.subscribers_ready():
+                self.first_timer.cancel()
+                self._publish()
 
     def reconfigure(self, config: LockstepConfig) -> None:
         super().reconfigure(config)
@@ -51,13 +70,15 @@ class LockstepBackend(SimulatedBackend):
         # t_k = k T: stamps and physics agree
         steps = self.plant.steps
         ns = self.t0_ns + steps * self.period_ns
+        # joint_states first: the controller's data path starts on it while /clock (which
+        # only the executors of use_sim_time nodes read) is still being delivered
+        self.io.publish_state(ns, m.position.tolist(), m.velocity.tolist(),
+                              m.effort.tolist())
         if steps == 0 or steps >= self.next_clock_step or self.last_publish_step == steps:
             # every clock_period (and a re-sent sample's time again)
             self.io.publish_clock(ns)
             self.next_clock_step = steps + self.clock_every
         self.last_publish_step = steps
-        self.io.publish_state(ns, m.position.tolist(), m.velocity.tolist(),
-                              m.effort.tolist())
         self.last_publish = time.monotonic()
 
     def command(self, stamp_ns: int, force: tuple) -> None:
