@@ -3,7 +3,7 @@
 
     python3.11 run.py demo     # main job: configuration F, 9.5 mm/s circle, over DDS
     python3.11 run.py test     # the whole test suite (pytest)
-    python3.11 run.py lint     # ruff: pyflakes and syntax errors (F, E9), zero findings
+    python3.11 run.py lint     # ruff (pyproject.toml): pyflakes, syntax, import rules; zero findings
 
 Both first make sure ``.venv/`` holds the pinned ``requirements.txt`` and this package
 (editable). The environment is rebuilt only when ``requirements.txt``, ``setup.py``,
@@ -66,7 +66,7 @@ def main(argv: list[str]) -> int:
     elif argv[0] == 'test':
         cmd = [str(PY), '-m', 'pytest', *argv[1:]]
     elif argv[0] == 'lint':
-        cmd = [str(PY), '-m', 'ruff', 'check', '--select', 'F,E9', '--output-format',
+        cmd = [str(PY), '-m', 'ruff', 'check', '--output-format',
                'concise', *(argv[1:] or ['.'])]
     else:
         return 0

@@ -31,13 +31,15 @@ from _results import save  # noqa: E402
 
 from feeddrive_ros.applications.campaign import SPEEDS, run_campaign, shipped_axes  # noqa: E402
 from feeddrive_ros.core.batch import START_TIME, TAIL, evaluate  # noqa: E402
-from feeddrive_ros.core.contouring import (CONFIGURATIONS, ContouringController,  # noqa: E402
-                                           ControllerConfig)
+from feeddrive_ros.core.contouring import (  # noqa: E402
+    CONFIGURATIONS,
+    ContouringController,
+    ControllerConfig,
+)
 from feeddrive_ros.core.friction import FrictionMap  # noqa: E402
 from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant  # noqa: E402
 from feeddrive_ros.core.simulation import run_closed_loop  # noqa: E402
 from feeddrive_ros.core.trajectory import PRESETS, generate  # noqa: E402
-
 
 
 def one_trial(preset, conf, seed, axes):

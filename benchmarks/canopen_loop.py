@@ -62,20 +62,24 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import _results  # noqa: F401 - puts the repository on sys.path
 import numpy as np
 
+from feeddrive_ros.applications.experiment import (
+    CANOPEN_DISTURBED_MS,
+    CANOPEN_FINE,
+    NO_FORCE_NOISE,
+    run_experiment,
+)
 from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
 from feeddrive_ros.drives.master import BusConfig, Cia402Backend, Cia402Config, open_network
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
-from feeddrive_ros.applications.experiment import (CANOPEN_DISTURBED_MS, CANOPEN_FINE,
-                                      NO_FORCE_NOISE, run_experiment)
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
-from pathlib import Path
 
 T = 0.005
 FINE, QUIET, DISTURBED_MS = CANOPEN_FINE, NO_FORCE_NOISE, CANOPEN_DISTURBED_MS  # the test's
@@ -327,6 +331,7 @@ def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
     """Each producer for ``seconds`` against drive_sim over udp_multicast (call inside
     ``unshare -rn`` with lo up and a multicast route)."""
     import can
+
     from feeddrive_ros.drives.master import enlarge_receive_buffer
     stamps: list[float] = []
     recording = threading.Event()

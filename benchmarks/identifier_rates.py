@@ -25,6 +25,7 @@ sys.path.insert(0, str(ROOT / 'test'))
 sys.path.insert(0, str(ROOT / 'benchmarks'))
 
 from _results import save  # noqa: E402
+
 from feeddrive_ros.applications import identify  # noqa: E402
 
 CASES = [(0.01, 30.0, 0.8, 0.3), (0.005, 30.0, 0.8, 0.3), (0.001, 30.0, 1.3, -0.2),
@@ -32,8 +33,8 @@ CASES = [(0.01, 30.0, 0.8, 0.3), (0.005, 30.0, 0.8, 0.3), (0.001, 30.0, 1.3, -0.
 
 
 def main() -> int:
-    from test_identify import EXCITATION, TRUTH_INVERSE, excitation_bag, inverse_errors
     import test_identify
+    from test_identify import EXCITATION, TRUTH_INVERSE, excitation_bag, inverse_errors
     folder = Path(tempfile.mkdtemp(prefix='rates_'))
     rows = []
     for period, seconds, scale, offset in CASES:

@@ -38,7 +38,8 @@ sys.path.insert(0, str(ROOT / 'test'))
 sys.path.insert(0, str(ROOT / 'benchmarks'))
 
 from _results import RESULTS, save  # noqa: E402
-from feeddrive_ros.applications import identify, bags_from_batch  # noqa: E402
+
+from feeddrive_ros.applications import bags_from_batch, identify  # noqa: E402
 from feeddrive_ros.core.simulation import RunLog  # noqa: E402
 from feeddrive_ros.io.bags import typestore  # noqa: E402
 

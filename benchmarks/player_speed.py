@@ -41,6 +41,7 @@ def make_bag(path: Path, n: int) -> None:
     from rclpy.serialization import serialize_message
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
     from feeddrive_ros.io.bags import typestore
     from feeddrive_ros.nodes._msgs import joint_state
     w = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
@@ -55,6 +56,7 @@ def make_bag(path: Path, n: int) -> None:
 
 def bare_reader(bag: Path) -> tuple[float, int]:
     from rosbags.highlevel import AnyReader
+
     from feeddrive_ros.io.bags import typestore
     t = time.perf_counter()
     with AnyReader([bag], default_typestore=typestore()) as reader:
@@ -67,6 +69,7 @@ def player_loop(ctx, bag: Path, rate: float, offset: float = 0.0, stamps: list |
     """(seconds of ``_play_once``, messages published); ``stamps`` collects the
     ``perf_counter`` time of each publish call (wrapping the player's sender)."""
     from rclpy.parameter import Parameter
+
     from feeddrive_ros.nodes.player import PlayerNode
     node = PlayerNode(context=ctx, parameter_overrides=[
         Parameter('bag', value=str(bag)), Parameter('rate', value=rate),
@@ -102,6 +105,7 @@ def bare_publish(ctx, bag: Path) -> float:
     """rclpy's ``publish_raw`` alone, on the bag's messages read beforehand (the player's
     publisher and QoS)."""
     from rclpy.parameter import Parameter
+
     from feeddrive_ros.io.bags import read_messages
     from feeddrive_ros.nodes.player import PlayerNode
     raws = [m[3] for m in read_messages(bag, ['/joint_states'])]

@@ -37,6 +37,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 from _results import save  # noqa: E402
+
 from feeddrive_ros.applications.experiment import node_command  # noqa: E402
 from feeddrive_ros.io.bags import bag_topics  # noqa: E402
 
@@ -104,8 +105,9 @@ def loss_synthetic_1khz(seconds: float, work: Path) -> dict:
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
-    from feeddrive_ros.nodes._qos import STATE_QOS
+
     from feeddrive_ros.nodes._msgs import joint_state
+    from feeddrive_ros.nodes._qos import STATE_QOS
     bag = work / 'synthetic_1khz'
     log = tempfile.TemporaryFile('w+')
     rec = subprocess.Popen(node_command('recorder') + [
@@ -160,6 +162,7 @@ def loss_synthetic_1khz(seconds: float, work: Path) -> dict:
 
 def messages(n: int) -> list[bytes]:
     from rclpy.serialization import serialize_message
+
     from feeddrive_ros.nodes._msgs import joint_state
     return [serialize_message(joint_state(k * 1e-3, ['x', 'y'], [k * 1e-7, -k * 1e-7],
                                           [1e-3, -1e-3], [0.5, -0.5])) for k in range(n)]
@@ -172,6 +175,7 @@ def recorder_throughput(n: int, work: Path, repeats: int = 3) -> dict:
     from rclpy.parameter import Parameter
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
     from feeddrive_ros.io.bags import typestore
     from feeddrive_ros.nodes.recorder import RecorderNode
     raws = messages(n)
@@ -211,6 +215,7 @@ def player_throughput(work: Path) -> dict:
     import rclpy
     from rclpy.parameter import Parameter
     from rosbags.highlevel import AnyReader
+
     from feeddrive_ros.io.bags import typestore
     from feeddrive_ros.nodes.player import PlayerNode
     bag = work / 'bare0'

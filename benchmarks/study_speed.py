@@ -42,9 +42,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'benchmarks'))
 
-from _results import save  # noqa: E402
-
 import numpy as np  # noqa: E402
+from _results import save  # noqa: E402
 
 
 def _cpu_seconds() -> float:

@@ -21,8 +21,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from feeddrive_ros.core.trajectory import PRESETS, point_count, spec_with  # noqa: E402
 from feeddrive_ros.applications.experiment import node_command  # noqa: E402
+from feeddrive_ros.core.trajectory import PRESETS, point_count, spec_with  # noqa: E402
 
 BIG = ['-p', 'preset:=paper_sweep', '-p', 'sample_period:=0.0016']
 SMALL = ['-p', 'preset:=paper_circle_high']

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from feeddrive_ros.applications import campaign
 from test_campaign import AXES, with_lugre
+
+from feeddrive_ros.applications import campaign
 
 
 def test_campaign_reports_the_iso230_4_figures_and_the_polar_plot(tmp_path):

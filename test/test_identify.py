@@ -13,10 +13,15 @@ import numpy as np
 import pytest
 import yaml
 
-from feeddrive_ros.applications import identify, bags_from_batch
+from feeddrive_ros.applications import bags_from_batch, identify
 from feeddrive_ros.core.axis import AxisParams
-from feeddrive_ros.core.friction import (AxisFriction, ConventionalParams, FrictionMap,
-                                         GaussianBranch, GaussianParams)
+from feeddrive_ros.core.friction import (
+    AxisFriction,
+    ConventionalParams,
+    FrictionMap,
+    GaussianBranch,
+    GaussianParams,
+)
 from feeddrive_ros.core.trajectory import PRESETS, spec_with
 from feeddrive_ros.io.axis_yaml import load_axis_file
 
@@ -383,10 +388,10 @@ def test_a_later_reference_replaces_the_rest_of_an_earlier_one():
 
 # --- inverse dynamic model: unknown mass, force offset, any recording ---------------------
 
-from dataclasses import replace as _replace                      # noqa: E402
+from dataclasses import replace as _replace  # noqa: E402
 
-from feeddrive_ros.core.plant import PlantConfig                 # noqa: E402
-from feeddrive_ros.core.simulation import RunLog                 # noqa: E402
+from feeddrive_ros.core.plant import PlantConfig  # noqa: E402
+from feeddrive_ros.core.simulation import RunLog  # noqa: E402
 
 
 def breakaway_axis(name, mass, breakaway, pos, neg) -> AxisParams:

@@ -118,6 +118,7 @@ def test_the_file_is_a_ros_parameter_file(tmp_path, sparse):
     """fit.plateaus as parallel scalar arrays: the file loads back (rcl refuses arrays of
     mappings) and holds the means."""
     import yaml
+
     from feeddrive_ros.io.axis_yaml import axis_document, load_axis_file
     result, _ = sparse
     path = tmp_path / 'axis_x.yaml'

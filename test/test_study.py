@@ -17,8 +17,14 @@ from feeddrive_ros.core.batch import run_batch
 from feeddrive_ros.core.contouring import ControllerConfig
 from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.plant import PlantConfig
-from feeddrive_ros.core.tuning import (PAPER_GAINS, Dimension, PlantSample, parse_space,
-                                       simulate, stability_margin)
+from feeddrive_ros.core.tuning import (
+    PAPER_GAINS,
+    Dimension,
+    PlantSample,
+    parse_space,
+    simulate,
+    stability_margin,
+)
 
 AXES = shipped_axes()
 DIMS = (Dimension('k_p.tangential', 100.0, 10000.0, True),

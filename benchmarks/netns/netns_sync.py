@@ -24,8 +24,13 @@ import can
 
 from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.safety import SafetyLimits
-from feeddrive_ros.drives.master import (BusConfig, Cia402Backend, Cia402Config,
-                                         enlarge_receive_buffer, open_network)
+from feeddrive_ros.drives.master import (
+    BusConfig,
+    Cia402Backend,
+    Cia402Config,
+    enlarge_receive_buffer,
+    open_network,
+)
 from feeddrive_ros.drives.simulated import default_eds
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 

@@ -438,6 +438,7 @@ def plot_contours(results: dict[str, BatchResult], out: Path) -> list[Path]:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+
     from ..core.batch import contour_samples
     paths = []
     for p, r in results.items():
@@ -539,6 +540,7 @@ def plot_iso230_4(r: BatchResult, path: Path, cycles: float | None = None) -> Pa
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+
     from ..core.metrics import radial_deviation
     from ..core.trajectory import iso230_4_passes
     spec = iso_spec(cycles)

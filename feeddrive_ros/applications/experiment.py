@@ -21,7 +21,6 @@ import argparse
 import json
 import math
 import os
-
 import signal
 import subprocess
 import sys
@@ -32,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.contouring import ALL_CONFIGURATIONS
 from ..core.batch import contour_samples
+from ..core.contouring import ALL_CONFIGURATIONS
 from ..core.metrics import ContourMetrics, ProgramMetrics, summarize
 from ..core.trajectory import PRESETS, ReferenceBuffer, generate, spec_with
 from ..io.axis_yaml import write_text_atomic
@@ -143,9 +142,8 @@ class Monitor:
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import JointTrajectory
 
-        from ..nodes._msgs import axis_order, stamp_to_sec
+        from ..nodes._msgs import axis_order, msg_to_reference, stamp_to_sec
         from ..nodes._qos import DIAG_QOS, REFERENCE_QOS
-        from ..nodes._msgs import msg_to_reference
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
@@ -353,8 +351,8 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         ``<axis>.limits.*`` of ``params_files``); the metrics then also hold the contour
         error against the programmed path (:func:`~feeddrive_ros.core.batch.evaluate_program`).
     """
-    from ..nodes._process import domain_env
     from ..io.axis_yaml import config_dir
+    from ..nodes._process import domain_env
 
     if configuration and configuration not in ALL_CONFIGURATIONS:
         raise ValueError(f"configuration must be one of A-H or '' (got {configuration!r})")

@@ -63,12 +63,28 @@ import numpy as np
 
 from ..core.contouring import ControllerConfig
 from ..core.errors import ConfigError
+from ..core.tuning import (
+    AGGREGATES,
+    CONFIG_PARAMETERS,
+    DEFAULTS,
+    METRICS,
+    MONOTONE,
+    PAPER_GAINS,
+    SEARCHABLE,
+    TUNABLE,
+    Dimension,
+    PlantSample,
+    TrialOutcome,
+    default_space,
+    effective_observer_gains,
+    gains_of,
+    objective_of,
+    parse_space,
+    simulate,
+    stability_margin,
+    with_parameters,
+)
 from ..io.figures import save_figure
-from ..core.tuning import (AGGREGATES, CONFIG_PARAMETERS, DEFAULTS, METRICS, MONOTONE,
-                          PAPER_GAINS, SEARCHABLE, TUNABLE, Dimension, PlantSample,
-                          TrialOutcome, default_space, effective_observer_gains, gains_of,
-                          objective_of, parse_space,
-                          simulate, stability_margin, with_parameters)
 
 # DaskStorage unpickles on every worker with an ExperimentalWarning; once is enough
 warnings.filterwarnings('ignore', message='DaskStorage is experimental')
@@ -846,9 +862,9 @@ def spot_check(gains_files: Mapping[str, Path], draws: Mapping[str, dict], confi
     the friction x drift); the controller the shipped files and the gain set's parameter
     file (``--params-file``), as a user would run it.
     """
+    from ..io.axis_yaml import save_axis_file
     from .campaign import scaled_friction, shipped_axes
     from .experiment import run_experiment
-    from ..io.axis_yaml import save_axis_file
     rows = [f'| gains | draw | batch {metric} [um] | nodes over DDS [um] | difference [um] |',
             '|---|---|---|---|---|']
     for name, pfile in gains_files.items():

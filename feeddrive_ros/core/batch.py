@@ -17,8 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .adaptation import (AdaptationConfig, AdaptiveFeedForward, FrictionHealth,
-                         HealthConfig)
+from .adaptation import AdaptationConfig, AdaptiveFeedForward, FrictionHealth, HealthConfig
 from .contouring import ALL_CONFIGURATIONS, ContouringController, ControllerConfig, Variants
 from .friction import FrictionMap
 from .lugre import LuGreFeedForward, bristle_parameters

@@ -35,9 +35,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .adaptation import model_residual
 from .errors import ConfigError
 from .friction import FrictionMap
-from .adaptation import model_residual
 from .observer import VELOCITY_SOURCES, DisturbanceObserver, gains_for_bandwidth
 
 I_E = np.array([[0.0, 1.0], [-1.0, 0.0]])

@@ -22,9 +22,8 @@ must be of another quantity. This package reports the std of e_c.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 

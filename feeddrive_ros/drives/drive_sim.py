@@ -54,9 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     a = build_parser().parse_args(argv)
+    from ..io.axis_yaml import config_dir, load_axis_file
     from .master import BusConfig, open_network
     from .simulated import SimulatedDrives, default_eds
-    from ..io.axis_yaml import config_dir, load_axis_file
     try:
         axes = [n for n in a.axes.split(',') if n]
         found = {}

@@ -28,7 +28,6 @@ from ..core.axis import AxisParams
 from ..core.errors import ConfigError
 from ..core.limits import DEFAULT_LIMITS, AxisLimits
 
-
 PACKAGE = 'feeddrive_ros'
 
 

@@ -9,8 +9,13 @@ import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
-from ..core.adaptation import (ADAPTATION_HELP, AdaptationConfig, AdaptiveFeedForward,
-                               FrictionHealth, HealthConfig)
+from ..core.adaptation import (
+    ADAPTATION_HELP,
+    AdaptationConfig,
+    AdaptiveFeedForward,
+    FrictionHealth,
+    HealthConfig,
+)
 from ..core.batch import adaptive_feedforward
 from ..core.contouring import ContouringController
 from ._diagnostics import OK, WARN, status

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from rclpy.node import Node
 
-
 #: what rmw reports for an endpoint whose node's name has not been discovered yet
 UNKNOWN_NAME, UNKNOWN_NAMESPACE = '_NODE_NAME_UNKNOWN_', '_NODE_NAMESPACE_UNKNOWN_'
 

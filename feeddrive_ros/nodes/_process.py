@@ -9,8 +9,11 @@ import sys
 import time
 from typing import Callable
 
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
 from rclpy.node import Node
 
 from ..core.errors import ConfigError

@@ -60,18 +60,17 @@ from ..core.rtloop import set_process_threads_fifo, set_thread_fifo
 from ..core.safety import FeedbackAdmission
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec, encode_vector3_stamped
+from ._adaptation import _AdaptationMixin, _keep_adaptation
 from ._base import FeeddriveNode, validating
+from ._conflicts import check_publishers
+from ._datapath import DataPath
 from ._diagnostics import ERROR, OK, WARN, status
-from ._msgs import axis_order, check_values
+from ._msgs import axis_order, check_values, msg_to_reference, raw_to_reference
 from ._parameters import AxisParameters, descriptor
 from ._process import run_node
 from ._qos import DIAG_QOS, REFERENCE_SUB_QOS, STATE_QOS
 from ._stats import DropCounter, LoopStats
 from ._wallclock import WallClockRunner
-from ._adaptation import _AdaptationMixin, _keep_adaptation
-from ._datapath import DataPath
-from ._msgs import msg_to_reference, raw_to_reference
-from ._conflicts import check_publishers
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
 

@@ -70,8 +70,16 @@ from ._parameters import AxisParameters, descriptor
 from ._process import run_node
 from ._qos import DIAG_QOS, REFERENCE_SUB_QOS, STATE_QOS
 from ._stats import DropCounter
-from .plant_backends import (BACKEND_CLASSES, Cia402PlantConfig, LockstepConfig, PlantIO,
-                             SimPhysics, StatusContext, WallClockConfig, backend_kind)
+from .plant_backends import (
+    BACKEND_CLASSES,
+    Cia402PlantConfig,
+    LockstepConfig,
+    PlantIO,
+    SimPhysics,
+    StatusContext,
+    WallClockConfig,
+    backend_kind,
+)
 
 #: can.* parameters of the cia402 backend: (default, description, lo, hi)
 CAN_HELP = {

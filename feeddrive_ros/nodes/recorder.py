@@ -23,10 +23,9 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-from ..core.errors import ConfigError
 from rosbags.rosbag2.metadata import dump_qos_v9
 
+from ..core.errors import ConfigError
 from ..io.bags import STORAGES, BagError, BagWriter, qos_from_ros, replay_settings
 from ._base import FeeddriveNode
 from ._diagnostics import OK, WARN, status

@@ -40,15 +40,23 @@ from diagnostic_msgs.msg import DiagnosticArray
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import ConfigError
-from ..core.trajectory import (MAX_POINTS, PRESETS, AxisLimits,
-                               Reference, TrajectorySpec, check_limits, check_sampling,
-                               generate, spec_with)
+from ..core.trajectory import (
+    MAX_POINTS,
+    PRESETS,
+    AxisLimits,
+    Reference,
+    TrajectorySpec,
+    check_limits,
+    check_sampling,
+    generate,
+    spec_with,
+)
 from ._base import FeeddriveNode, validating
 from ._diagnostics import OK, status
+from ._msgs import reference_to_msg
 from ._parameters import descriptor
 from ._process import interruptible, run_node
 from ._qos import DIAG_QOS, REFERENCE_QOS
-from ._msgs import reference_to_msg
 
 #: override parameters: name -> (unset value, help)
 OVERRIDES = {

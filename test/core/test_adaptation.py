@@ -11,8 +11,12 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from feeddrive_ros.applications import campaign
-from feeddrive_ros.core.adaptation import (AdaptationConfig, AdaptiveFriction, FrictionHealth,
-                                           HealthConfig)
+from feeddrive_ros.core.adaptation import (
+    AdaptationConfig,
+    AdaptiveFriction,
+    FrictionHealth,
+    HealthConfig,
+)
 from feeddrive_ros.core.batch import run_batch
 from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.friction import FrictionMap

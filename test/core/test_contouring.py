@@ -21,9 +21,17 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from feeddrive_ros.core.contouring import (CONFIGURATIONS, I_E, ContouringController,
-                                           ControllerConfig, contour_acceleration,
-                                           local_errors, path_frame, pd_acceleration, rotation)
+from feeddrive_ros.core.contouring import (
+    CONFIGURATIONS,
+    I_E,
+    ContouringController,
+    ControllerConfig,
+    contour_acceleration,
+    local_errors,
+    path_frame,
+    pd_acceleration,
+    rotation,
+)
 from feeddrive_ros.core.errors import ConfigError
 
 WD_T = math.sqrt(1600.0 - 400.0)     # 34.641016

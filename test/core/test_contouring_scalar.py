@@ -17,8 +17,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from feeddrive_ros.core.contouring import (CONFIGURATIONS, ContouringController,
-                                           ControllerConfig, Variants)
+from feeddrive_ros.core.contouring import (
+    CONFIGURATIONS,
+    ContouringController,
+    ControllerConfig,
+    Variants,
+)
 from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.lugre import LuGreFeedForward

@@ -9,8 +9,15 @@ import pytest
 from numpy.testing import assert_allclose
 
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.core.feed import (BLEND, STOP_DWELL, AxisLimits, distance_to_program, plan,
-                                     program_reference, sample)
+from feeddrive_ros.core.feed import (
+    BLEND,
+    STOP_DWELL,
+    AxisLimits,
+    distance_to_program,
+    plan,
+    program_reference,
+    sample,
+)
 from feeddrive_ros.core.gcode import parse
 from feeddrive_ros.io.axis_yaml import load_axis_file
 

@@ -14,8 +14,14 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.core.friction import (ConventionalParams, FrictionMap, GaussianBranch,
-                                         GaussianParams, conventional_force, gaussian_force)
+from feeddrive_ros.core.friction import (
+    ConventionalParams,
+    FrictionMap,
+    GaussianBranch,
+    GaussianParams,
+    conventional_force,
+    gaussian_force,
+)
 from feeddrive_ros.io.axis_yaml import load_axis_file
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'

@@ -7,10 +7,19 @@ import pytest
 from numpy.testing import assert_allclose
 
 from feeddrive_ros.core.friction import GaussianBranch
-from feeddrive_ros.core.identification import (bin_edges, bin_samples, branch_rms, estimate,
-                                               fit_conventional, fit_gaussian_branch,
-                                               folds_of, lowpass, passes, plateaus,
-                                               select_gaussians)
+from feeddrive_ros.core.identification import (
+    bin_edges,
+    bin_samples,
+    branch_rms,
+    estimate,
+    fit_conventional,
+    fit_gaussian_branch,
+    folds_of,
+    lowpass,
+    passes,
+    plateaus,
+    select_gaussians,
+)
 
 T = 0.005
 

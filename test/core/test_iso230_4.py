@@ -10,8 +10,13 @@ from numpy.testing import assert_allclose
 
 from feeddrive_ros.core.feed import DEFAULT_LIMITS
 from feeddrive_ros.core.metrics import circular_test, fit_circle
-from feeddrive_ros.core.trajectory import (PRESETS, generate, iso230_4_passes,
-                                           iso230_4_planned, spec_with)
+from feeddrive_ros.core.trajectory import (
+    PRESETS,
+    generate,
+    iso230_4_passes,
+    iso230_4_planned,
+    spec_with,
+)
 
 R = 0.02
 

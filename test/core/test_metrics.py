@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from feeddrive_ros.core.metrics import (circle_contour_error, contour_error,
-                                        point_segment_distance, reversal_times, summarize)
+from feeddrive_ros.core.metrics import (
+    circle_contour_error,
+    contour_error,
+    point_segment_distance,
+    reversal_times,
+    summarize,
+)
 from feeddrive_ros.core.trajectory import PRESETS, generate
 
 

@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.core.rtloop import (HIST_US, DeadlineLoop, LoopSpec, LoopThread,
-                                       _percentile_us, configure_realtime_thread, parse_summary)
+from feeddrive_ros.core.rtloop import (
+    HIST_US,
+    DeadlineLoop,
+    LoopSpec,
+    LoopThread,
+    _percentile_us,
+    configure_realtime_thread,
+    parse_summary,
+)
 
 
 class FakeClock:

@@ -7,8 +7,15 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.core.trajectory import (PAPER_SWEEP_SPEEDS, PRESETS, Reference,
-                                           ReferenceBuffer, TrajectorySpec, generate, spec_with)
+from feeddrive_ros.core.trajectory import (
+    PAPER_SWEEP_SPEEDS,
+    PRESETS,
+    Reference,
+    ReferenceBuffer,
+    TrajectorySpec,
+    generate,
+    spec_with,
+)
 
 # Sec. 3.3, as printed, mm/s
 SWEEP_MM_S = [0.01, 0.04, 0.08, 0.15, 0.2, 0.4, 0.5, 1.0, 1.5, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0,

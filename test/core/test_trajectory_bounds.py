@@ -8,9 +8,18 @@ import numpy as np
 import pytest
 
 from feeddrive_ros.core.errors import ConfigError
-from feeddrive_ros.core.trajectory import (DEFAULT_AXIS_LIMITS, MAX_POINTS, PRESETS, AxisLimits,
-                                           check_limits, check_sampling, generate, peak_motion,
-                                           point_count, spec_with)
+from feeddrive_ros.core.trajectory import (
+    DEFAULT_AXIS_LIMITS,
+    MAX_POINTS,
+    PRESETS,
+    AxisLimits,
+    check_limits,
+    check_sampling,
+    generate,
+    peak_motion,
+    point_count,
+    spec_with,
+)
 
 
 @pytest.mark.parametrize('preset', sorted(k for k, v in PRESETS.items()

@@ -18,8 +18,13 @@ from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.core.friction import FrictionMap
 from feeddrive_ros.core.plant import PlantConfig
 from feeddrive_ros.core.safety import SafetyLimits
-from feeddrive_ros.drives.master import (BusConfig, Cia402Backend, Cia402Config, check_ip_transport,
-                                         open_network)
+from feeddrive_ros.drives.master import (
+    BusConfig,
+    Cia402Backend,
+    Cia402Config,
+    check_ip_transport,
+    open_network,
+)
 from feeddrive_ros.drives.simulated import SimulatedDrives, default_eds
 from feeddrive_ros.drives.stepped import SteppedBus, SteppedClock
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file

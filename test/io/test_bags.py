@@ -12,7 +12,7 @@ import pytest
 import yaml
 from rosbags.typesys import Stores, get_typestore
 
-from feeddrive_ros.io.bags import (BagError, BagWriter, bag_topics, qos_profile, read_messages)
+from feeddrive_ros.io.bags import BagError, BagWriter, bag_topics, qos_profile, read_messages
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 JointState = STORE.types['sensor_msgs/msg/JointState']
@@ -186,6 +186,7 @@ def test_sample_bags_decode_with_rosbags_and_with_mcap(name, preset):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from rosbags.highlevel import AnyReader
+
     from feeddrive_ros.core.trajectory import PRESETS, generate
     preset_points = len(generate(PRESETS[preset]))
     bag = SAMPLES / name
@@ -213,6 +214,7 @@ def test_sample_bags_decode_with_rosbags_and_with_mcap(name, preset):
 def test_version_8_bag_qos_strings_are_read(tmp_path):
     """ros2 bag on Humble/Iron writes version 8, with offered_qos_profiles as a string."""
     from rosbags.rosbag2 import Writer
+
     from feeddrive_ros.io.bags import replay_settings
     bag = tmp_path / 'v8'
     w = Writer(bag, version=8)

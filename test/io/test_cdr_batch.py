@@ -183,7 +183,10 @@ def test_200k_messages():
 # --- JointTrajectory -------------------------------------------------------------
 
 from feeddrive_ros.io.cdr_batch import (  # noqa: E402
-    TRAJECTORY_TYPENAME, TrajectoryPoints, decode_joint_trajectories)
+    TRAJECTORY_TYPENAME,
+    TrajectoryPoints,
+    decode_joint_trajectories,
+)
 
 Trajectory = STORE.types[TRAJECTORY_TYPENAME]
 Point = STORE.types['trajectory_msgs/msg/JointTrajectoryPoint']

@@ -19,11 +19,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.applications.experiment import node_command, run_experiment
+from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.io.bags import BagWriter, bag_topics, qos_profile, read_messages
-from feeddrive_ros.nodes._qos import STATE_QOS
 from feeddrive_ros.nodes._msgs import joint_state
+from feeddrive_ros.nodes._qos import STATE_QOS
 from feeddrive_ros.nodes.player import PlayerNode
 from feeddrive_ros.nodes.recorder import RecorderNode
 
@@ -70,6 +70,7 @@ def recorder_count(rig) -> list:
     ``[n]``, updated as its statuses come (1 Hz)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from helpers import diag_values
+
     from feeddrive_ros.nodes._qos import DIAG_QOS
     seen = [-1]
 

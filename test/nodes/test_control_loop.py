@@ -20,8 +20,8 @@ from helpers import spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from feeddrive_ros.core.rtloop import parse_summary
 from feeddrive_ros.applications.experiment import node_command
+from feeddrive_ros.core.rtloop import parse_summary
 from feeddrive_ros.nodes._qos import STATE_QOS
 
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import threading
 
 import pytest
-
 from sensor_msgs.msg import JointState
 
 PINNED = 'the data path (feeddrive_ros/nodes/_datapath.py) uses rclpy\'s private _rclpy.WaitSet'

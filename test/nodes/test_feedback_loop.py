@@ -14,9 +14,8 @@ from test_controller_node import Harness
 from test_plant_trajectory_nodes import Peer
 
 from feeddrive_ros.core.trajectory import PRESETS
-from feeddrive_ros.nodes._msgs import stamp_to_sec
+from feeddrive_ros.nodes._msgs import joint_state, stamp_to_sec
 from feeddrive_ros.nodes._qos import STATE_QOS
-from feeddrive_ros.nodes._msgs import joint_state
 from feeddrive_ros.nodes.controller import ControllerNode
 from feeddrive_ros.nodes.plant import PlantNode
 from feeddrive_ros.nodes.trajectory import TrajectoryNode

@@ -26,9 +26,16 @@ from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 from feeddrive_ros.nodes._stats import DropCounter
 from feeddrive_ros.nodes._wallclock import WallClockRunner
 from feeddrive_ros.nodes.plant import PlantNode
-from feeddrive_ros.nodes.plant_backends import (BACKEND_CLASSES, Cia402PlantConfig,
-                                                LockstepBackend, LockstepConfig, PlantBackend,
-                                                PlantIO, SimPhysics, backend_kind)
+from feeddrive_ros.nodes.plant_backends import (
+    BACKEND_CLASSES,
+    Cia402PlantConfig,
+    LockstepBackend,
+    LockstepConfig,
+    PlantBackend,
+    PlantIO,
+    SimPhysics,
+    backend_kind,
+)
 
 AXES = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
 SCALINGS = [DriveScaling.from_axis(a) for a in AXES]

@@ -140,13 +140,13 @@ def test_friction_residual_topic_and_health_status(ros_context, tmp_path, drift)
     """Steps of H fed with the plant's samples: friction_residual carries axis x direction x
     bin x quantity; with the table's friction 20 % above the model the friction_health
     status goes WARN naming the axis, direction and speeds; at the identified friction OK."""
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
     from feeddrive_ros.applications import campaign
     from feeddrive_ros.core.plant import PlantConfig, SimulatedPlant
     from feeddrive_ros.core.trajectory import PRESETS, generate, spec_with
     from feeddrive_ros.nodes._msgs import joint_state, reference_to_msg
-    from sensor_msgs.msg import JointState
-    from trajectory_msgs.msg import JointTrajectory
-
     from feeddrive_ros.nodes._qos import REFERENCE_QOS
     ctrl = _controller(ros_context, tmp_path, extra=[Parameter('adaptation.freeze', value=True),
                                                      Parameter('diagnostics_period',
@@ -192,8 +192,8 @@ def test_friction_residual_topic_and_health_status(ros_context, tmp_path, drift)
 def test_experiment_draws_friction_residual(tmp_path):
     """The experiment's plot of recorded friction_residual messages (the controller's
     message builder, a health signal fed 10 % residuals)."""
-    from feeddrive_ros.core.adaptation import FrictionHealth, HealthConfig
     from feeddrive_ros.applications.experiment import plot_friction_residual
+    from feeddrive_ros.core.adaptation import FrictionHealth, HealthConfig
     from feeddrive_ros.nodes._adaptation import residual_message
     h = FrictionHealth(HealthConfig(), 0.005, 2)
     samples = []

@@ -12,8 +12,8 @@ import time
 import pytest
 from rclpy.parameter import Parameter
 
-from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.applications.experiment import node_command
+from feeddrive_ros.core.errors import ConfigError
 from feeddrive_ros.nodes.trajectory import TrajectoryNode
 
 

@@ -11,8 +11,12 @@ import pytest
 from rclpy.parameter import Parameter
 
 from feeddrive_ros.applications.experiment import node_command
-from feeddrive_ros.nodes._parameters import (UnknownParameterError, check_unknown_parameters,
-                                             unknown_parameters, unknown_parameters_text)
+from feeddrive_ros.nodes._parameters import (
+    UnknownParameterError,
+    check_unknown_parameters,
+    unknown_parameters,
+    unknown_parameters_text,
+)
 from feeddrive_ros.nodes.controller import ControllerNode
 from feeddrive_ros.nodes.plant import PlantNode
 from feeddrive_ros.nodes.recorder import RecorderNode

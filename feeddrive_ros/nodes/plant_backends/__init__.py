@@ -5,8 +5,15 @@ frozen configuration object (:mod:`.config`), validated when it is made."""
 
 from .base import PlantBackend, PlantIO, StatusContext
 from .cia402 import Cia402PlantBackend
-from .config import (BACKENDS, MODES, Cia402PlantConfig, LockstepConfig, SimPhysics,
-                     WallClockConfig, backend_kind)
+from .config import (
+                     BACKENDS,
+                     MODES,
+                     Cia402PlantConfig,
+                     LockstepConfig,
+                     SimPhysics,
+                     WallClockConfig,
+                     backend_kind,
+)
 from .lockstep import LockstepBackend
 from .wallclock import WallClockBackend
 
