@@ -110,6 +110,5 @@ def pytest_collection_modifyitems(session, config, items):
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
 
     def key(item):
-        path = Path(str(item.fspath)).resolve().relative_to(REPO).as_posix()
-        return rank.get(path, len(rank))
+        return rank.get(item.nodeid.split('::', 1)[0], len(rank))
     items.sort(key=key)                   # stable: the order within a file is kept

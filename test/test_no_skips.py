@@ -70,6 +70,13 @@ def test_each_kind_of_not_running_fails_the_run_and_is_named(tmp_path, name, kin
     assert f'test_cases.py::{name}: {kind} ({reason})' in r.stdout, r.stdout
 
 
+def test_a_skip_on_a_worker_fails_the_run(tmp_path):
+    """The suite runs on pytest-xdist workers (pytest.ini): their reports reach the hooks."""
+    r = run(tmp_path, CASES, '-n', '2', '-k', 'test_passes or test_skipped_inside')
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert 'test_cases.py::test_skipped_inside: skipped (the machine is busy)' in r.stdout
+
+
 def test_a_module_skipped_at_collection_fails_the_run(tmp_path):
     r = run(tmp_path, "import pytest\npytest.importorskip('no_such_module_here')\n\n"
                       "def test_never():\n    pass\n")
