@@ -1,8 +1,8 @@
 """A data path beside the executor: a thread that serves the loop's one subscription.
 
 rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of the node
-(parameter services, timers, guard conditions...) on each ``spin_once``: about 115 us
-per message on this machine, which is most of a lockstep cycle. The data path waits on
+(parameter services, timers, guard conditions...) on each ``spin_once``, which costs
+most of a lockstep cycle per message (benchmarks/README.md). The data path waits on
 a wait set of its own that holds only its subscriptions and a stop guard, takes every
 message queued and calls the callback in its thread; the executor keeps everything
 else (parameters, diagnostics, services, timers).

@@ -439,7 +439,7 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         figures, so that they end at the command's publication)."""
         ctrl = self.ctrl
         s = self.buffer.sample(stamp_ns * 1e-9)
-        if ctrl.scalar_capable:                   # the one-trial kernel (~10x faster)
+        if ctrl.scalar_capable:                   # the one-trial kernel (faster)
             f_x, f_y, e_t, e_n, sat = ctrl.step_scalar(s.p, s.v, s.a, s.j, q, q_d)
             force = (f_x, f_y)
         else:
