@@ -303,6 +303,22 @@ class Monitor:
                 return                          # recorded, or not among its topics
             self.spin_once(timeout_sec=0.05)
 
+    def wait_for_recorder_matched(self, topics, procs: dict, timeout: float = 60.0) -> None:
+        """Spin until the recorder reports a matched publisher on each of ``topics`` that
+        it records (its diagnostics, once a second), so that the motion is recorded from
+        its start even when DDS discovery of the recorder and a writer takes seconds."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            status = self.rec.recorder
+            if status and all(int(status.get(f'publishers {t}', '0')) > 0
+                              for t in topics if f'count {t}' in status):
+                return
+            if any(p.poll() is not None for p in procs.values()):
+                return                                    # reported by the caller
+            self.spin_once(timeout_sec=0.05)
+        raise TimeoutError(f'the recorder heard no publisher of some of {", ".join(topics)} '
+                           f'after {timeout:.0f} s (its status: {self.rec.recorder})')
+
     def close(self) -> None:
         self.data_path.stop()
         self.drain()
@@ -485,6 +501,10 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
                         'start_time lead')
                 monitor.spin_once(timeout_sec=0.05)
         else:
+            if record:                  # the loop's writers matched to the recorder first
+                monitor.wait_for_recorder_matched(
+                    [monitor.node.resolve_topic_name(t)
+                     for t in ('joint_states', 'joint_commands', 'contour_error')], procs)
             launch('trajectory')
         monitor.run(end_time, procs, timeout, log, t_start if wall_clock else None)
         if record:

@@ -187,7 +187,11 @@ class RecorderNode(FeeddriveNode):
         level, text = (WARN, f'waiting for {", ".join(waiting)}') if waiting else (OK, 'recording')
         self.pub_diag.publish(status(self, 'recorder', level, text, [
             ('bag', self.path), ('messages', self.total),
-            *((f'count {t}', n) for t, n in self.counts.items())]))
+            *((f'count {t}', n) for t, n in self.counts.items()),
+            # matched publishers per subscribed topic: a run can wait until the recorder
+            # hears its writers before it starts (discovery of a pair can take seconds)
+            *((f'publishers {t}', s.get_publisher_count()) for t, s in self.subs.items()
+              if s is not None)]))
 
     def destroy_node(self) -> None:
         self.close()

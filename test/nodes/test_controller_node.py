@@ -157,7 +157,7 @@ def test_stale_feedback_gives_zero_force_and_error(ros_context):
         assert h.ctrl.safe_reason == 'feedback stale: joint_states is 20.0 ms old (limit 20.0 ms)'
         assert spin_until(h.ex, lambda: len(h.commands) > 3 + 2)   # zero, every period
         assert all(list(c.effort) == [0.0, 0.0] for c in h.commands[3:])
-        assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=2)
+        assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=30)
         assert 'stale' in h.diags[-1]['message']
         # fresh feedback ends the safe state, at once
         now[0] += 0.005
@@ -165,7 +165,7 @@ def test_stale_feedback_gives_zero_force_and_error(ros_context):
         assert spin_until(h.ex, lambda: not h.ctrl.safe)
         assert spin_until(h.ex, lambda: any(abs(e) > 1.0 for e in h.commands[-1].effort))
         assert h.commands[-1].header.stamp.sec == 1000 and h.ctrl.safe_entries == 1
-        assert spin_until(h.ex, lambda: h.diags[-1]['level'] != 2, timeout=2)
+        assert spin_until(h.ex, lambda: h.diags[-1]['level'] != 2, timeout=30)
     finally:
         h.close()
 

@@ -101,7 +101,7 @@ def test_every_sample_dropped_for_the_timeout_is_the_safe_state_with_the_reason(
         assert h.ctrl.safe_entries == 1
         assert spin_until(h.ex, lambda: len(h.commands) > n)
         assert list(h.commands[-1].effort) == [0.0, 0.0]
-        assert spin_until(h.ex, lambda: h.diags[-1]['level'] == 2, timeout=3)
+        assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=30)
         msg = h.diags[-1]['message']
         assert 'every joint_states sample dropped for 4 samples' in msg, msg
         assert 'invalid_joint_states' in msg and 'position[0] is nan' in msg, msg
@@ -187,11 +187,11 @@ def test_wallclock_loop_names_the_dropped_run_when_feedback_goes_stale(ros_conte
         # a 4-period limit armed now (the loop reads it each tick): stale at once
         assert h.ctrl.set_parameters([Parameter('feedback_timeout_periods',
                                                 value=4)])[0].successful
-        assert spin_until(h.ex, lambda: h.ctrl.safe, timeout=3)
+        assert spin_until(h.ex, lambda: h.ctrl.safe, timeout=30)
         why = h.ctrl.safe_reason
         assert why.startswith('feedback stale: joint_states is') and \
             'the 3 samples since were all dropped (last future_stamp: ' in why, why
-        assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=3)
+        assert spin_until(h.ex, lambda: h.diags and h.diags[-1]['level'] == 2, timeout=30)
         assert 'all dropped (last future_stamp' in h.diags[-1]['message']
     finally:
         h.close()

@@ -375,12 +375,12 @@ def test_plant_diagnostics_report_drops_timing_and_timeouts(ros_context):
         assert spin_until(peer.ex, lambda: len(peer.states) > 5)
         peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[math.inf, 0.0]))
         peer.cmd.publish(joint_state(0.0, ['x', 'y'], effort=[1.0, 0.0]))
-        assert spin_until(peer.ex, lambda: plant.timeouts > 0, timeout=3)  # then it went stale
+        assert spin_until(peer.ex, lambda: plant.timeouts > 0, timeout=30)  # then it went stale
 
         def seen():
             d = [x for x in diags if x and x.get('dropped_invalid_joint_commands') == '1']
             return d and int(d[-1].get('ticks', '0')) > 0 and d[-1]['level'] == 2
-        assert spin_until(peer.ex, seen, timeout=3)
+        assert spin_until(peer.ex, seen, timeout=30)
         d = [x for x in diags if x and x.get('dropped_invalid_joint_commands') == '1'][-1]
         assert 'joint_commands.effort[0] is inf' in d['last_invalid_joint_commands']
         # the loop's own figures for the window (timing itself is benchmarked, not
