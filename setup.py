@@ -13,7 +13,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
-        (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml') + glob('config/*.eds'))),
+        (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml') + glob('config/*.eds')
+                                                     + glob('config/*.xml'))),
         (f'share/{PACKAGE}/config/programs', sorted(glob('config/programs/*.ngc'))),
     ],
     install_requires=['setuptools'],

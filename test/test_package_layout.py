@@ -45,6 +45,22 @@ def test_colcon_installs_executables_and_index(colcon_install):
     assert (prefix / 'share' / 'feeddrive_ros' / 'package.xml').is_file()
     for axis in ('x', 'y'):
         assert (prefix / 'share' / 'feeddrive_ros' / 'config' / f'axis_{axis}.yaml').is_file()
+    assert (prefix / 'share' / 'feeddrive_ros' / 'config' / 'fastdds_discovery.xml').is_file()
+
+
+def test_the_experiments_discovery_profile_only_shortens_the_announcement_period():
+    """config/fastdds_discovery.xml (the experiment's Fast DDS profile): a default profile
+    whose only settings are the lease announcement (0.2 s) and duration (10 s), so the
+    transports and the LOCALHOST discovery range stay as without it."""
+    ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    root = ET.parse(REPO / 'config' / 'fastdds_discovery.xml').getroot()
+    (participant,) = root.findall('f:participant', ns)
+    assert participant.get('is_default_profile') == 'true'
+    leaves = {el.tag.split('}')[1]: el.text for el in participant.iter() if len(el) == 0}
+    assert leaves == {'sec': '10', 'nanosec': '200000000'}       # announcement 0 s + 0.2 s
+    config = participant.find('f:rtps/f:builtin/f:discovery_config', ns)
+    assert [el.tag.split('}')[1] for el in config] == ['leaseAnnouncement', 'leaseDuration']
+    assert [el.text for el in config.find('f:leaseAnnouncement', ns)] == ['0', '200000000']
 
 
 def test_ros2_run_resolution_starts_the_installed_node(colcon_install, node_env):

@@ -65,6 +65,11 @@ NO_FORCE_NOISE = ['-p', 'sim.force_noise_std:=0.0']
 #: is in benchmarks/README.md (canopen_loop)
 CANOPEN_DISTURBED_MS = 250.0
 
+#: the Fast DDS profile of the experiment's processes (config/), and the variables by which
+#: a user's own profile file takes precedence
+DISCOVERY_PROFILE = 'fastdds_discovery.xml'
+PROFILE_VARS = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
+
 
 def node_command(name: str) -> list[str]:
     """The console script next to this interpreter, else ``python -m`` of the node module."""
@@ -407,6 +412,12 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     domain_id = pick_domain_id() if domain_id is None else domain_id
     env = domain_env(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # read by this process's rmw
+    # Fast DDS re-announcing every 0.2 s (config/fastdds_discovery.xml) unless a profile file
+    # is set: a process pair then matches within 0.2 s instead of up to 3 s
+    if not any(k in os.environ for k in PROFILE_VARS):
+        profile = str(config_dir() / DISCOVERY_PROFILE)
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
+        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile  # this process's monitor
     extra = extra or {}
     x0 = ','.join(repr(float(v)) for v in ref.p[0])
     args = {
