@@ -332,6 +332,7 @@ def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
     ``unshare -rn`` with lo up and a multicast route)."""
     import can
 
+    from feeddrive_ros.drives.drive_sim import DriveSimProcess
     from feeddrive_ros.drives.master import enlarge_receive_buffer
     stamps: list[float] = []
     recording = threading.Event()
@@ -341,12 +342,7 @@ def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
             if msg.arbitration_id == 0x80 and recording.is_set():
                 stamps.append(msg.timestamp)
 
-    lines: list[str] = []
-    drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
-                              'udp_multicast', '--channel', CHANNEL], stderr=subprocess.PIPE,
-                             text=True)
-    threading.Thread(target=lambda: lines.extend(ln.rstrip() for ln in drive.stderr),
-                     daemon=True).start()
+    drive = DriveSimProcess('--interface', 'udp_multicast', '--channel', CHANNEL)
     listener = can.Bus(interface='udp_multicast', channel=CHANNEL)
     enlarge_receive_buffer(listener)
     notifier = can.Notifier(listener, [Collect()])
@@ -355,9 +351,7 @@ def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
     scalings = [DriveScaling.from_axis(a) for a in axes]
     out = {}
     try:
-        end = time.monotonic() + 30
-        while not any('drives (node ids' in ln for ln in lines) and time.monotonic() < end:
-            time.sleep(0.01)
+        drive.wait_ready(30)
         for producer in producers:
             bus = BusConfig('udp_multicast', CHANNEL)
             feedback = []
@@ -408,8 +402,7 @@ def sync_child(producers: list[str], seconds: float, priority: int = 0) -> dict:
     finally:
         notifier.stop()
         listener.shutdown()
-        drive.terminate()
-        drive.wait(timeout=10)
+        drive.stop()
     return out
 
 

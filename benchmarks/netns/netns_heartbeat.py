@@ -28,6 +28,7 @@ import can
 import canopen
 
 from feeddrive_ros.core import cia402 as c4
+from feeddrive_ros.drives.drive_sim import DriveSimProcess
 from feeddrive_ros.drives.simulated import default_eds
 
 CHANNEL = '239.74.163.2'
@@ -85,24 +86,15 @@ def emcy_8130_since(t0):
             if cob in (0x81, 0x82) and data[:2] == b'\x30\x81'}
 
 
-lines: list[str] = []
-
-
-def read_stderr(proc):
-    for line in proc.stderr:
-        lines.append(line.rstrip())
-
 
 out: dict = {}
-drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
-                          'udp_multicast', '--channel', CHANNEL, '--initial-position',
-                          '0.01,-0.02'], stderr=subprocess.PIPE, text=True)
-threading.Thread(target=read_stderr, args=(drive,), daemon=True).start()
+drive = DriveSimProcess('--interface', 'udp_multicast', '--channel', CHANNEL,
+                        '--initial-position', '0.01,-0.02')
 bus = can.Bus(interface='udp_multicast', channel=CHANNEL)
 notifier = can.Notifier(bus, [Collect()])
 plants = []
 try:
-    assert wait(lambda: any('drives (node ids' in ln for ln in lines), 20), lines
+    assert drive.wait_ready(20), drive.lines
     # 1. the first master, then SIGKILL
     t0 = time.time()
     # SYNC from a process of its own: it must die with the master
@@ -179,9 +171,6 @@ finally:
             p.wait()
     notifier.stop()
     bus.shutdown()
-    drive.terminate()
-    drive.wait(timeout=10)
-    time.sleep(0.1)                                  # the stderr reader takes the last lines
-    out['drive_sim'] = [ln for ln in lines if 'heartbeat of node' in ln]
-    out['drive_sim_exit'] = drive.returncode
+    out['drive_sim_exit'] = drive.stop()           # its last lines read
+    out['drive_sim'] = [ln for ln in drive.lines if 'heartbeat of node' in ln]
 print(json.dumps(out))

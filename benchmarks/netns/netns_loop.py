@@ -5,12 +5,11 @@ frames over python-can's udp_multicast on the loopback. Prints one JSON line."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import time
 
 from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.safety import SafetyLimits
+from feeddrive_ros.drives.drive_sim import DriveSimProcess
 from feeddrive_ros.drives.master import BusConfig, Cia402Backend, Cia402Config, open_network
 from feeddrive_ros.drives.simulated import default_eds
 from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
@@ -18,12 +17,10 @@ from feeddrive_ros.io.axis_yaml import config_dir, load_axis_file
 T = 0.005
 axes = load_axis_file(config_dir() / 'axis_x.yaml') + load_axis_file(config_dir() / 'axis_y.yaml')
 scalings = [DriveScaling.from_axis(a) for a in axes]
-drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
-                          'udp_multicast', '--initial-position', '0.01,-0.02'],
-                         stderr=subprocess.PIPE, text=True)
+drive = DriveSimProcess('--interface', 'udp_multicast', '--initial-position', '0.01,-0.02')
 out = {}
 try:
-    time.sleep(1.5)                                   # the drives boot
+    assert drive.wait_ready(30), drive.lines          # the drives boot
     feedback = []
     limits = SafetyLimits(period=T, heartbeat_timeout=0.5, pdo_timeout_cycles=10,
                           following_error_limit=[1e-3, 1e-3])
@@ -57,8 +54,6 @@ try:
     out['first'], out['missed'] = master.first_cycle, master.missed_cycles
     master.cleanup()
 finally:
-    drive.terminate()
-    _, err = drive.communicate(timeout=10)
-    out['drive_sim'] = err.strip().splitlines()[-1] if err.strip() else ''
-    out['drive_sim_exit'] = drive.returncode
+    out['drive_sim_exit'] = drive.stop()
+    out['drive_sim'] = drive.lines[-1] if drive.lines else ''
 print(json.dumps(out))

@@ -15,15 +15,14 @@ it, the SYNCs received during it, the master's fault and cycle counts.
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
-import threading
 import time
 
 import can
 
 from feeddrive_ros.core.cia402 import DriveScaling
 from feeddrive_ros.core.safety import SafetyLimits
+from feeddrive_ros.drives.drive_sim import DriveSimProcess
 from feeddrive_ros.drives.master import (
     BusConfig,
     Cia402Backend,
@@ -48,20 +47,13 @@ class Collect(can.Listener):
             syncs.append(msg.timestamp)
 
 
-lines: list[str] = []
-drive = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim', '--interface',
-                          'udp_multicast', '--channel', CHANNEL], stderr=subprocess.PIPE,
-                         text=True)
-threading.Thread(target=lambda: lines.extend(ln.rstrip() for ln in drive.stderr),
-                 daemon=True).start()
+drive = DriveSimProcess('--interface', 'udp_multicast', '--channel', CHANNEL)
 listener = can.Bus(interface='udp_multicast', channel=CHANNEL)
 enlarge_receive_buffer(listener)
 notifier = can.Notifier(listener, [Collect()])
 out = {}
 try:
-    end = time.monotonic() + 20
-    while not any('drives (node ids' in ln for ln in lines) and time.monotonic() < end:
-        time.sleep(0.01)
+    drive.wait_ready(20)
     for producer in ('thread', 'periodic', 'process'):
         bus = BusConfig('udp_multicast', CHANNEL)
         feedback = []
@@ -98,6 +90,5 @@ try:
 finally:
     notifier.stop()
     listener.shutdown()
-    drive.terminate()
-    drive.wait(timeout=10)
+    drive.stop()
 print(json.dumps(out))

@@ -24,13 +24,54 @@ from __future__ import annotations
 
 import argparse
 import signal
+import subprocess
 import sys
 import threading
+import time
 
 from ..core.cia402 import DriveScaling
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig
+
+#: the line drive_sim prints on stderr once its drives answer on the bus
+READY = 'drives (node ids'
+
+
+class DriveSimProcess:
+    """``drive_sim`` as a child process, its stderr lines collected as they come.
+
+    ``args`` are drive_sim's own options (``--interface``, ``--channel``, ...).
+    """
+
+    def __init__(self, *args: str) -> None:
+        self.proc = subprocess.Popen([sys.executable, '-m', 'feeddrive_ros.drives.drive_sim',
+                                      *args], stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            self.lines.append(line.rstrip())
+
+    def wait_ready(self, timeout: float) -> bool:
+        """True once the drives answer (the READY line), False after ``timeout`` [s] or
+        when the process has ended without it."""
+        end = time.monotonic() + timeout
+        while not any(READY in ln for ln in self.lines):
+            if time.monotonic() > end or self.proc.poll() is not None:
+                return any(READY in ln for ln in self.lines)
+            time.sleep(0.01)
+        return True
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGTERM, wait for the exit and the last lines; the exit code."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        self.proc.wait(timeout=timeout)
+        self._reader.join(timeout)
+        return self.proc.returncode
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -92,7 +133,7 @@ def main(argv=None) -> int:
               f"0x8130, 0x6007 = {ev['option']}: {ev['before']} -> {ev['after']}",
               file=sys.stderr, flush=True)
     sim.start_supervision(on_event=consumer_event)
-    print(f'[drive_sim] {len(scalings)} drives (node ids '
+    print(f'[drive_sim] {len(scalings)} {READY} '
           f'{[s.node_id for s in scalings]}) on {a.interface}:{a.channel}', file=sys.stderr,
           flush=True)
     stop.wait()
