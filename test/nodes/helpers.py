@@ -7,6 +7,22 @@ import time
 from rclpy.executors import SingleThreadedExecutor
 
 
+class RecordingLogger:
+    """A node logger that keeps ``(level, text)`` of every call, in order."""
+
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(('info', text))
+
+    def warning(self, text):
+        self.lines.append(('warning', text))
+
+    def error(self, text):
+        self.lines.append(('error', text))
+
+
 def spin_until(executor: SingleThreadedExecutor, predicate, timeout: float = 10.0,
                step: float = 0.01) -> bool:
     """Spin ``executor`` until ``predicate()`` is true or ``timeout`` [s] passes."""

@@ -3,23 +3,11 @@ executor, each failure once (the controller and the plant share it)."""
 
 from __future__ import annotations
 
+from helpers import RecordingLogger
+
 from feeddrive_ros.core.rtloop import DeadlineLoop, LoopSpec
 from feeddrive_ros.nodes._diagnostics import ERROR, OK, WARN
 from feeddrive_ros.nodes._wallclock import LoopEvents
-
-
-class Logger:
-    def __init__(self):
-        self.lines = []
-
-    def info(self, text):
-        self.lines.append(('info', text))
-
-    def warning(self, text):
-        self.lines.append(('warning', text))
-
-    def error(self, text):
-        self.lines.append(('error', text))
 
 
 class Thread:
@@ -48,7 +36,7 @@ def overrun_loop() -> DeadlineLoop:
 
 
 def test_events_in_order_with_their_severity_and_the_failure_once():
-    log, thread, ev = Logger(), Thread(), LoopEvents('plant')
+    log, thread, ev = RecordingLogger(), Thread(), LoopEvents('plant')
     ev.post(40, 'joint_commands stale: applying zero force')
     ev.post(20, 'fresh commands')
     ev.drain(log, None, thread)
@@ -63,7 +51,7 @@ def test_events_in_order_with_their_severity_and_the_failure_once():
 
 def test_the_rate_report_is_logged_once_as_a_warning():
     loop = overrun_loop()
-    log, ev = Logger(), LoopEvents('control')
+    log, ev = RecordingLogger(), LoopEvents('control')
     ev.drain(log, loop, Thread())
     ev.drain(log, loop, Thread())
     assert [lvl for lvl, _ in log.lines] == ['warning']
@@ -71,7 +59,7 @@ def test_the_rate_report_is_logged_once_as_a_warning():
 
 
 def test_a_full_queue_keeps_the_newest():
-    log, ev = Logger(), LoopEvents('control', maxlen=3)
+    log, ev = RecordingLogger(), LoopEvents('control', maxlen=3)
     for i in range(5):
         ev.post(20, f'event {i}')
     ev.drain(log)

@@ -9,7 +9,7 @@ import math
 import threading
 
 import pytest
-from helpers import spin_until
+from helpers import RecordingLogger, spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -65,29 +65,15 @@ class Recorder:
         return PlantIO(
             publish_state=lambda ns, p, v, e: self.states.append((ns, list(p), list(v), list(e))),
             publish_clock=self.clocks.append, subscribers_ready=lambda: self.ready,
-            ros_now_ns=lambda: 0, logger=_Logger(), drops=drops,
+            ros_now_ns=lambda: 0, logger=RecordingLogger(), drops=drops,
             conflict=lambda: self.conflict_text,
             create_timer=lambda period, cb: self.timers.append((period, cb)) or len(self.timers),
             destroy_timer=self.destroyed.append, wake=lambda: None)
 
 
-class _Logger:
-    def __init__(self):
-        self.lines = []
-
-    def info(self, text):
-        self.lines.append(('info', text))
-
-    def warning(self, text):
-        self.lines.append(('warning', text))
-
-    def error(self, text):
-        self.lines.append(('error', text))
-
-
 class _DropNode:
     def get_logger(self):
-        return _Logger()
+        return RecordingLogger()
 
 
 def test_every_backend_implements_the_one_interface():
@@ -257,7 +243,7 @@ def test_wallclock_runner_reports_a_thread_that_does_not_stop():
 
     runner = WallClockRunner('plant', body, period=0.005, spin=0.0, stall=0.05,
                              max_miss_ratio=1.0, priority=0, thread_name='test_loop')
-    log = _Logger()
+    log = RecordingLogger()
     runner.start()
     try:
         assert entered.wait(10.0)
