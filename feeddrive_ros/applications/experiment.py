@@ -252,19 +252,28 @@ class Monitor:
         self.executor.spin_once(timeout_sec=timeout_sec)
         self.drain()
 
-    def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
-        """Spin until every topic in ``topics`` has a matched publisher."""
+    def spin_until(self, ready, procs: dict, timeout: float) -> str:
+        """Spin until ``ready()``: ``'ready'``, ``'exited'`` once a node process has ended
+        (the caller reports it), or ``'timeout'`` after ``timeout`` [s]."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if all(self.subs[t].get_publisher_count() > 0 for t in topics):
-                settle = time.monotonic() + 0.3           # let the writers see us too
-                while time.monotonic() < settle:
-                    self.spin_once(timeout_sec=0.05)
-                return
+            if ready():
+                return 'ready'
             if any(p.poll() is not None for p in procs.values()):
-                return                                    # reported by the caller
+                return 'exited'
             self.spin_once(timeout_sec=0.05)
-        raise TimeoutError(f'no publisher on {", ".join(topics)} after {timeout:.0f} s')
+        return 'timeout'
+
+    def wait_for_publishers(self, topics, procs: dict, timeout: float) -> None:
+        """Spin until every topic in ``topics`` has a matched publisher."""
+        got = self.spin_until(lambda: all(self.subs[t].get_publisher_count() > 0
+                                          for t in topics), procs, timeout)
+        if got == 'timeout':
+            raise TimeoutError(f'no publisher on {", ".join(topics)} after {timeout:.0f} s')
+        if got == 'ready':
+            settle = time.monotonic() + 0.3               # let the writers see us too
+            while time.monotonic() < settle:
+                self.spin_once(timeout_sec=0.05)
 
     def run(self, end_time: float, procs: dict, timeout: float, log,
             motion_start: float | None = None) -> None:
@@ -301,28 +310,23 @@ class Monitor:
     def wait_for_recorder(self, topic: str, timeout: float = 15.0) -> None:
         """Spin until the recorder reports a message on ``topic`` (the latched reference
         may reach it only after discovery, which on a busy machine can outlast a run)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        def recorded():                          # recorded, or not among its topics
             status = self.rec.recorder
-            if status and int(status.get(f'count {topic}', '1')) > 0:
-                return                          # recorded, or not among its topics
-            self.spin_once(timeout_sec=0.05)
+            return bool(status) and int(status.get(f'count {topic}', '1')) > 0
+        self.spin_until(recorded, {}, timeout)
 
     def wait_for_recorder_matched(self, topics, procs: dict, timeout: float = 60.0) -> None:
         """Spin until the recorder reports a matched publisher on each of ``topics`` that
         it records (its diagnostics, once a second), so that the motion is recorded from
         its start even when DDS discovery of the recorder and a writer takes seconds."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        def matched():
             status = self.rec.recorder
-            if status and all(int(status.get(f'publishers {t}', '0')) > 0
-                              for t in topics if f'count {t}' in status):
-                return
-            if any(p.poll() is not None for p in procs.values()):
-                return                                    # reported by the caller
-            self.spin_once(timeout_sec=0.05)
-        raise TimeoutError(f'the recorder heard no publisher of some of {", ".join(topics)} '
-                           f'after {timeout:.0f} s (its status: {self.rec.recorder})')
+            return bool(status) and all(int(status.get(f'publishers {t}', '0')) > 0
+                                        for t in topics if f'count {t}' in status)
+        if self.spin_until(matched, procs, timeout) == 'timeout':
+            raise TimeoutError(f'the recorder heard no publisher of some of '
+                               f'{", ".join(topics)} after {timeout:.0f} s (its status: '
+                               f'{self.rec.recorder})')
 
     def close(self) -> None:
         self.data_path.stop()
