@@ -125,13 +125,17 @@ class DataPath:
         for sub, callback in self._subs:
             h = sub.handle
             with h:
-                while True:
-                    taken = h.take_message(sub.msg_type, sub.raw)
-                    if taken is None:
-                        break
-                    n += 1
-                    callback(taken[0])
-        self.messages += n
+                n += self._take_all(sub, h, callback)
+        return n
+
+    def _take_all(self, sub, handle, callback) -> int:
+        """Every queued message of ``sub`` (its ``handle`` entered), in order, to
+        ``callback``; how many."""
+        n = 0
+        while (taken := handle.take_message(sub.msg_type, sub.raw)) is not None:
+            n += 1
+            self.messages += 1
+            callback(taken[0])
         return n
 
     def _run(self) -> None:
@@ -157,14 +161,8 @@ class DataPath:
                         break
                     ready = ws.get_ready_entities('subscription')
                     for (sub, callback), h in zip(subs, handles):
-                        if h.pointer not in ready:
-                            continue
-                        while True:                  # every queued message, in order
-                            taken = h.take_message(sub.msg_type, sub.raw)
-                            if taken is None:
-                                break
-                            self.messages += 1
-                            callback(taken[0])
+                        if h.pointer in ready:
+                            self._take_all(sub, h, callback)
                 finally:
                     guard.handle.__exit__(None, None, None)
                     for h in handles:

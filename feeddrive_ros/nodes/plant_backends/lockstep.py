@@ -23,6 +23,7 @@ class LockstepBackend(SimulatedBackend):
         super().__init__(config, io)
         self.resend_timer = None
         self.first_timer = None
+        self.last_publish = time.monotonic()      # for the re-send timer
         self._reset_clock()
 
     def _reset_clock(self) -> None:
@@ -66,14 +67,9 @@ class LockstepBackend(SimulatedBackend):
         self.clock_every = config.clock_every
 
     def _publish(self) -> None:
-        m = self.plant.measure()
-        # t_k = k T: stamps and physics agree
-        steps = self.plant.steps
-        ns = self.t0_ns + steps * self.period_ns
-        # joint_states first: the controller's data path starts on it while /clock (which
-        # only the executors of use_sim_time nodes read) is still being delivered
-        self.io.publish_state(ns, m.position.tolist(), m.velocity.tolist(),
-                              m.effort.tolist())
+        # joint_states first (t0 = 0): the controller's data path starts on it while
+        # /clock (which only the executors of use_sim_time nodes read) is still delivered
+        steps, ns = self._publish_state()
         if steps == 0 or steps >= self.next_clock_step or self.last_publish_step == steps:
             # every clock_period (and a re-sent sample's time again)
             self.io.publish_clock(ns)

@@ -38,7 +38,16 @@ class SimulatedBackend(PlantBackend):
         self.dropped_periods = 0
         self.speed = float('nan')
         self.loop = LoopStats()
-        self.last_publish = time.monotonic()
+
+    def _publish_state(self) -> tuple[int, int]:
+        """One ``joint_states`` sample at t_k = t0 + k T (stamps and physics agree);
+        ``(k, stamp_ns)``."""
+        m = self.plant.measure()
+        steps = self.plant.steps
+        ns = self.t0_ns + steps * self.period_ns
+        self.io.publish_state(ns, m.position.tolist(), m.velocity.tolist(),
+                              m.effort.tolist())
+        return steps, ns
 
     def configure(self) -> None:
         ph = self.config.physics

@@ -34,7 +34,6 @@ class WallClockBackend(SimulatedBackend):
         self.command_rx_ns: int | None = None      # monotonic time of the last command
         self.subscribers_ready = False
         self.t0_ns = self.io.ros_now_ns()
-        self.mono_t0 = time.monotonic()
 
     @property
     def rt(self):
@@ -89,12 +88,7 @@ class WallClockBackend(SimulatedBackend):
         self.force, self.command_rx_ns = force, time.monotonic_ns()
 
     def _publish(self) -> None:
-        m = self.plant.measure()
-        # t_k = start time + k T: stamps and physics agree
-        ns = self.t0_ns + self.plant.steps * self.period_ns
-        self.io.publish_state(ns, m.position.tolist(), m.velocity.tolist(),
-                              m.effort.tolist())
-        self.last_publish = time.monotonic()
+        self._publish_state()                     # t0 = the start time
 
     def _tick(self) -> None:
         """Loop thread: advance the physics to deadline k (one period per tick; after
@@ -113,7 +107,6 @@ class WallClockBackend(SimulatedBackend):
                 # line: a pause since the wake-up (the subscriber count above) would
                 # otherwise stamp every later sample ahead of real time
                 self.k0 = loop.index - plant.steps
-                self.mono_t0 = loop.wake_ns * 1e-9
                 ros_now = self.io.ros_now_ns()
                 since = time.monotonic_ns() - loop.deadline_ns
                 self.t0_ns = ros_now - since - plant.steps * self.period_ns
