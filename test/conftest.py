@@ -71,17 +71,21 @@ def _not_run(report) -> str | None:
     return None
 
 
+def _reason(report):
+    """A skip's reason: the message of its (path, line, message) long representation."""
+    return report.longrepr[-1] if isinstance(report.longrepr, tuple) else report.longrepr
+
+
 def pytest_runtest_logreport(report):
     why = _not_run(report)
     if why:
-        reason = (report.wasxfail if hasattr(report, 'wasxfail') else
-                  report.longrepr[-1] if isinstance(report.longrepr, tuple) else report.longrepr)
+        reason = report.wasxfail if hasattr(report, 'wasxfail') else _reason(report)
         _NOT_RUN.append(f'{report.nodeid}: {why} ({str(reason).removeprefix("Skipped: ")})')
 
 
 def pytest_collectreport(report):
     if report.skipped:
-        reason = report.longrepr[-1] if isinstance(report.longrepr, tuple) else report.longrepr
+        reason = _reason(report)
         _NOT_RUN.append(f'{report.nodeid}: skipped at collection ({reason})')
 
 

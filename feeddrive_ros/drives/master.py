@@ -519,11 +519,7 @@ class Cia402Backend:
         def run():
             start, k = time.monotonic(), 0
             while self._hb_running.is_set():
-                try:
-                    self.network.send_message(cob, b'\x05')
-                    self.master_heartbeats += 1
-                except Exception as exc:  # noqa: BLE001 - the SYNC path reports bus errors
-                    log.debug('master heartbeat not sent: %s', exc)
+                send()
                 k += 1
                 delay = start + k * period - time.monotonic()
                 if delay < 0:

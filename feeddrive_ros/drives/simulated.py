@@ -425,20 +425,18 @@ class SimulatedDrives:
                           on_event: Callable[[dict], None] | None = None) -> None:
         """Check the heartbeat consumers every ``period`` [s] from a thread of their own
         (a stepped clock: as a job of the clock)."""
+        def check(_deadline=None):
+            for ev in self.check_heartbeats():
+                if on_event is not None:
+                    on_event(ev)
         if self.clock.stepped:
-            def check(_deadline):
-                for ev in self.check_heartbeats():
-                    if on_event is not None:
-                        on_event(ev)
             self._supervision_job = self.clock.every(period, check, name='drive consumers')
             return
         self._supervising.set()
 
         def run():
             while self._supervising.is_set():
-                for ev in self.check_heartbeats():
-                    if on_event is not None:
-                        on_event(ev)
+                check()
                 before = time.monotonic()
                 time.sleep(period)
                 if time.monotonic() - before > period + 0.02:

@@ -98,7 +98,7 @@ class Job:
 class SteppedClock:
     """Time that the caller advances; jobs at absolute deadlines.
 
-    ``start`` [s] is the time at construction. :meth:`sleep` (``advance``) runs every job
+    ``start`` [s] is the time at construction. :meth:`sleep` runs every job
     due up to the new time, earliest deadline first (equal deadlines: the job scheduled
     first), with :meth:`now` at the job's deadline, or later when the job is overdue after
     a :meth:`stall`. A job runs from inside ``sleep`` only, never from another thread.
@@ -164,18 +164,6 @@ class SteppedClock:
             finally:
                 self._in_job = None
         self.ns = target
-
-    advance = sleep
-
-    def run_until(self, predicate: Callable[[], bool], timeout: float, step: float) -> bool:
-        """Advance in steps of ``step`` [s] until ``predicate()`` (True) or ``timeout`` [s]
-        passed (False)."""
-        end = self.ns + int(round(timeout * 1e9))
-        while not predicate():
-            if self.ns >= end:
-                return False
-            self.sleep(step)
-        return True
 
     def stall(self, dt: float) -> None:
         """``dt`` [s] pass with no job running (the process frozen, as a machine pause): the
@@ -274,7 +262,7 @@ class SteppedBus:
         port = self._port(net)
         self.held.discard(id(port))
         while port.backlog:
-            self._queue.append((None, port, port.backlog.popleft()))
+            self._queue.append((port, port.backlog.popleft()))
         self._drain()
 
     def deliver(self, src: _Port, msg: can.Message) -> None:
@@ -285,7 +273,7 @@ class SteppedBus:
         self.frames += 1
         for port in list(self.ports):
             if port is not src:
-                self._queue.append((src, port, msg))
+                self._queue.append((port, msg))
         self._drain()
 
     def _drain(self) -> None:
@@ -294,7 +282,7 @@ class SteppedBus:
         self._delivering = True
         try:
             while self._queue:
-                _, port, msg = self._queue.popleft()
+                port, msg = self._queue.popleft()
                 if port not in self.ports or port.network is None:
                     continue
                 if id(port) in self.held:
