@@ -873,16 +873,20 @@ class Cia402Backend:
         if self.t0_ns is None:
             self.t0_ns = int(ts * 1e9)
         self._last_sync_mono = now
-        self.sync_late.append(late)
-        if late > 0.5 * self.period:
-            self.late_syncs += 1
-        self.worst_late = max(self.worst_late, late)
+        self._note_sync(late)
         if not self._running:
             return
         try:
             self._cycle(k, now, late, sent_at=ts)
         except Exception:  # noqa: BLE001 - the next SYNC comes anyway; logged
             log.exception('cia402 cycle %d failed', k)
+
+    def _note_sync(self, late: float) -> None:
+        """A SYNC ``late`` [s] after its deadline: the lateness figures (any producer)."""
+        self.sync_late.append(late)
+        if late > 0.5 * self.period:
+            self.late_syncs += 1
+        self.worst_late = max(self.worst_late, late)
 
     def _on_stepped_sync(self, deadline: float) -> None:
         """SYNC k at its deadline on a stepped clock: one iteration of :meth:`_loop`
@@ -891,10 +895,7 @@ class Cia402Backend:
         k = self._next_sync
         self._next_sync += 1
         late = self.clock.now() - deadline
-        self.sync_late.append(late)
-        if late > 0.5 * self.period:
-            self.late_syncs += 1
-        self.worst_late = max(self.worst_late, late)
+        self._note_sync(late)
         if not self._running:
             return
         if k > 0 and self.command_stamp_ns is not None and \
@@ -932,10 +933,7 @@ class Cia402Backend:
                 time.sleep(delay)
             now = time.monotonic()
             late = now - deadline
-            self.sync_late.append(late)
-            if late > 0.5 * T:
-                self.late_syncs += 1
-            self.worst_late = max(self.worst_late, late)
+            self._note_sync(late)
             if k > 0 and self.sync_wait_for_command > 0 and not self._fb_event.is_set():
                 # simulated drives answer from Python threads or processes: let the
                 # previous cycle's TPDOs in first (a frame belongs to the newest SYNC sent
