@@ -25,6 +25,11 @@ _WORKERS = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
 _SHARE = 100 // max(1, _WORKERS)          # ids per worker: 120 + [worker * share, +share)
 _IDS = (120 + (_WORKER % _WORKERS) * _SHARE + (_BASE + k) % _SHARE for k in itertools.count())
 os.environ['ROS_DOMAIN_ID'] = str(next(_IDS))
+# this process's own rclpy contexts discover as the node processes do (the package's
+# Fast DDS profile, unless one is set)
+from feeddrive_ros.nodes._process import with_discovery_profile  # noqa: E402
+
+with_discovery_profile(os.environ)
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
@@ -49,11 +54,9 @@ def ros_context(domain_id):
 
 @pytest.fixture
 def node_env(domain_id) -> dict:
-    """Environment for node subprocesses of this test."""
-    env = dict(os.environ)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    return env
+    """Environment for node subprocesses of this test (what the experiment gives its)."""
+    from feeddrive_ros.nodes._process import domain_env
+    return domain_env(domain_id)
 
 
 # --- nothing skips -------------------------------------------------------------------

@@ -175,3 +175,15 @@ def test_contract_module_names_are_the_applications():
                            capture_output=True, text=True, cwd=REPO, timeout=120)
         assert r.returncode == 0, (name, r.stderr)
         assert r.stdout.startswith('usage:'), (name, r.stdout[:200])
+
+
+def test_node_environments_get_the_discovery_profile_unless_one_is_set():
+    from feeddrive_ros.nodes._process import domain_env
+    env = domain_env(7, base={})
+    assert env['ROS_DOMAIN_ID'] == '7' and env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).samefile(
+        REPO / 'config' / 'fastdds_discovery.xml')
+    for var in ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE'):
+        env = domain_env(7, base={var: '/users/own.xml'})
+        assert env[var] == '/users/own.xml'
+        assert set(env) == {var, 'ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'}

@@ -65,11 +65,6 @@ NO_FORCE_NOISE = ['-p', 'sim.force_noise_std:=0.0']
 #: is in benchmarks/README.md (canopen_loop)
 CANOPEN_DISTURBED_MS = 250.0
 
-#: the Fast DDS profile of the experiment's processes (config/), and the variables by which
-#: a user's own profile file takes precedence
-DISCOVERY_PROFILE = 'fastdds_discovery.xml'
-PROFILE_VARS = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
-
 
 def node_command(name: str) -> list[str]:
     """The console script next to this interpreter, else ``python -m`` of the node module."""
@@ -377,7 +372,7 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
         error against the programmed path (:func:`~feeddrive_ros.core.batch.evaluate_program`).
     """
     from ..io.axis_yaml import config_dir
-    from ..nodes._process import domain_env
+    from ..nodes._process import domain_env, with_discovery_profile
 
     if configuration and configuration not in ALL_CONFIGURATIONS:
         raise ValueError(f"configuration must be one of A-H or '' (got {configuration!r})")
@@ -414,14 +409,9 @@ def run_experiment(configuration: str = 'F', preset: str = 'paper_circle_high', 
     iso_spec = spec if not program and spec.shape == 'iso230_4' else None
     end_time = start_time + duration + tail
     domain_id = pick_domain_id() if domain_id is None else domain_id
-    env = domain_env(domain_id)
+    env = domain_env(domain_id)                  # node processes: LOCALHOST, the profile
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # read by this process's rmw
-    # Fast DDS re-announcing every 0.2 s (config/fastdds_discovery.xml) unless a profile file
-    # is set: a process pair then matches within 0.2 s instead of up to 3 s
-    if not any(k in os.environ for k in PROFILE_VARS):
-        profile = str(config_dir() / DISCOVERY_PROFILE)
-        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
-        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile  # this process's monitor
+    with_discovery_profile(os.environ)                          # this process's monitor
     extra = extra or {}
     x0 = ','.join(repr(float(v)) for v in ref.p[0])
     args = {

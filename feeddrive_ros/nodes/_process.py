@@ -112,9 +112,26 @@ def run_node(factory: Callable[..., Node], name: str, args=None) -> int:
     return code
 
 
+#: the package's Fast DDS profile (config/): participants re-announce every 0.2 s instead
+#: of 3 s, so a process pair whose first announcements crossed before both listened matches
+#: within 0.2 s; the variables by which a user's own profile file takes precedence
+DISCOVERY_PROFILE = 'fastdds_discovery.xml'
+PROFILE_VARS = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
+
+
+def with_discovery_profile(env: dict[str, str]) -> dict[str, str]:
+    """``env`` with FASTRTPS_DEFAULT_PROFILES_FILE = the package's discovery profile,
+    unless it names a profile file already (changed in place and returned)."""
+    if not any(k in env for k in PROFILE_VARS):
+        from ..io.axis_yaml import config_dir
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(config_dir() / DISCOVERY_PROFILE)
+    return env
+
+
 def domain_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment that keeps DDS discovery on this machine, in ``domain_id``."""
+    """Environment that keeps DDS discovery on this machine, in ``domain_id``, with the
+    package's discovery profile unless one is set."""
     env = dict(os.environ if base is None else base)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id)
-    return env
+    return with_discovery_profile(env)
