@@ -8,8 +8,25 @@ from __future__ import annotations
 from collections import deque
 from typing import Callable
 
-from ..core.rtloop import DeadlineLoop, LoopSpec, LoopThread, quiet_gc
+from ..core.rtloop import (
+    DeadlineLoop,
+    LoopSpec,
+    LoopThread,
+    quiet_gc,
+    set_process_threads_fifo,
+    set_thread_fifo,
+)
 from ._diagnostics import ERROR, OK, WARN
+
+
+def raise_support_threads(priority: int) -> tuple[str, str]:
+    """The threads a wall-clock loop at ``priority`` waits for, just below it: the executor
+    (the calling thread, ``priority - 2``: it holds the GIL while it works) and the
+    middleware's receive and event threads (``priority - 1``), so that CPU-bound processes
+    beside it do not preempt them. For a node in a process of its own (it changes the
+    whole process's threads). The schedulers granted: (executor, middleware)."""
+    return (set_thread_fifo(max(priority - 2, 0)),
+            set_process_threads_fifo(max(priority - 1, 0)))
 
 
 class LoopEvents:

@@ -56,7 +56,6 @@ from ..core.errors import ConfigError
 from ..core.friction import FrictionMap
 from ..core.lugre import LuGreFeedForward, bristle_parameters
 from ..core.metrics import Polyline
-from ..core.rtloop import set_process_threads_fifo, set_thread_fifo
 from ..core.safety import FeedbackAdmission
 from ..core.trajectory import ReferenceBuffer
 from ..io.joint_state_cdr import JointStateCodec, encode_vector3_stamped
@@ -70,7 +69,7 @@ from ._parameters import AxisParameters, descriptor
 from ._process import run_node
 from ._qos import DIAG_QOS, REFERENCE_SUB_QOS, STATE_QOS
 from ._stats import DropCounter, LoopStats
-from ._wallclock import WallClockRunner
+from ._wallclock import WallClockRunner, raise_support_threads
 
 COMPENSATIONS = ('none', 'conventional', 'gaussian', 'lugre', 'adaptive')
 
@@ -172,15 +171,13 @@ class ControllerNode(_AdaptationMixin, FeeddriveNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', DIAG_QOS)
         self._init_health()
         self.lock = threading.Lock()   # ctrl and buffer: executor, data path and loop threads
-        # joint_states is served by a thread of its own, not by the executor (_datapath)
-        # wallclock: the threads the loop waits for (its feedback, the executor holding the
-        # GIL) run just below it, so that CPU-bound processes beside it do not preempt them
-        prio = self._p('thread_priority') if self.mode == 'wallclock' else 0
-        self.data_path = DataPath(self, 'controller_data', max(prio - 1, 0))
+        # joint_states: taken by the loop thread at its tick (wallclock) or served by the
+        # data path's thread (event mode), never by the executor (_datapath)
+        self.data_path = DataPath(self, 'controller_data')
         self.executor_scheduler = self.dds_scheduler = 'SCHED_OTHER'
-        if prio and self.own_process:
-            self.executor_scheduler = set_thread_fifo(max(prio - 2, 0))
-            self.dds_scheduler = set_process_threads_fifo(max(prio - 1, 0))
+        if self.mode == 'wallclock' and self._p('thread_priority') and self.own_process:
+            self.executor_scheduler, self.dds_scheduler = raise_support_threads(
+                self._p('thread_priority'))
         self.state_codec = JointStateCodec(self.axes)
         self.command_codec = JointStateCodec(self.axes, ('effort',))
         self.state_sub = self.data_path.subscribe(JointState, 'joint_states',

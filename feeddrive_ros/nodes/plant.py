@@ -59,7 +59,6 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.errors import ConfigError
 from ..core.friction import MODELS, FrictionMap
 from ..core.plant import PlantConfig
-from ..core.rtloop import set_process_threads_fifo, set_thread_fifo
 from ..io.joint_state_cdr import JointStateCodec, encode_clock
 from ._base import FeeddriveLifecycleNode, validating
 from ._conflicts import check_publishers
@@ -70,6 +69,7 @@ from ._parameters import AxisParameters, descriptor
 from ._process import run_node
 from ._qos import DIAG_QOS, REFERENCE_SUB_QOS, STATE_QOS
 from ._stats import DropCounter
+from ._wallclock import raise_support_threads
 from .plant_backends import (
     BACKEND_CLASSES,
     Cia402PlantConfig,
@@ -377,8 +377,7 @@ class PlantNode(FeeddriveLifecycleNode):
             prio = self._p('thread_priority') if self.kind == 'wallclock' else 0
             self.data_path = DataPath(self, 'plant_data', max(prio - 1, 0))
             if prio and self.own_process:
-                set_thread_fifo(max(prio - 2, 0))
-                set_process_threads_fifo(max(prio - 1, 0))
+                raise_support_threads(prio)
             self.sub_command = self.data_path.subscribe(JointState, 'joint_commands',
                                                         self._on_command_raw, STATE_QOS, raw=True)
         else:
