@@ -20,13 +20,13 @@ from __future__ import annotations
 import threading
 import time
 
-from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ..core.errors import ConfigError
 from ..io.bags import BagError, bag_time_range, bag_topics, read_messages, replay_settings
+from ..io.joint_state_cdr import encode_clock
 from ._base import FeeddriveNode
 from ._parameters import descriptor
 from ._process import run_node
@@ -139,8 +139,7 @@ class PlayerNode(FeeddriveNode):
         return self.done and (self._p('exit_when_done') or self.exit_code != 0)
 
     def _publish_clock(self, t_ns: int) -> None:
-        self.pub_clock.publish(ClockMsg(clock=Time(sec=t_ns // 1_000_000_000,
-                                                   nanosec=t_ns % 1_000_000_000)))
+        self.pub_clock.publish(encode_clock(t_ns))     # serialized, as the plant's /clock
 
     def _play(self) -> None:
         try:
