@@ -164,7 +164,6 @@ class Monitor:
         from ..nodes._datapath import DataPath
         self._states_raw: list = []
         self._errors_raw: list = []
-        self._decoded = [0, 0]
         self._codec = JointStateCodec(axes)
         self._axes = list(axes)
         self._JointState, self._Vector3Stamped = JointState, Vector3Stamped
@@ -211,9 +210,11 @@ class Monitor:
 
         from ..io.joint_state_cdr import decode_vector3_stamped
         rec = self.rec
-        raws, k = self._states_raw, self._decoded[0]
+        # what the data path appended so far, decoded once and dropped (its thread appends
+        # at the end meanwhile)
+        raws = self._states_raw
         n = len(raws)
-        for raw in raws[k:n]:
+        for raw in raws[:n]:
             got = self._codec.decode(raw)
             if got is not None:
                 stamp_ns, v = got
@@ -228,10 +229,10 @@ class Monitor:
             rec.position.append([msg.position[i] for i in order])
             rec.velocity.append([msg.velocity[i] for i in order])
             rec.effort.append([msg.effort[i] for i in order])
-        self._decoded[0] = n
-        raws, k = self._errors_raw, self._decoded[1]
+        del raws[:n]
+        raws = self._errors_raw
         n = len(raws)
-        for raw in raws[k:n]:
+        for raw in raws[:n]:
             got = decode_vector3_stamped(raw)
             if got is not None:
                 rec.err_t.append(got[0] * 1e-9)
@@ -240,7 +241,7 @@ class Monitor:
             msg = deserialize_message(raw, self._Vector3Stamped)
             rec.err_t.append(self._stamp_to_sec(msg.header.stamp))
             rec.err.append([msg.vector.x, msg.vector.y, msg.vector.z])
-        self._decoded[1] = n
+        del raws[:n]
 
     def spin_once(self, timeout_sec: float) -> None:
         """One executor turn (diagnostics, reference), then :meth:`drain`."""
